@@ -1,0 +1,220 @@
+"""Experiment configuration: TOML validated by pydantic (unknown keys are errors).
+
+The schema mirrors the files in configs/; ``load_config`` raises ``ConfigError`` with one line
+naming the offending key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+Vec2 = tuple[float, float]
+
+
+class ConfigError(ValueError):
+    """A config file that cannot be used; the message is one line naming the problem."""
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class BoxConfig(Strict):
+    """The true box (and the physical constants the plant uses)."""
+
+    mass_kg: Positive
+    inertia_kgm2: Positive
+    width_m: Positive
+    height_m: Positive
+    p1_B_m: Vec2 = Field(description="contact of cable 1 in {B} (origin at the centre of mass)")
+    p2_B_m: Vec2
+    gravity_mps2: Positive = 9.81
+
+
+class ModelConfig(Strict):
+    """What the controller believes about the box (guesses for the adaptive experiments)."""
+
+    mass_kg: Positive
+    inertia_kgm2: Positive
+    p1_B_m: Vec2
+    p2_B_m: Vec2
+
+
+class ConesConfig(Strict):
+    """Admissible pull directions of each cable in {B}, [min, max] in degrees."""
+
+    cable1_deg: Vec2
+    cable2_deg: Vec2
+
+    @field_validator("cable1_deg", "cable2_deg")
+    @classmethod
+    def _narrower_than_half_turn(cls, v: Vec2) -> Vec2:
+        lo, hi = v
+        if not 0.0 < hi - lo < 180.0:
+            raise ValueError(f"cone [{lo}, {hi}] deg must have 0 < max - min < 180 deg")
+        return v
+
+
+class SimConfig(Strict):
+    duration_s: Positive
+    physics_rate_hz: Positive = 1000.0
+    control_rate_hz: Positive = 1000.0
+    initial_pose: tuple[float, float, float] = Field(description="[y_m, z_m, theta_deg] of the box at t = 0")
+    metrics_window_s: Vec2 = (10.0, 20.0)
+
+    @model_validator(mode="after")
+    def _rates(self):
+        ratio = self.physics_rate_hz / self.control_rate_hz
+        if ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError("physics_rate_hz must be an integer multiple of control_rate_hz")
+        return self
+
+
+class CircleConfig(Strict):
+    kind: Literal["circle"]
+    center_m: Vec2 = (0.0, 0.0)
+    radius_m: Positive = 1.0
+    omega_radps: float = 1.0
+    phase_deg: float = 0.0
+    theta_deg: float = 0.0
+    theta_amplitude_deg: NonNegative = 0.0
+    theta_omega_radps: float = 0.0
+
+
+class SetPointConfig(Strict):
+    kind: Literal["setpoint"]
+    pose: tuple[float, float, float] = Field(description="[y_m, z_m, theta_deg]")
+
+
+class FigureEightConfig(Strict):
+    kind: Literal["figure_eight"]
+    center_m: Vec2 = (0.0, 0.0)
+    half_width_m: Positive = 1.0
+    half_height_m: Positive = 0.5
+    omega_radps: Positive = 0.5
+    theta_deg: float = 0.0
+
+
+class MinimumJerkConfig(Strict):
+    kind: Literal["minimum_jerk"]
+    start: tuple[float, float, float] = Field(description="[y_m, z_m, theta_deg]")
+    end: tuple[float, float, float]
+    t0_s: NonNegative = 0.0
+    duration_s: Positive
+
+
+TrajectoryConfig = Annotated[
+    Union[CircleConfig, SetPointConfig, FigureEightConfig, MinimumJerkConfig], Field(discriminator="kind")
+]
+
+
+class PDConfig(Strict):
+    kp_Npm: Positive
+    kv_Nspm: Positive
+    k_theta_Nmprad: Positive
+    k_omega_Nmsprad: Positive
+
+
+class AdaptiveConfig(Strict):
+    lam_radps: Positive = 2.0
+    k_d_Nspm: Positive = 2.0
+    lam_theta_radps: Positive = 10.0
+    k3: Positive = 0.2
+    gamma: tuple[Positive, Positive, Positive] = (0.2, 2.0, 200.0)
+    mass_bounds_kg: Vec2 = (0.02, 2.0)
+    beta1_bounds_kgm: Vec2 = (0.01, 5.0)
+    beta2_bounds: Vec2 = (0.0, 5.0)
+
+
+class AllocationConfig(Strict):
+    rho: Positive = 1e4
+    mu: NonNegative = 0.0
+    tension_max_N: Positive = 50.0
+    residual_tol: Positive = 1e-3
+    eps: Annotated[float, Field(gt=0, le=1e-6)] = 1e-7
+    max_iter: Annotated[int, Field(gt=0)] = 4000
+
+
+class RunConfig(Strict):
+    name: str
+    law: Literal["pd", "adaptive"]
+    allocator: Literal["pinv", "qp", "exact"]
+    feedforward: bool = True
+    adapt: bool = True
+
+
+class MassStepConfig(Strict):
+    kind: Literal["mass_step"]
+    t_s: NonNegative
+    mass_kg: Positive
+
+
+class InertiaStepConfig(Strict):
+    kind: Literal["inertia_step"]
+    t_s: NonNegative
+    inertia_kgm2: Positive
+
+
+EventConfig = Annotated[Union[MassStepConfig, InertiaStepConfig], Field(discriminator="kind")]
+
+
+class ExperimentConfig(Strict):
+    experiment: Annotated[int, Field(ge=1)]
+    title: str = ""
+    box: BoxConfig
+    model: ModelConfig
+    cones: ConesConfig
+    sim: SimConfig
+    trajectory: TrajectoryConfig
+    pd: PDConfig
+    adaptive: AdaptiveConfig = AdaptiveConfig()
+    allocation: AllocationConfig = AllocationConfig()
+    runs: list[RunConfig] = Field(min_length=1)
+    events: list[EventConfig] = []
+
+    @model_validator(mode="after")
+    def _unique_run_names(self):
+        names = [r.name for r in self.runs]
+        if len(set(names)) != len(names):
+            raise ValueError(f"run names must be unique, got {names}")
+        return self
+
+
+def _location(err: dict) -> str:
+    parts = [str(p) for p in err.get("loc", ()) if not (isinstance(p, str) and p.endswith("Config"))]
+    # Drop the discriminator tags pydantic inserts for tagged unions.
+    parts = [p for p in parts if p not in ("circle", "setpoint", "figure_eight", "minimum_jerk", "mass_step", "inertia_step")]
+    return ".".join(parts) or "(top level)"
+
+
+def load_config(path: str | Path) -> ExperimentConfig:
+    """Read and validate one experiment file; raises ConfigError with a one-line message."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such config file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML: {e}") from None
+    try:
+        return ExperimentConfig.model_validate(raw)
+    except ValidationError as e:
+        first = e.errors()[0]
+        msg = first["msg"]
+        if first["type"] == "extra_forbidden":
+            msg = "unknown key (check its spelling)"
+        elif first["type"] == "missing":
+            msg = "missing required key"
+        more = f" (and {e.error_count() - 1} more)" if e.error_count() > 1 else ""
+        raise ConfigError(f"{path}: {_location(first)}: {msg}{more}") from None
+
+
+def deg2rad(v: float) -> float:
+    return math.radians(v)

@@ -1,0 +1,1 @@
+"""Pure control core: geometry, wrench control, adaptive control and tension allocation."""

@@ -1,0 +1,107 @@
+"""Slotine-Li adaptive box controller with parameter projection (NOTES, "Adaptive controller").
+
+Assumes symmetric contacts p_1 = [p_y, p_z], p_2 = [-p_y, p_z] with p_y > 0 and adapts
+m, beta1 = J / p_y and beta2 = p_z / p_y. Its output v = [v1, v2, v3] is allocated through
+A_v (``gcs.control.geometry.ADAPTIVE_MAP``), which needs no contact points:
+
+    e = r - r_d, s = edot + lam e, a_r = rdd_d - lam edot, phi = a_r + g e_z
+    F_W = mhat phi - K_D s, [v1, v2] = R^T F_W,            mhat_dot = Proj(-gam_m s . phi)
+    s_th = edot_th + lam_th e_th, alpha_r = thdd_d - lam_th edot_th
+    v3 = b1hat alpha_r + b2hat v1 - k3 s_th,   b1hat_dot = Proj(-gam_1 s_th alpha_r),
+                                               b2hat_dot = Proj(-gam_2 s_th v1)
+
+Estimates are integrated with forward Euler over the controller period. ``adapt=False`` freezes
+them (used while the box rests on the ground, and for the non-adaptive comparison).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.frames import world_to_body
+from gcs.types import BoxState, Estimates, Reference
+
+
+@dataclass(frozen=True)
+class AdaptiveGains:
+    lam_radps: float = 2.0
+    k_d_Nspm: float = 2.0
+    lam_theta_radps: float = 10.0
+    k3: float = 0.2
+    gamma_mass: float = 0.2
+    gamma_beta1: float = 2.0
+    gamma_beta2: float = 200.0
+
+
+@dataclass(frozen=True)
+class EstimateBounds:
+    """Projection box for the estimates (NOTES' defaults suit the paper's p_z > 0)."""
+
+    mass_kg: tuple[float, float] = (0.02, 2.0)
+    beta1_kgm: tuple[float, float] = (0.01, 5.0)
+    beta2: tuple[float, float] = (0.0, 5.0)
+
+    def __post_init__(self):
+        for name in ("mass_kg", "beta1_kgm", "beta2"):
+            lo, hi = getattr(self, name)
+            if not lo < hi:
+                raise ValueError(f"estimate bound {name} must have lower < upper")
+
+
+def estimates_from_model(mass_kg: float, inertia_kgm2: float, p1_B_m) -> Estimates:
+    """Initial estimates from a guessed box model (contacts assumed symmetric about p1)."""
+    p_y, p_z = float(p1_B_m[0]), float(p1_B_m[1])
+    if not p_y > 0:
+        raise ValueError("the adaptive law needs p1_y > 0 (contact 1 on the +y side)")
+    return Estimates(mass_kg, inertia_kgm2 / p_y, p_z / p_y)
+
+
+def _project(value: float, rate: float, dt_s: float, bounds: tuple[float, float]) -> float:
+    lo, hi = bounds
+    if (value <= lo and rate < 0.0) or (value >= hi and rate > 0.0):
+        rate = 0.0
+    return min(max(value + rate * dt_s, lo), hi)
+
+
+class SlotineLiAdaptive:
+    """Stateful adaptive law: ``request`` returns v and updates the estimates."""
+
+    def __init__(
+        self,
+        initial: Estimates,
+        gains: AdaptiveGains = AdaptiveGains(),
+        bounds: EstimateBounds = EstimateBounds(),
+        gravity_mps2: float = 9.81,
+        adapt: bool = True,
+    ):
+        self.gains, self.bounds, self.gravity_mps2 = gains, bounds, gravity_mps2
+        self.adapt = adapt
+        self.estimates = Estimates(
+            min(max(initial.mass_kg, bounds.mass_kg[0]), bounds.mass_kg[1]),
+            min(max(initial.beta1_kgm, bounds.beta1_kgm[0]), bounds.beta1_kgm[1]),
+            min(max(initial.beta2, bounds.beta2[0]), bounds.beta2[1]),
+        )
+
+    def request(self, state: BoxState, ref: Reference, dt_s: float) -> tuple[np.ndarray, Estimates]:
+        g, est = self.gains, self.estimates
+        e = state.p_W_m - ref.p_W_m
+        edot = state.v_W_mps - ref.v_W_mps
+        s = edot + g.lam_radps * e
+        phi = ref.a_W_mps2 - g.lam_radps * edot
+        phi[1] += self.gravity_mps2
+        v1, v2 = world_to_body(state.theta_rad, est.mass_kg * phi - g.k_d_Nspm * s)
+        e_th = state.theta_rad - ref.theta_rad
+        edot_th = state.omega_radps - ref.omega_radps
+        s_th = edot_th + g.lam_theta_radps * e_th
+        alpha_r = ref.alpha_radps2 - g.lam_theta_radps * edot_th
+        v3 = est.beta1_kgm * alpha_r + est.beta2 * v1 - g.k3 * s_th
+        if self.adapt and dt_s > 0.0:
+            b = self.bounds
+            self.estimates = Estimates(
+                _project(est.mass_kg, -g.gamma_mass * float(s @ phi), dt_s, b.mass_kg),
+                _project(est.beta1_kgm, -g.gamma_beta1 * s_th * alpha_r, dt_s, b.beta1_kgm),
+                _project(est.beta2, -g.gamma_beta2 * s_th * v1, dt_s, b.beta2),
+            )
+        return np.array([v1, v2, v3]), est

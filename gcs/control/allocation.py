@@ -1,0 +1,126 @@
+"""Tension allocation: from a requested wrench-like vector to cable tensions, behind one interface.
+
+Every allocator maps a request ``w`` (3,) through a fixed 3 x 4 matrix ``A`` (the wrench map D for
+known contacts, or the adaptive map A_v) to tensions T = [T1y, T1z, T2y, T2z] in {B}, and returns an
+``AllocationResult``. None raises or returns NaN for a bad request: a non-finite request gives the
+previous tensions flagged ``INFEASIBLE_BEST_EFFORT``.
+
+Objective shared by the constrained allocators (NOTES, "Tension allocation"):
+    min ||T||^2 + rho ||A T - w||^2 + mu ||T - T_prev||^2
+    s.t. each T_i inside its cone (corrected rows), axis_i . T_i <= tension_max_N.
+The exact solver enforces A T = w as a hard equality whenever the constraints allow it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from gcs.control.geometry import cone_axis, cone_rows
+from gcs.types import AllocationResult, AllocationStatus, Cone, Tensions
+
+
+@dataclass(frozen=True)
+class AllocationSettings:
+    """Tuning of the constrained allocators."""
+
+    rho: float = 1e4  # weight of the soft wrench equality
+    mu: float = 0.0  # smoothing weight on T - T_prev (useful with quadrotors in the loop)
+    tension_max_N: float = 50.0  # bound on each cable's pull along its cone axis
+    residual_tol: float = 1e-3  # ||A T - w|| above this is reported as RELAXED
+    eps: float = 1e-7  # OSQP eps_abs = eps_rel (<= 1e-6 is needed for mN accuracy)
+    max_iter: int = 4000
+
+
+class Allocator(Protocol):
+    """What the controller needs from any allocator."""
+
+    def allocate(self, w: np.ndarray) -> AllocationResult: ...
+
+    def reset(self) -> None: ...
+
+
+class Constraints:
+    """The inequality rows g_k . T + h_k >= 0 shared by the constrained allocators.
+
+    Rows are kept as Python floats: on 4-vectors plain arithmetic is several times faster than
+    numpy calls, and this runs every control tick.
+    """
+
+    def __init__(self, cones: tuple[Cone, Cone], tension_max_N: float):
+        G, names = cone_rows(cones)
+        upper = np.zeros((2, 4))
+        for i, cone in enumerate(cones):
+            upper[i, 2 * i : 2 * i + 2] = -cone_axis(cone)
+        self.G = np.vstack([G, upper])
+        self.h = np.array([0.0] * 4 + [tension_max_N] * 2)
+        self.names = tuple(str(n) for n in names) + ("cable1_tmax", "cable2_tmax")
+        # Row k involves only the two components of one cable: keep (first column, g_y, g_z, h_k).
+        cable_of_row = (0, 0, 1, 1, 0, 1)
+        self._rows = [
+            (2 * c, float(self.G[k, 2 * c]), float(self.G[k, 2 * c + 1]), float(self.h[k]))
+            for k, c in enumerate(cable_of_row)
+        ]
+
+    def margins(self, T) -> list[float]:
+        """g_k . T + h_k for every row: >= 0 means satisfied."""
+        return [gy * T[j] + gz * T[j + 1] + hk for j, gy, gz, hk in self._rows]
+
+    def active(self, T, tol: float = 1e-6, margins=None) -> tuple[str, ...]:
+        """Names of the rows at their bound (``margins`` may be passed when already known)."""
+        scale = tol * max(1.0, abs(T[0]), abs(T[1]), abs(T[2]), abs(T[3]))
+        if margins is None:
+            margins = self.margins(T)
+        return tuple(n for n, m in zip(self.names, margins) if m <= scale)
+
+    def satisfied(self, T, tol: float = 1e-6) -> bool:
+        scale = tol * max(1.0, max(abs(x) for x in T))
+        return all(m >= -scale for m in self.margins(T))
+
+
+def residual_norm(A_rows, T, w) -> float:
+    """||A T - w|| with A given as row tuples (plain floats, see ``Constraints``)."""
+    acc = 0.0
+    for row, wk in zip(A_rows, w):
+        r = row[0] * T[0] + row[1] * T[1] + row[2] * T[2] + row[3] * T[3] - wk
+        acc += r * r
+    return math.sqrt(acc)
+
+
+def _best_effort(T_prev, A: np.ndarray, w: np.ndarray, t0: float) -> AllocationResult:
+    residual = float(np.linalg.norm(A @ np.asarray(T_prev) - np.nan_to_num(w)))
+    return AllocationResult(
+        Tensions.from_vector(T_prev),
+        AllocationStatus.INFEASIBLE_BEST_EFFORT,
+        residual if np.isfinite(residual) else float("inf"),
+        (),
+        time.perf_counter() - t0,
+    )
+
+
+class PseudoInverseAllocator:
+    """T = A^+ w: exact wrench, no cone constraints (the paper's Experiment 1)."""
+
+    def __init__(self, A: np.ndarray):
+        self.A = np.array(A, dtype=float)
+        self._pinv = np.linalg.pinv(self.A)
+        self._T_prev = np.zeros(4)
+
+    def reset(self) -> None:
+        self._T_prev = np.zeros(4)
+
+    def allocate(self, w: np.ndarray) -> AllocationResult:
+        t0 = time.perf_counter()
+        w = np.asarray(w, dtype=float)
+        if not np.all(np.isfinite(w)):
+            return _best_effort(self._T_prev, self.A, w, t0)
+        T = self._pinv @ w
+        self._T_prev = T
+        residual = float(np.linalg.norm(self.A @ T - w))
+        return AllocationResult(
+            Tensions.from_vector(T), AllocationStatus.OPTIMAL, residual, (), time.perf_counter() - t0
+        )

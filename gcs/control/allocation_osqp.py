@@ -1,0 +1,84 @@
+"""Cone-constrained allocation as a QP in OSQP, set up once and updated each tick.
+
+Only the linear term q changes between ticks (the matrix A and the weights are fixed), so each
+call is ``update(q=...)`` followed by a warm-started ``solve``. OSQP's status is checked against
+its enum; anything but SOLVED falls back to the exact solver's answer, flagged best-effort.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import osqp
+import scipy.sparse as sp  # osqp takes its matrices in scipy's CSC format
+
+from gcs.control.allocation import AllocationSettings, Constraints, _best_effort, residual_norm
+from gcs.control.allocation_exact import ExactAllocator
+from gcs.types import AllocationResult, AllocationStatus, Cone, Tensions
+
+
+class OsqpAllocator:
+    """The QP of ``gcs.control.allocation`` solved by OSQP (eps <= 1e-6, polish on)."""
+
+    def __init__(self, A: np.ndarray, cones: tuple[Cone, Cone], settings: AllocationSettings = AllocationSettings()):
+        self.A = np.array(A, dtype=float)
+        self.settings = settings
+        self.constraints = Constraints(cones, settings.tension_max_N)
+        self._fallback = ExactAllocator(self.A, cones, settings)
+        rho, mu = settings.rho, settings.mu
+        P = 2.0 * ((1.0 + mu) * np.eye(4) + rho * self.A.T @ self.A)
+        G, h = self.constraints.G, self.constraints.h
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            sp.triu(sp.csc_matrix(P), format="csc"),
+            np.zeros(4),
+            sp.csc_matrix(G),
+            -h,
+            np.full(len(h), np.inf),
+            verbose=False,
+            eps_abs=settings.eps,
+            eps_rel=settings.eps,
+            polishing=True,
+            max_iter=settings.max_iter,
+            warm_starting=True,
+        )
+        self._A_rows = [tuple(map(float, r)) for r in self.A]
+        self._q_w = -2.0 * rho * self.A.T  # q = q_w w + q_p T_prev
+        self._q_p = -2.0 * mu * np.eye(4)
+        self._T_prev = np.zeros(4)
+
+    def reset(self) -> None:
+        self._T_prev = np.zeros(4)
+        self._fallback.reset()
+
+    def allocate(self, w: np.ndarray, warm: bool = True) -> AllocationResult:
+        """Solve for ``w``; ``warm=False`` discards the previous iterate (for cold-start timing)."""
+        t0 = time.perf_counter()
+        w = np.asarray(w, dtype=float)
+        if not np.all(np.isfinite(w)):
+            return _best_effort(self._T_prev, self.A, w, t0)
+        q = self._q_w @ w + self._q_p @ self._T_prev
+        # The extension object directly: the wrapper's solve() rebuilds a namespace of every info
+        # field on each call, which costs more than the solve itself on this 4-variable problem.
+        ext = self._solver._solver
+        ext.update_data_vec(q=q, l=None, u=None)
+        if not warm:
+            ext.warm_start(np.zeros(4), np.zeros(len(self.constraints.h)))
+        ext.solve()
+        T = [float(x) for x in ext.solution.x]
+        if ext.info.status_val != osqp.SolverStatus.OSQP_SOLVED or not all(math.isfinite(x) for x in T):
+            self._fallback._T_prev = list(self._T_prev)
+            fb = self._fallback.allocate(w)
+            self._T_prev = fb.tensions.as_vector()
+            return AllocationResult(
+                fb.tensions, AllocationStatus.INFEASIBLE_BEST_EFFORT, fb.residual_N, fb.active,
+                time.perf_counter() - t0,
+            )
+        self._T_prev = np.array(T)
+        residual = residual_norm(self._A_rows, T, w)
+        status = AllocationStatus.OPTIMAL if residual <= self.settings.residual_tol else AllocationStatus.RELAXED
+        return AllocationResult(
+            Tensions.from_vector(T), status, residual, self.constraints.active(T), time.perf_counter() - t0
+        )

@@ -1,0 +1,54 @@
+"""The paper's wrench controller, eqs. (6)-(8), with the feedforward of NOTES.
+
+    f_W = Kp e + Kv edot + m g e_z [+ m rdd_d],   e = r_d - r      (6)
+    tau = k_theta e_theta + k_omega e_omega [+ J thdd_d]            (7)
+    f_B = R(theta)^T f_W                                           (8)
+
+``feedforward=False`` reproduces the paper as written (a 22.8 mm lag on its circle).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.frames import world_to_body
+from gcs.types import BoxState, Estimates, Reference, Wrench
+
+
+@dataclass(frozen=True)
+class PDGains:
+    kp_Npm: float = 4.0
+    kv_Nspm: float = 2.0
+    k_theta_Nmprad: float = 1.0
+    k_omega_Nmsprad: float = 0.1
+
+
+@dataclass(frozen=True)
+class WrenchPD:
+    """PD wrench law on the controller's model of the box (mass, inertia)."""
+
+    mass_kg: float
+    inertia_kgm2: float
+    gains: PDGains = PDGains()
+    feedforward: bool = True
+    gravity_mps2: float = 9.81
+
+    def wrench(self, state: BoxState, ref: Reference) -> Wrench:
+        g = self.gains
+        e = ref.p_W_m - state.p_W_m
+        edot = ref.v_W_mps - state.v_W_mps
+        f_W = g.kp_Npm * e + g.kv_Nspm * edot
+        f_W[1] += self.mass_kg * self.gravity_mps2
+        tau = g.k_theta_Nmprad * (ref.theta_rad - state.theta_rad) + g.k_omega_Nmsprad * (
+            ref.omega_radps - state.omega_radps
+        )
+        if self.feedforward:
+            f_W = f_W + self.mass_kg * ref.a_W_mps2
+            tau += self.inertia_kgm2 * ref.alpha_radps2
+        return Wrench(world_to_body(state.theta_rad, f_W), tau)
+
+    def request(self, state: BoxState, ref: Reference, dt_s: float) -> tuple[np.ndarray, Estimates | None]:
+        """The allocation request: w = [f_B, tau] for the wrench map D."""
+        return self.wrench(state, ref).as_vector(), None

@@ -1,0 +1,70 @@
+"""Run metrics from a logged run (pure). Definitions are documented in docs/metrics.md."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else math.nan
+
+
+def settle_time_s(t: np.ndarray, ok: np.ndarray, t_from: float) -> float | None:
+    """Time after ``t_from`` from which ``ok`` stays true to the end; None if it never does."""
+    after = t >= t_from
+    bad = np.nonzero(after & ~ok)[0]
+    if len(bad) == 0:
+        return 0.0
+    last_bad = bad[-1]
+    if last_bad + 1 >= len(t):
+        return None
+    return float(t[last_bad + 1] - t_from)
+
+
+def run_metrics(
+    columns: dict[str, np.ndarray],
+    window_s: tuple[float, float],
+    slip_events: int,
+    step_time_s: float | None = None,
+    recovery_tol_m: float = 0.005,
+) -> dict:
+    """The summary.json metrics of one run."""
+    t = columns["t_s"]
+    win = (t >= window_s[0]) & (t <= window_s[1])
+    tensions = np.concatenate([columns["tension1_N"], columns["tension2_N"]])
+    violation = np.maximum(columns["cone_violation1_deg"], columns["cone_violation2_deg"])
+    status = columns["alloc_status"]
+    m = {
+        "window_s": list(window_s),
+        "rms_pos_m": _rms(columns["pos_err_m"][win]),
+        "rms_theta_deg": _rms(columns["theta_err_deg"][win]),
+        "max_pos_err_m": float(np.max(columns["pos_err_m"][win])) if win.any() else math.nan,
+        "max_cone_violation_deg": float(np.max(violation)),
+        "min_tension_N": float(np.min(tensions)),
+        "max_tension_N": float(np.max(tensions)),
+        "tension_range_in_window_N": [
+            float(np.min(np.concatenate([columns["tension1_N"][win], columns["tension2_N"][win]]))),
+            float(np.max(np.concatenate([columns["tension1_N"][win], columns["tension2_N"][win]]))),
+        ],
+        "slip_events": int(slip_events),
+        "alloc_relaxed_fraction": float(np.mean(status == "relaxed")),
+        "alloc_best_effort_ticks": int(np.sum(status == "infeasible-best-effort")),
+        "completed_s": float(t[-1]),
+    }
+    if step_time_s is not None:
+        after = t >= step_time_s
+        m["step_time_s"] = step_time_s
+        m["recovery_time_5mm_s"] = settle_time_s(t, columns["pos_err_m"] < recovery_tol_m, step_time_s)
+        m["peak_pos_err_after_step_m"] = float(np.max(columns["pos_err_m"][after]))
+    mass_hat = columns["mass_hat_kg"]
+    if np.isfinite(mass_hat).any():
+        truth = columns["mass_true_kg"]
+        m["mass_estimate_final_kg"] = float(mass_hat[-1])
+        m["mass_true_final_kg"] = float(truth[-1])
+        within = np.abs(mass_hat - truth) <= 0.02 * truth
+        m["mass_estimate_within_2pct_from_s"] = (
+            None if (t_settle := settle_time_s(t, within, 0.0)) is None else float(t[0] + t_settle)
+        )
+    return m

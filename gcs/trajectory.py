@@ -1,0 +1,121 @@
+"""Box reference trajectories with analytic first and second derivatives.
+
+Each trajectory is a frozen dataclass with ``at(t_s) -> Reference``. Positions are [y, z] in {W}.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+from gcs.types import Reference
+
+
+class Trajectory(Protocol):
+    def at(self, t_s: float) -> Reference: ...
+
+
+@dataclass(frozen=True)
+class SetPoint:
+    """A fixed pose."""
+
+    y_m: float
+    z_m: float
+    theta_rad: float = 0.0
+
+    def at(self, t_s: float) -> Reference:
+        return Reference(t_s, [self.y_m, self.z_m], [0.0, 0.0], [0.0, 0.0], self.theta_rad, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Circle:
+    """y = cy + r cos(w t + phase), z = cz + r sin(w t + phase); theta = theta0 + a sin(w_theta t).
+
+    The paper's circle is the default: radius 1 m about the origin at 1 rad/s, constant angle.
+    """
+
+    center_y_m: float = 0.0
+    center_z_m: float = 0.0
+    radius_m: float = 1.0
+    omega_radps: float = 1.0
+    phase_rad: float = 0.0
+    theta0_rad: float = 0.0
+    theta_amplitude_rad: float = 0.0
+    theta_omega_radps: float = 0.0
+
+    def at(self, t_s: float) -> Reference:
+        w, r = self.omega_radps, self.radius_m
+        a = w * t_s + self.phase_rad
+        c, s = math.cos(a), math.sin(a)
+        th, om, al = _sine(self.theta0_rad, self.theta_amplitude_rad, self.theta_omega_radps, t_s)
+        return Reference(
+            t_s,
+            [self.center_y_m + r * c, self.center_z_m + r * s],
+            [-r * w * s, r * w * c],
+            [-r * w * w * c, -r * w * w * s],
+            th,
+            om,
+            al,
+        )
+
+
+@dataclass(frozen=True)
+class FigureEight:
+    """Lemniscate of Gerono: y = cy + a sin(w t), z = cz + (b/2) sin(2 w t); constant angle."""
+
+    center_y_m: float = 0.0
+    center_z_m: float = 0.0
+    half_width_m: float = 1.0
+    half_height_m: float = 0.5
+    omega_radps: float = 0.5
+    theta_rad: float = 0.0
+
+    def at(self, t_s: float) -> Reference:
+        w, a, b = self.omega_radps, self.half_width_m, self.half_height_m
+        s1, c1 = math.sin(w * t_s), math.cos(w * t_s)
+        s2, c2 = math.sin(2 * w * t_s), math.cos(2 * w * t_s)
+        return Reference(
+            t_s,
+            [self.center_y_m + a * s1, self.center_z_m + 0.5 * b * s2],
+            [a * w * c1, b * w * c2],
+            [-a * w * w * s1, -2.0 * b * w * w * s2],
+            self.theta_rad,
+            0.0,
+            0.0,
+        )
+
+
+@dataclass(frozen=True)
+class MinimumJerk:
+    """Minimum-jerk transfer from pose0 to pose1 over [t0_s, t0_s + duration_s]; holds outside it.
+
+    Position, velocity and acceleration are continuous and start and end at rest:
+    s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5.
+    """
+
+    start: tuple[float, float, float]  # (y_m, z_m, theta_rad)
+    end: tuple[float, float, float]
+    t0_s: float
+    duration_s: float
+
+    def __post_init__(self):
+        if not self.duration_s > 0:
+            raise ValueError("minimum-jerk duration must be positive")
+
+    def at(self, t_s: float) -> Reference:
+        tau = min(max((t_s - self.t0_s) / self.duration_s, 0.0), 1.0)
+        inside = 0.0 < (t_s - self.t0_s) < self.duration_s
+        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / self.duration_s if inside else 0.0
+        dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / self.duration_s**2 if inside else 0.0
+        d = [e - b for b, e in zip(self.start, self.end)]
+        q = [b + s * di for b, di in zip(self.start, d)]
+        return Reference(
+            t_s, q[:2], [ds * d[0], ds * d[1]], [dds * d[0], dds * d[1]], q[2], ds * d[2], dds * d[2]
+        )
+
+
+def _sine(offset: float, amplitude: float, omega: float, t_s: float) -> tuple[float, float, float]:
+    s, c = math.sin(omega * t_s), math.cos(omega * t_s)
+    return offset + amplitude * s, amplitude * omega * c, -amplitude * omega * omega * s

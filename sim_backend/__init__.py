@@ -1,0 +1,1 @@
+"""Plant models (pure) and, later, the MAVLink emulator that wraps them."""
