@@ -134,7 +134,7 @@ class AdaptiveConfig(Strict):
 
 
 class AllocationConfig(Strict):
-    rho: Positive = 1e4
+    rho: Positive = 1e5
     mu: NonNegative = 0.0
     tension_max_N: Positive = 50.0
     residual_tol: Positive = 1e-3

@@ -28,7 +28,9 @@ from gcs.types import AllocationResult, AllocationStatus, Cone, Tensions
 class AllocationSettings:
     """Tuning of the constrained allocators."""
 
-    rho: float = 1e4  # weight of the soft wrench equality
+    # Weight of the soft wrench equality. The soft optimum misses A T = w by about |w| / rho, so
+    # 1e5 keeps OSQP within 1e-4 N of the exact answer; 1e6 and above make OSQP's polish fail.
+    rho: float = 1e5
     mu: float = 0.0  # smoothing weight on T - T_prev (useful with quadrotors in the loop)
     tension_max_N: float = 50.0  # bound on each cable's pull along its cone axis
     residual_tol: float = 1e-3  # ||A T - w|| above this is reported as RELAXED

@@ -4,8 +4,9 @@ T_p = A^+ w is orthogonal to the null direction n, so ||T||^2 + mu ||T - T_prev|
 is a parabola in s with minimiser s* = mu/(1+mu) n . T_prev. Each constraint row bounds s from one
 side; s* is clamped into the interval. When the interval is empty the request lies outside the
 feasible set, and the soft problem of ``gcs.control.allocation`` is solved exactly over the four
-edge rays instead: T = U x, x >= 0, a 4-variable non-negative least squares whose optimum is the
-best of the 15 active-set solutions (their inverses are precomputed; only the linear term changes).
+edge rays instead: T = U x, x >= 0, a 4-variable QP in the ray weights x >= 0 (with the tension caps)
+whose optimum is the cheapest feasible active-set solution; those are precomputed, since only the
+linear term changes between calls.
 
 The hot path uses Python floats: on 4-vectors that is several times faster than numpy calls.
 """
@@ -46,12 +47,10 @@ class ExactAllocator:
         H = U.T @ ((1.0 + mu) * np.eye(4) + rho * self.A.T @ self.A) @ U
         self._C_w = rho * U.T @ self.A.T
         self._C_p = mu * U.T
-        self._subsets = []
-        for r in range(1, 5):
-            for idx in itertools.combinations(range(4), r):
-                inv = np.linalg.inv(H[np.ix_(idx, idx)])
-                self._subsets.append((idx, [tuple(map(float, row)) for row in inv]))
-        self._axis_scale = [float(np.cos(0.5 * (c.max_rad - c.min_rad))) for c in cones]
+        self._H = [tuple(map(float, row)) for row in H]
+        # Cap per cable in ray coordinates: (a_i + b_i) cos(half width_i) <= tension_max_N.
+        self._cap_sum = [settings.tension_max_N / float(np.cos(0.5 * (c.max_rad - c.min_rad))) for c in cones]
+        self._candidates = self._active_sets(H, self._cap_sum)
         self._T_prev = [0.0] * 4
 
     def reset(self) -> None:
@@ -93,24 +92,51 @@ class ExactAllocator:
             time.perf_counter() - t0,
         )
 
+    @staticmethod
+    def _active_sets(H: np.ndarray, cap_sum: list[float]) -> list:
+        """Precomputed KKT solutions of every active set of the soft problem over the rays.
+
+        Constraints: x >= 0 and x_{2i} + x_{2i+1} <= cap_sum[i]. For free variables F and active
+        caps C, x_F = X c_F + x0 solves min x_F^T H_FF x_F - 2 c_F^T x_F with the caps in C tight.
+        A convex QP's optimum is the cheapest feasible one of these.
+        """
+        out = []
+        for r in range(1, 5):
+            for F in itertools.combinations(range(4), r):
+                for C in ((), (0,), (1,), (0, 1)):
+                    if any(not (2 * i in F or 2 * i + 1 in F) for i in C):
+                        continue  # a cap on a cable whose rays are both at zero cannot be active
+                    E = np.array([[1.0 if j // 2 == i else 0.0 for j in F] for i in C]).reshape(len(C), r)
+                    K = np.block([[2.0 * H[np.ix_(F, F)], E.T], [E, np.zeros((len(C), len(C)))]])
+                    M = np.linalg.inv(K)
+                    X = 2.0 * M[:r, :r]
+                    x0 = M[:r, r:] @ np.array([cap_sum[i] for i in C]) if C else np.zeros(r)
+                    out.append((F, C, [tuple(map(float, row)) for row in X], [float(v) for v in x0]))
+        return sorted(out, key=lambda cand: len(cand[1]) > 0)  # cap-free sets first (see _relaxed)
+
     def _relaxed(self, w: np.ndarray) -> list[float]:
-        """Soft problem over x >= 0 by active-set enumeration, then the tension cap per cable."""
+        """The soft problem over the edge rays, exactly: the best feasible active-set solution."""
         c = [float(v) for v in self._C_w @ w + self._C_p @ np.asarray(self._T_prev)]
-        best_x, best_gain = [0.0] * 4, 0.0
-        for idx, inv in self._subsets:
-            x_s = [sum(row[k] * c[i] for k, i in enumerate(idx)) for row in inv]
-            if min(x_s) < 0.0:
+        cap0, cap1 = self._cap_sum
+        best_x, best_cost, capped = [0.0] * 4, 0.0, False
+        for F, C, X, x0 in self._candidates:
+            if C and not capped:
+                break  # the best cap-free solution respects the caps, so it is the optimum
+            x_F = [sum(row[k] * c[j] for k, j in enumerate(F)) + b for row, b in zip(X, x0)]
+            if min(x_F) < -1e-12:
                 continue
-            gain = sum(x * c[i] for x, i in zip(x_s, idx))  # cost reduction c_S^T x_S at the optimum
-            if gain > best_gain:
-                best_gain = gain
-                best_x = [0.0] * 4
-                for x, i in zip(x_s, idx):
-                    best_x[i] = x
-        T = [float(v) for v in self._U @ np.array(best_x)]
-        for i in range(2):  # the pull along the axis is (a_i + b_i) cos(half width)
-            along = (best_x[2 * i] + best_x[2 * i + 1]) * self._axis_scale[i]
-            if along > self.settings.tension_max_N:
-                T[2 * i] *= self.settings.tension_max_N / along
-                T[2 * i + 1] *= self.settings.tension_max_N / along
-        return T
+            x = [0.0] * 4
+            for v, j in zip(x_F, F):
+                x[j] = max(v, 0.0)
+            if x[0] + x[1] > cap0 * (1 + 1e-9) or x[2] + x[3] > cap1 * (1 + 1e-9):
+                capped = True
+                continue
+            # At an active set's stationary point the cost x^T H x - 2 c^T x is -c^T x without caps.
+            cost = self._cost(x, c, F) if C else -sum(x[j] * c[j] for j in F)
+            if cost < best_cost:
+                best_cost, best_x = cost, x
+        return [float(v) for v in self._U @ np.array(best_x)]
+
+    def _cost(self, x: list[float], c: list[float], F) -> float:
+        H = self._H
+        return sum(x[i] * H[i][j] * x[j] for i in F for j in F) - 2.0 * sum(x[j] * c[j] for j in F)

@@ -28,15 +28,24 @@ class OsqpAllocator:
         self.constraints = Constraints(cones, settings.tension_max_N)
         self._fallback = ExactAllocator(self.A, cones, settings)
         rho, mu = settings.rho, settings.mu
-        P = 2.0 * ((1.0 + mu) * np.eye(4) + rho * self.A.T @ self.A)
         G, h = self.constraints.G, self.constraints.h
+        # Variables [T (4), z]. z is pinned to 0 by an equality row: OSQP counts equality rows as
+        # active, so polishing always runs (with no active row its C code prints to stdout on
+        # every solve). z costs nothing: its optimum is 0.
+        P = np.zeros((5, 5))
+        P[:4, :4] = 2.0 * ((1.0 + mu) * np.eye(4) + rho * self.A.T @ self.A)
+        P[4, 4] = 2.0
+        A_c = np.zeros((len(h) + 1, 5))
+        A_c[: len(h), :4] = G
+        A_c[len(h), 4] = 1.0
+        infinity = 1e30  # OSQP_INFTY
         self._solver = osqp.OSQP()
         self._solver.setup(
             sp.triu(sp.csc_matrix(P), format="csc"),
-            np.zeros(4),
-            sp.csc_matrix(G),
-            -h,
-            np.full(len(h), np.inf),
+            np.zeros(5),
+            sp.csc_matrix(A_c),
+            np.append(-h, 0.0),
+            np.append(np.full(len(h), infinity), 0.0),
             verbose=False,
             eps_abs=settings.eps,
             eps_rel=settings.eps,
@@ -44,6 +53,7 @@ class OsqpAllocator:
             max_iter=settings.max_iter,
             warm_starting=True,
         )
+        self._q = np.zeros(5)
         self._A_rows = [tuple(map(float, r)) for r in self.A]
         self._q_w = -2.0 * rho * self.A.T  # q = q_w w + q_p T_prev
         self._q_p = -2.0 * mu * np.eye(4)
@@ -59,15 +69,15 @@ class OsqpAllocator:
         w = np.asarray(w, dtype=float)
         if not np.all(np.isfinite(w)):
             return _best_effort(self._T_prev, self.A, w, t0)
-        q = self._q_w @ w + self._q_p @ self._T_prev
+        self._q[:4] = self._q_w @ w + self._q_p @ self._T_prev
         # The extension object directly: the wrapper's solve() rebuilds a namespace of every info
         # field on each call, which costs more than the solve itself on this 4-variable problem.
         ext = self._solver._solver
-        ext.update_data_vec(q=q, l=None, u=None)
+        ext.update_data_vec(q=self._q, l=None, u=None)
         if not warm:
-            ext.warm_start(np.zeros(4), np.zeros(len(self.constraints.h)))
+            ext.warm_start(np.zeros(5), np.zeros(len(self.constraints.h) + 1))
         ext.solve()
-        T = [float(x) for x in ext.solution.x]
+        T = [float(x) for x in ext.solution.x[:4]]
         if ext.info.status_val != osqp.SolverStatus.OSQP_SOLVED or not all(math.isfinite(x) for x in T):
             self._fallback._T_prev = list(self._T_prev)
             fb = self._fallback.allocate(w)

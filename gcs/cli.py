@@ -1,0 +1,160 @@
+"""The `catenary` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+from gcs.config import ConfigError, ExperimentConfig, load_config
+
+log = logging.getLogger("catenary")
+
+EXPERIMENTS = (1, 2, 3, 4)
+REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit code 2."""
+
+
+def default_config(experiment: int) -> Path:
+    name = f"paper_exp{experiment}.toml"
+    for base in (Path.cwd() / "configs", REPO_CONFIGS):
+        if (base / name).exists():
+            return base / name
+    raise CliError(f"no default config {name} found in ./configs or {REPO_CONFIGS}; pass --config FILE")
+
+
+class Progress:
+    """A one-line progress display on stderr (redrawn on a terminal, sparse lines otherwise)."""
+
+    def __init__(self, label: str, stream=sys.stderr):
+        self.label, self.stream = label, stream
+        self.tty = stream.isatty()
+        self._last = -1
+        self._t0 = time.perf_counter()
+
+    def __call__(self, run: str, fraction: float) -> None:
+        pct = int(fraction * 100)
+        if self.tty:
+            if pct != self._last:
+                bar = "#" * (pct // 5) + "." * (20 - pct // 5)
+                self.stream.write(f"\r{self.label} {run:<18} [{bar}] {pct:3d}%  {time.perf_counter() - self._t0:5.1f} s")
+                self.stream.flush()
+                if pct == 100:
+                    self.stream.write("\n")
+        elif pct // 25 != self._last // 25 or (pct == 100 and self._last != 100):
+            self.stream.write(f"{self.label} {run}: {pct}%\n")
+            self.stream.flush()
+        self._last = pct if pct != 100 else -1
+
+
+def _fmt(v, scale=1.0, digits=3) -> str:
+    return "-" if v is None else f"{v * scale:.{digits}f}"
+
+
+def summary_table(runs: list[dict]) -> str:
+    head = f"{'run':<18} {'rms pos':>10} {'rms theta':>10} {'max err':>10} {'cone viol':>10} {'tension':>15} {'slips':>5}  notes"
+    units = f"{'':<18} {'[mm]':>10} {'[deg]':>10} {'[mm]':>10} {'[deg]':>10} {'[N]':>15} {'':>5}"
+    lines = [head, units]
+    for r in runs:
+        m = r["metrics"]
+        notes = []
+        if "recovery_time_5mm_s" in m:
+            rec = m["recovery_time_5mm_s"]
+            notes.append("no recovery <5 mm" if rec is None else f"recovers <5 mm in {rec:.2f} s")
+        if "mass_estimate_final_kg" in m:
+            notes.append(f"m_hat {m['mass_estimate_final_kg']:.4f} kg (true {m['mass_true_final_kg']:g})")
+        tension = f"{m['min_tension_N']:.2f}..{m['max_tension_N']:.2f}"
+        lines.append(
+            f"{r['name']:<18} {_fmt(m['rms_pos_m'], 1e3):>10} {_fmt(m['rms_theta_deg']):>10} "
+            f"{_fmt(m['max_pos_err_m'], 1e3):>10} {_fmt(m['max_cone_violation_deg'], digits=2):>10} "
+            f"{tension:>15} {m['slip_events']:>5}  {'; '.join(notes)}"
+        )
+    return "\n".join(lines)
+
+
+def cmd_simulate(args) -> int:
+    if args.experiment is not None and args.experiment not in EXPERIMENTS:
+        raise CliError(f"unknown experiment {args.experiment}: choose one of 1, 2, 3, 4")
+    if args.config is None and args.experiment is None:
+        raise CliError("give --experiment N (1-4) or --config FILE")
+    path = Path(args.config) if args.config else default_config(args.experiment)
+    cfg = load_config(path)
+    if args.experiment is not None and cfg.experiment != args.experiment:
+        raise CliError(f"{path} describes experiment {cfg.experiment}, not {args.experiment}")
+    out = Path(args.out or f"runs/exp{cfg.experiment}-{args.plant}")
+    out.mkdir(parents=True, exist_ok=True)
+    from gcs.experiments import run_experiment  # heavy imports only once the input is valid
+
+    print(f"{cfg.title or f'Experiment {cfg.experiment}'} ({args.plant} plant, config {path})")
+    results = run_experiment(cfg, Progress(f"exp {cfg.experiment}"))
+    summary = write_outputs(out, cfg, args.plant, str(path), results)
+    print(summary_table(summary["runs"]))
+    print(f"wrote {out}/: summary.json, " + ", ".join(f"{r['name']}.csv" for r in summary["runs"]) + ", figures *.png")
+    return 0
+
+
+def write_outputs(out: Path, cfg: ExperimentConfig, plant: str, config_path: str, results) -> dict:
+    from gcs.report import plots
+    from gcs.report.runlog import write_csv
+
+    summary = {"experiment": cfg.experiment, "plant": plant, "config": config_path, "title": cfg.title, "runs": []}
+    for run_log, metrics in results:
+        write_csv(out / f"{run_log.name}.csv", run_log.columns)
+        summary["runs"].append(
+            {"name": run_log.name, "metrics": metrics, "events": [{"t_s": t, "text": s} for t, s in run_log.events]}
+        )
+        plots.tensions_figure(out / f"tensions_{run_log.name}.png", run_log, (cfg.cones.cable1_deg, cfg.cones.cable2_deg))
+    logs = [r[0] for r in results]
+    steps = [e.t_s for e in cfg.events if e.kind == "mass_step"]
+    plots.tracking_figure(out / "tracking.png", logs, cfg.title or f"Experiment {cfg.experiment}", steps[0] if steps else None)
+    adaptive = [log for log in logs if log.columns["mass_hat_kg"].size and not all(map(_isnan, log.columns["mass_hat_kg"]))]
+    if adaptive:
+        plots.estimates_figure(out / "estimates.png", adaptive)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False, default=_json_default) + "\n")
+    return summary
+
+
+def _isnan(x) -> bool:
+    return x != x
+
+
+def _json_default(o):
+    if hasattr(o, "item"):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="catenary", description="Catenary-robot cooperative transport ground station")
+    p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("simulate", help="run one of the paper's experiments in-process (no network)")
+    s.add_argument("--experiment", type=int, help="experiment number, 1-4 (default: the config's)")
+    s.add_argument("--config", help="experiment TOML (default: configs/paper_exp<N>.toml)")
+    s.add_argument("--out", help="output folder (default: runs/exp<N>-<plant>)")
+    s.add_argument("--plant", choices=["box"], default="box", help="plant model: box = ideal tensions")
+    s.set_defaults(func=cmd_simulate)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return args.func(args)
+    except (CliError, ConfigError) as e:
+        print(f"catenary {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"catenary {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Writing run outputs: the columnar log, summary.json and figures."""

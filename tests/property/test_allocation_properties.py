@@ -1,0 +1,91 @@
+"""Property tests: on random requests the exact solver and OSQP agree and respect the cones."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcs.control.allocation import AllocationSettings
+from gcs.control.allocation_exact import ExactAllocator
+from gcs.control.allocation_osqp import OsqpAllocator
+from gcs.control.geometry import ADAPTIVE_MAP, cone_violation_rad, wrench_matrix
+from gcs.frames import unit
+from gcs.types import AllocationStatus, Cone
+
+d = math.radians
+CONES = (Cone(d(115), d(165)), Cone(d(25), d(75)))
+CAP = 20.0
+SETTINGS = AllocationSettings(tension_max_N=CAP)
+MATRICES = {
+    "paper_D": wrench_matrix(np.array([0.5, 0.9]), np.array([-0.5, 0.9])),
+    "notes_D": wrench_matrix(np.array([0.5, -0.75]), np.array([-0.5, -0.75])),
+    "adaptive": ADAPTIVE_MAP,
+}
+ALLOCATORS = {k: (ExactAllocator(A, CONES, SETTINGS), OsqpAllocator(A, CONES, SETTINGS)) for k, A in MATRICES.items()}
+
+fraction = st.floats(0.0, 1.0)
+magnitude = st.floats(0.05, 5.0)
+
+
+def violation_deg(T):
+    return max(math.degrees(cone_violation_rad(T[2 * i : 2 * i + 2], CONES[i])) for i in range(2))
+
+
+@st.composite
+def feasible_request(draw):
+    """A request made from tensions strictly inside the cones, so A T = w has a feasible answer."""
+    key = draw(st.sampled_from(sorted(MATRICES)))
+    T = []
+    for cone in CONES:
+        a = cone.min_rad + (0.02 + 0.96 * draw(fraction)) * (cone.max_rad - cone.min_rad)
+        T.extend(draw(magnitude) * unit(a))
+    return key, MATRICES[key] @ np.array(T)
+
+
+@settings(max_examples=300, deadline=None)
+@given(feasible_request())
+def test_exact_and_osqp_agree_on_feasible_requests(case):
+    key, w = case
+    exact, qp = ALLOCATORS[key]
+    exact.reset()
+    qp.reset()
+    a, b = exact.allocate(w), qp.allocate(w)
+    Ta, Tb = a.tensions.as_vector(), b.tensions.as_vector()
+    assert a.status is AllocationStatus.OPTIMAL
+    assert b.status is AllocationStatus.OPTIMAL
+    assert np.max(np.abs(Ta - Tb)) <= 1e-3
+    A = MATRICES[key]
+    assert np.allclose(A @ Ta, w, atol=1e-9)
+    assert np.allclose(A @ Tb, w, atol=1e-3)
+    assert violation_deg(Ta) <= 1e-6 and violation_deg(Tb) <= 1e-3
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(sorted(MATRICES)), st.lists(st.floats(-50, 50), min_size=3, max_size=3))
+def test_any_request_gives_a_finite_bounded_in_cone_answer(key, w):
+    w = np.array(w)
+    bound = CAP / math.cos(d(25)) + 1e-3  # cap along the axis, half width 25 deg
+    for alloc in ALLOCATORS[key]:
+        alloc.reset()
+        res = alloc.allocate(w)
+        T = res.tensions.as_vector()
+        assert np.all(np.isfinite(T))
+        assert violation_deg(T) <= 1e-3
+        assert np.linalg.norm(T[:2]) <= bound and np.linalg.norm(T[2:]) <= bound
+        if res.status is AllocationStatus.OPTIMAL:
+            assert res.residual_N <= SETTINGS.residual_tol
+        else:
+            # Flagged answers are the best the cones allow: never worse than pulling nothing.
+            assert res.residual_N <= np.linalg.norm(w) + 1e-6
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.sampled_from(sorted(MATRICES)), st.lists(st.floats(-50, 50), min_size=3, max_size=3))
+def test_exact_and_osqp_agree_on_relaxed_requests(key, w):
+    exact, qp = ALLOCATORS[key]
+    exact.reset()
+    qp.reset()
+    a, b = exact.allocate(np.array(w)), qp.allocate(np.array(w))
+    if a.status is AllocationStatus.RELAXED and b.status is AllocationStatus.RELAXED:
+        assert abs(a.residual_N - b.residual_N) <= 1e-3 * max(1.0, np.linalg.norm(w))

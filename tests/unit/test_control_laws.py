@@ -1,0 +1,79 @@
+"""Wrench PD (eqs. 6-8) and the Slotine-Li adaptive law."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gcs.control.adaptive import EstimateBounds, SlotineLiAdaptive, estimates_from_model
+from gcs.control.wrench import PDGains, WrenchPD
+from gcs.trajectory import Circle, SetPoint
+from gcs.types import BoxState, Estimates
+
+
+def at_rest(y=0.0, z=0.0, theta=0.0, t=0.0):
+    return BoxState(t, [y, z], theta, [0.0, 0.0], 0.0)
+
+
+def test_pd_hover_wrench_is_weight_in_body_frame():
+    law = WrenchPD(0.1, 0.1, PDGains(), True, 9.8)
+    theta = 0.3
+    w = law.wrench(at_rest(theta=theta), SetPoint(0.0, 0.0, theta).at(0.0))
+    # R^T [0, m g]: the weight expressed in the tilted box frame.
+    assert np.allclose(w.force_B_N, [math.sin(theta) * 0.98, math.cos(theta) * 0.98])
+    assert w.torque_Nm == pytest.approx(0.0)
+
+
+def test_feedforward_adds_m_times_reference_acceleration():
+    ref = Circle().at(0.0)  # acceleration [-1, 0]
+    state = BoxState(0.0, ref.p_W_m, 0.0, ref.v_W_mps, 0.0)
+    with_ff = WrenchPD(0.1, 0.1, feedforward=True, gravity_mps2=9.8).wrench(state, ref)
+    as_written = WrenchPD(0.1, 0.1, feedforward=False, gravity_mps2=9.8).wrench(state, ref)
+    assert np.allclose(with_ff.force_B_N - as_written.force_B_N, [-0.1, 0.0])
+
+
+def test_pd_pushes_towards_the_reference():
+    law = WrenchPD(0.1, 0.1, gravity_mps2=9.8)
+    w = law.wrench(at_rest(y=-1.0, theta=0.0), SetPoint(0.0, 0.0, 0.2).at(0.0))
+    assert w.force_B_N[0] > 0 and w.torque_Nm > 0
+
+
+def test_estimates_from_model():
+    e = estimates_from_model(0.1, 0.1, (0.5, 0.9))
+    assert (e.mass_kg, e.beta1_kgm, e.beta2) == pytest.approx((0.1, 0.2, 1.8))
+    with pytest.raises(ValueError):
+        estimates_from_model(0.1, 0.1, (-0.5, 0.9))
+
+
+def test_mass_estimate_rises_when_the_box_sags():
+    law = SlotineLiAdaptive(Estimates(0.05, 0.1, 1.5), gravity_mps2=9.8)
+    ref = SetPoint(0.0, 1.0).at(0.0)
+    for _ in range(10):
+        law.request(at_rest(z=0.9), ref, 0.01)
+    assert law.estimates.mass_kg > 0.05
+
+
+def test_frozen_adaptation_keeps_the_estimates():
+    law = SlotineLiAdaptive(Estimates(0.05, 0.1, 1.5), adapt=False)
+    ref = SetPoint(0.0, 1.0, 0.2).at(0.0)
+    for _ in range(10):
+        law.request(at_rest(z=0.5), ref, 0.01)
+    assert (law.estimates.mass_kg, law.estimates.beta1_kgm, law.estimates.beta2) == (0.05, 0.1, 1.5)
+
+
+def test_projection_holds_the_bounds():
+    bounds = EstimateBounds((0.02, 2.0), (0.01, 5.0), (0.0, 5.0))
+    law = SlotineLiAdaptive(Estimates(0.05, 0.1, 0.1), bounds=bounds)
+    ref = SetPoint(0.0, 0.0).at(0.0)
+    for _ in range(2000):  # box far above the reference: the mass estimate is driven down hard
+        v, est = law.request(at_rest(z=5.0, theta=0.5), ref, 0.01)
+        assert bounds.mass_kg[0] <= est.mass_kg <= bounds.mass_kg[1]
+        assert bounds.beta1_kgm[0] <= est.beta1_kgm <= bounds.beta1_kgm[1]
+        assert bounds.beta2[0] <= est.beta2 <= bounds.beta2[1]
+        assert np.all(np.isfinite(v))
+    assert law.estimates.mass_kg == pytest.approx(0.02)
+
+
+def test_initial_estimates_outside_bounds_are_clamped():
+    law = SlotineLiAdaptive(Estimates(10.0, 0.1, -1.0))
+    assert law.estimates.mass_kg == 2.0 and law.estimates.beta2 == 0.0
