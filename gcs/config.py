@@ -6,6 +6,7 @@ naming the offending key.
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from pathlib import Path
@@ -206,15 +207,26 @@ def load_config(path: str | Path) -> ExperimentConfig:
     try:
         return ExperimentConfig.model_validate(raw)
     except ValidationError as e:
-        first = e.errors()[0]
-        msg = first["msg"]
-        if first["type"] == "extra_forbidden":
-            msg = "unknown key (check its spelling)"
-        elif first["type"] == "missing":
-            msg = "missing required key"
-        more = f" (and {e.error_count() - 1} more)" if e.error_count() > 1 else ""
-        raise ConfigError(f"{path}: {_location(first)}: {msg}{more}") from None
+        raise ConfigError(f"{path}: {_describe(e)}") from None
 
+
+def _describe(e: ValidationError) -> str:
+    """One line for the most telling error: an unknown key first (usually a typo), with a hint."""
+    errors = sorted(e.errors(), key=lambda err: err["type"] != "extra_forbidden")
+    first = errors[0]
+    where = _location(first)
+    if first["type"] == "extra_forbidden":
+        section = where.rsplit(".", 1)[0] if "." in where else ""
+        missing = [_location(err).rsplit(".", 1)[-1] for err in errors if err["type"] == "missing"
+                   and _location(err).rsplit(".", 1)[0] == section]
+        close = difflib.get_close_matches(where.rsplit(".", 1)[-1], missing, n=1, cutoff=0.5)
+        msg = "unknown key" + (f" (did you mean {close[0]}?)" if close else " (check its spelling)")
+    elif first["type"] == "missing":
+        msg = "missing required key"
+    else:
+        msg = first["msg"]
+    others = len(errors) - 1
+    return f"{where}: {msg}" + (f" (and {others} more)" if others else "")
 
 def deg2rad(v: float) -> float:
     return math.radians(v)

@@ -15,7 +15,14 @@ import numpy as np
 
 
 def frozen_array(value, shape: tuple[int, ...]) -> np.ndarray:
-    """A read-only float64 copy of ``value`` with the given shape (raises ValueError otherwise)."""
+    """A read-only float64 copy of ``value`` with the given shape (raises ValueError otherwise).
+
+    An array that is already read-only float64 is shared, not copied: nobody can change it.
+    """
+    if isinstance(value, np.ndarray) and not value.flags.writeable and value.dtype == np.float64:
+        if value.shape != shape:
+            raise ValueError(f"expected shape {shape}, got {value.shape}")
+        return value
     arr = np.array(value, dtype=float)
     if arr.shape != shape:
         raise ValueError(f"expected shape {shape}, got {arr.shape}")
@@ -87,7 +94,12 @@ class Tensions:
     @classmethod
     def from_vector(cls, T: np.ndarray) -> "Tensions":
         """From the stacked [T1y, T1z, T2y, T2z] used by the allocation matrices."""
-        return cls(np.asarray(T, dtype=float).reshape(2, 2))
+        arr = np.array(T, dtype=float).reshape(2, 2)
+        arr.flags.writeable = False
+        # Built without __init__: the array is fresh, shaped and read-only (hot path, every tick).
+        obj = object.__new__(cls)
+        object.__setattr__(obj, "T_B_N", arr)
+        return obj
 
     def as_vector(self) -> np.ndarray:
         return self.T_B_N.reshape(4).copy()

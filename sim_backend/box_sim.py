@@ -1,7 +1,7 @@
 """Box-level closed loop: RK4 plant at a fixed step, controller at its own rate, zero-order hold.
 
 Pure: time is simulated, and the caller receives the log as arrays. One row is logged per control
-tick; ``LOG_COLUMNS`` documents every column (docs/run-log.md is generated from it).
+tick; ``LOG_COLUMNS`` documents every column (docs/run-log.md lists them; a test keeps both in step).
 """
 
 from __future__ import annotations

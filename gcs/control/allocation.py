@@ -93,6 +93,12 @@ def residual_norm(A_rows, T, w) -> float:
     return math.sqrt(acc)
 
 
+def finite3(w) -> tuple[float, float, float] | None:
+    """The request as three floats, or None if any is NaN or infinite."""
+    w0, w1, w2 = float(w[0]), float(w[1]), float(w[2])
+    return (w0, w1, w2) if abs(w0) + abs(w1) + abs(w2) < math.inf else None
+
+
 def _best_effort(T_prev, A: np.ndarray, w: np.ndarray, t0: float) -> AllocationResult:
     residual = float(np.linalg.norm(A @ np.asarray(T_prev) - np.nan_to_num(w)))
     return AllocationResult(
@@ -109,20 +115,21 @@ class PseudoInverseAllocator:
 
     def __init__(self, A: np.ndarray):
         self.A = np.array(A, dtype=float)
-        self._pinv = np.linalg.pinv(self.A)
-        self._T_prev = np.zeros(4)
+        self._pinv_rows = [tuple(map(float, r)) for r in np.linalg.pinv(self.A)]
+        self._A_rows = [tuple(map(float, r)) for r in self.A]
+        self._T_prev = [0.0] * 4
 
     def reset(self) -> None:
-        self._T_prev = np.zeros(4)
+        self._T_prev = [0.0] * 4
 
     def allocate(self, w: np.ndarray) -> AllocationResult:
         t0 = time.perf_counter()
-        w = np.asarray(w, dtype=float)
-        if not np.all(np.isfinite(w)):
-            return _best_effort(self._T_prev, self.A, w, t0)
-        T = self._pinv @ w
+        w3 = finite3(w)
+        if w3 is None:
+            return _best_effort(self._T_prev, self.A, np.asarray(w, dtype=float), t0)
+        T = [r[0] * w3[0] + r[1] * w3[1] + r[2] * w3[2] for r in self._pinv_rows]
         self._T_prev = T
-        residual = float(np.linalg.norm(self.A @ T - w))
         return AllocationResult(
-            Tensions.from_vector(T), AllocationStatus.OPTIMAL, residual, (), time.perf_counter() - t0
+            Tensions.from_vector(T), AllocationStatus.OPTIMAL, residual_norm(self._A_rows, T, w3), (),
+            time.perf_counter() - t0,
         )

@@ -14,11 +14,12 @@ The hot path uses Python floats: on 4-vectors that is several times faster than 
 from __future__ import annotations
 
 import itertools
+import math
 import time
 
 import numpy as np
 
-from gcs.control.allocation import AllocationSettings, Constraints, _best_effort, residual_norm
+from gcs.control.allocation import AllocationSettings, Constraints, _best_effort, finite3, residual_norm
 from gcs.control.geometry import null_direction
 from gcs.frames import unit
 from gcs.types import AllocationResult, AllocationStatus, Cone, Tensions
@@ -34,7 +35,9 @@ class ExactAllocator:
         self._A_rows = [tuple(map(float, r)) for r in self.A]
         self._pinv_rows = [tuple(map(float, r)) for r in np.linalg.pinv(self.A)]
         self._n = [float(x) for x in null_direction(self.A)]
-        self._row_n = [gy * self._n[j] + gz * self._n[j + 1] for j, gy, gz, _ in self.constraints._rows]
+        self._rows_n = [
+            (j, gy, gz, hk, gy * self._n[j] + gz * self._n[j + 1]) for j, gy, gz, hk in self.constraints._rows
+        ]
         # Edge rays: columns u(min_1), u(max_1) for cable 1 and u(min_2), u(max_2) for cable 2.
         U = np.zeros((4, 4))
         for i, cone in enumerate(cones):
@@ -58,36 +61,43 @@ class ExactAllocator:
 
     def allocate(self, w: np.ndarray) -> AllocationResult:
         t0 = time.perf_counter()
-        w0, w1, w2 = float(w[0]), float(w[1]), float(w[2])
-        if not (abs(w0) + abs(w1) + abs(w2)) < float("inf"):  # NaN or inf anywhere
+        w3 = finite3(w)
+        if w3 is None:
             return _best_effort(self._T_prev, self.A, np.asarray(w, dtype=float), t0)
-        T_p = [r[0] * w0 + r[1] * w1 + r[2] * w2 for r in self._pinv_rows]
-        margins = [gy * T_p[j] + gz * T_p[j + 1] + hk for j, gy, gz, hk in self.constraints._rows]
-        lo, hi, feasible = -float("inf"), float("inf"), True
-        for m, gn in zip(margins, self._row_n):
+        w0, w1, w2 = w3
+        T_p = [r0 * w0 + r1 * w1 + r2 * w2 for r0, r1, r2 in self._pinv_rows]
+        # One pass over the rows: margin at T_p, and the bound it puts on s (row . n = gn).
+        lo, hi, feasible = -math.inf, math.inf, True
+        margins = []
+        for j, gy, gz, hk, gn in self._rows_n:
+            m = gy * T_p[j] + gz * T_p[j + 1] + hk
+            margins.append(m)
             if gn > 1e-12:
-                lo = max(lo, -m / gn)
+                v = -m / gn
+                if v > lo:
+                    lo = v
             elif gn < -1e-12:
-                hi = min(hi, -m / gn)
+                v = -m / gn
+                if v < hi:
+                    hi = v
             elif m < 0.0:
                 feasible = False
-        n, Tq = self._n, self._T_prev
         if feasible and lo <= hi:
-            mu = self.settings.mu
-            s = mu / (1.0 + mu) * (n[0] * Tq[0] + n[1] * Tq[1] + n[2] * Tq[2] + n[3] * Tq[3])
-            s = min(max(s, lo), hi)
-            T = [T_p[k] + s * n[k] for k in range(4)]
-            margins = [m + s * gn for m, gn in zip(margins, self._row_n)]
+            n, Tq, mu = self._n, self._T_prev, self.settings.mu
+            s = mu / (1.0 + mu) * (n[0] * Tq[0] + n[1] * Tq[1] + n[2] * Tq[2] + n[3] * Tq[3]) if mu else 0.0
+            s = lo if s < lo else (hi if s > hi else s)
+            T = [T_p[0] + s * n[0], T_p[1] + s * n[1], T_p[2] + s * n[2], T_p[3] + s * n[3]]
+            margins = [m + s * row[4] for m, row in zip(margins, self._rows_n)]
             status = AllocationStatus.OPTIMAL
         else:
-            T = self._relaxed(np.array([w0, w1, w2]))
+            T = self._relaxed(np.array(w3))
             margins = None
             status = AllocationStatus.RELAXED
         self._T_prev = T
         return AllocationResult(
             Tensions.from_vector(T),
             status,
-            residual_norm(self._A_rows, T, (w0, w1, w2)),
+            residual_norm(self._A_rows, T, w3),
             self.constraints.active(T, margins=margins),
             time.perf_counter() - t0,
         )

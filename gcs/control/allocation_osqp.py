@@ -14,7 +14,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp  # osqp takes its matrices in scipy's CSC format
 
-from gcs.control.allocation import AllocationSettings, Constraints, _best_effort, residual_norm
+from gcs.control.allocation import AllocationSettings, Constraints, _best_effort, finite3, residual_norm
 from gcs.control.allocation_exact import ExactAllocator
 from gcs.types import AllocationResult, AllocationStatus, Cone, Tensions
 
@@ -66,10 +66,13 @@ class OsqpAllocator:
     def allocate(self, w: np.ndarray, warm: bool = True) -> AllocationResult:
         """Solve for ``w``; ``warm=False`` discards the previous iterate (for cold-start timing)."""
         t0 = time.perf_counter()
-        w = np.asarray(w, dtype=float)
-        if not np.all(np.isfinite(w)):
-            return _best_effort(self._T_prev, self.A, w, t0)
-        self._q[:4] = self._q_w @ w + self._q_p @ self._T_prev
+        w3 = finite3(w)
+        if w3 is None:
+            return _best_effort(self._T_prev, self.A, np.asarray(w, dtype=float), t0)
+        q = self._q_w @ np.array(w3)
+        if self.settings.mu:
+            q += self._q_p @ self._T_prev
+        self._q[:4] = q
         # The extension object directly: the wrapper's solve() rebuilds a namespace of every info
         # field on each call, which costs more than the solve itself on this 4-variable problem.
         ext = self._solver._solver
@@ -77,7 +80,7 @@ class OsqpAllocator:
         if not warm:
             ext.warm_start(np.zeros(5), np.zeros(len(self.constraints.h) + 1))
         ext.solve()
-        T = [float(x) for x in ext.solution.x[:4]]
+        T = ext.solution.x[:4].tolist()  # each .solution / .info access copies the struct: read once
         if ext.info.status_val != osqp.SolverStatus.OSQP_SOLVED or not all(math.isfinite(x) for x in T):
             self._fallback._T_prev = list(self._T_prev)
             fb = self._fallback.allocate(w)
@@ -87,7 +90,7 @@ class OsqpAllocator:
                 time.perf_counter() - t0,
             )
         self._T_prev = np.array(T)
-        residual = residual_norm(self._A_rows, T, w)
+        residual = residual_norm(self._A_rows, T, w3)
         status = AllocationStatus.OPTIMAL if residual <= self.settings.residual_tol else AllocationStatus.RELAXED
         return AllocationResult(
             Tensions.from_vector(T), status, residual, self.constraints.active(T), time.perf_counter() - t0

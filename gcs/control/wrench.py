@@ -36,18 +36,19 @@ class WrenchPD:
     gravity_mps2: float = 9.81
 
     def wrench(self, state: BoxState, ref: Reference) -> Wrench:
-        g = self.gains
-        e = ref.p_W_m - state.p_W_m
-        edot = ref.v_W_mps - state.v_W_mps
-        f_W = g.kp_Npm * e + g.kv_Nspm * edot
-        f_W[1] += self.mass_kg * self.gravity_mps2
+        g, m = self.gains, self.mass_kg
+        (ry, rz), (vy, vz) = ref.p_W_m.tolist(), ref.v_W_mps.tolist()
+        (y, z), (sy, sz) = state.p_W_m.tolist(), state.v_W_mps.tolist()
+        fy = g.kp_Npm * (ry - y) + g.kv_Nspm * (vy - sy)
+        fz = g.kp_Npm * (rz - z) + g.kv_Nspm * (vz - sz) + m * self.gravity_mps2
         tau = g.k_theta_Nmprad * (ref.theta_rad - state.theta_rad) + g.k_omega_Nmsprad * (
             ref.omega_radps - state.omega_radps
         )
         if self.feedforward:
-            f_W = f_W + self.mass_kg * ref.a_W_mps2
+            ay, az = ref.a_W_mps2.tolist()
+            fy, fz = fy + m * ay, fz + m * az
             tau += self.inertia_kgm2 * ref.alpha_radps2
-        return Wrench(world_to_body(state.theta_rad, f_W), tau)
+        return Wrench(world_to_body(state.theta_rad, (fy, fz)), tau)
 
     def request(self, state: BoxState, ref: Reference, dt_s: float) -> tuple[np.ndarray, Estimates | None]:
         """The allocation request: w = [f_B, tau] for the wrench map D."""
