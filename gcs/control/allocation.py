@@ -99,14 +99,10 @@ def finite3(w) -> tuple[float, float, float] | None:
     return (w0, w1, w2) if abs(w0) + abs(w1) + abs(w2) < math.inf else None
 
 
-def _best_effort(T_prev, A: np.ndarray, w: np.ndarray, t0: float) -> AllocationResult:
-    residual = float(np.linalg.norm(A @ np.asarray(T_prev) - np.nan_to_num(w)))
+def hold_previous(T_prev, t0: float) -> AllocationResult:
+    """The answer to a non-finite request: hold the previous tensions (residual undefined: inf)."""
     return AllocationResult(
-        Tensions.from_vector(T_prev),
-        AllocationStatus.INFEASIBLE_BEST_EFFORT,
-        residual if np.isfinite(residual) else float("inf"),
-        (),
-        time.perf_counter() - t0,
+        Tensions.from_vector(T_prev), AllocationStatus.INFEASIBLE_BEST_EFFORT, math.inf, (), time.perf_counter() - t0
     )
 
 
@@ -126,7 +122,7 @@ class PseudoInverseAllocator:
         t0 = time.perf_counter()
         w3 = finite3(w)
         if w3 is None:
-            return _best_effort(self._T_prev, self.A, np.asarray(w, dtype=float), t0)
+            return hold_previous(self._T_prev, t0)
         T = [r[0] * w3[0] + r[1] * w3[1] + r[2] * w3[2] for r in self._pinv_rows]
         self._T_prev = T
         return AllocationResult(

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from gcs.control.allocation import AllocationSettings, Constraints, _best_effort, finite3, residual_norm
+from gcs.control.allocation import AllocationSettings, Constraints, hold_previous, finite3, residual_norm
 from gcs.control.geometry import null_direction
 from gcs.frames import unit
 from gcs.types import AllocationResult, AllocationStatus, Cone, Tensions
@@ -59,11 +59,15 @@ class ExactAllocator:
     def reset(self) -> None:
         self._T_prev = [0.0] * 4
 
+    def set_previous(self, T) -> None:
+        """Set the tensions the smoothing term pulls towards (normally the last answer)."""
+        self._T_prev = [float(x) for x in T]
+
     def allocate(self, w: np.ndarray) -> AllocationResult:
         t0 = time.perf_counter()
         w3 = finite3(w)
         if w3 is None:
-            return _best_effort(self._T_prev, self.A, np.asarray(w, dtype=float), t0)
+            return hold_previous(self._T_prev, t0)
         w0, w1, w2 = w3
         T_p = [r0 * w0 + r1 * w1 + r2 * w2 for r0, r1, r2 in self._pinv_rows]
         # One pass over the rows: margin at T_p, and the bound it puts on s (row . n = gn).

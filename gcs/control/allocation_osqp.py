@@ -14,7 +14,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp  # osqp takes its matrices in scipy's CSC format
 
-from gcs.control.allocation import AllocationSettings, Constraints, _best_effort, finite3, residual_norm
+from gcs.control.allocation import AllocationSettings, Constraints, hold_previous, finite3, residual_norm
 from gcs.control.allocation_exact import ExactAllocator
 from gcs.types import AllocationResult, AllocationStatus, Cone, Tensions
 
@@ -63,12 +63,16 @@ class OsqpAllocator:
         self._T_prev = np.zeros(4)
         self._fallback.reset()
 
+    def set_previous(self, T) -> None:
+        """Set the tensions the smoothing term pulls towards (normally the last answer)."""
+        self._T_prev = np.array(T, dtype=float)
+
     def allocate(self, w: np.ndarray, warm: bool = True) -> AllocationResult:
         """Solve for ``w``; ``warm=False`` discards the previous iterate (for cold-start timing)."""
         t0 = time.perf_counter()
         w3 = finite3(w)
         if w3 is None:
-            return _best_effort(self._T_prev, self.A, np.asarray(w, dtype=float), t0)
+            return hold_previous(self._T_prev, t0)
         q = self._q_w @ np.array(w3)
         if self.settings.mu:
             q += self._q_p @ self._T_prev
@@ -82,7 +86,7 @@ class OsqpAllocator:
         ext.solve()
         T = ext.solution.x[:4].tolist()  # each .solution / .info access copies the struct: read once
         if ext.info.status_val != osqp.SolverStatus.OSQP_SOLVED or not all(math.isfinite(x) for x in T):
-            self._fallback._T_prev = list(self._T_prev)
+            self._fallback.set_previous(self._T_prev)
             fb = self._fallback.allocate(w)
             self._T_prev = fb.tensions.as_vector()
             return AllocationResult(

@@ -93,11 +93,11 @@ def test_smoothing_pulls_towards_the_previous_answer(paper_D, paper_cones):
     plain = ExactAllocator(paper_D, paper_cones)
     smooth = ExactAllocator(paper_D, paper_cones, AllocationSettings(mu=5.0))
     big_squeeze = np.array([-0.9, 0.49, 0.9, 0.49])  # inside both cones, same wrench as hover
-    smooth._T_prev = list(big_squeeze)
+    smooth.set_previous(big_squeeze)
     Ts = smooth.allocate(w).tensions.as_vector()
     Tp = plain.allocate(w).tensions.as_vector()
     assert np.linalg.norm(Ts) > np.linalg.norm(Tp) + 0.1
     assert np.allclose(paper_D @ Ts, w)
     osqp_smooth = OsqpAllocator(paper_D, paper_cones, AllocationSettings(mu=5.0))
-    osqp_smooth._T_prev = big_squeeze
+    osqp_smooth.set_previous(big_squeeze)
     assert np.allclose(osqp_smooth.allocate(w).tensions.as_vector(), Ts, atol=1e-3)
