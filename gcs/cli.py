@@ -21,8 +21,8 @@ class CliError(Exception):
     """A user error: printed as one line, exit code 2."""
 
 
-def default_config(experiment: int) -> Path:
-    name = f"paper_exp{experiment}.toml"
+def default_config(experiment: int, plant: str = "box") -> Path:
+    name = f"{'paper' if plant == 'box' else 'full'}_exp{experiment}.toml"
     for base in (Path.cwd() / "configs", REPO_CONFIGS):
         if (base / name).exists():
             return base / name
@@ -83,16 +83,17 @@ def cmd_simulate(args) -> int:
         raise CliError(f"unknown experiment {args.experiment}: choose one of 1, 2, 3, 4")
     if args.config is None and args.experiment is None:
         raise CliError("give --experiment N (1-4) or --config FILE")
-    path = Path(args.config) if args.config else default_config(args.experiment)
+    path = Path(args.config) if args.config else default_config(args.experiment, args.plant)
     cfg = load_config(path)
     if args.experiment is not None and cfg.experiment != args.experiment:
         raise CliError(f"{path} describes experiment {cfg.experiment}, not {args.experiment}")
     out = Path(args.out or f"runs/exp{cfg.experiment}-{args.plant}")
     out.mkdir(parents=True, exist_ok=True)
-    from gcs.experiments import run_experiment  # heavy imports only once the input is valid
+    from gcs.experiments import run_experiment, run_full_experiment  # heavy imports once input is valid
 
     print(f"{cfg.title or f'Experiment {cfg.experiment}'} ({args.plant} plant, config {path})")
-    results = run_experiment(cfg, Progress(f"exp {cfg.experiment}"))
+    run = run_full_experiment if args.plant == "full" else run_experiment
+    results = run(cfg, Progress(f"exp {cfg.experiment}"))
     summary = write_outputs(out, cfg, args.plant, str(path), results)
     print(summary_table(summary["runs"]))
     print(f"wrote {out}/: summary.json, " + ", ".join(f"{r['name']}.csv" for r in summary["runs"]) + ", figures *.png")
@@ -116,6 +117,15 @@ def write_outputs(out: Path, cfg: ExperimentConfig, plant: str, config_path: str
     adaptive = [log for log in logs if log.columns["mass_hat_kg"].size and not all(map(_isnan, log.columns["mass_hat_kg"]))]
     if adaptive:
         plots.estimates_figure(out / "estimates.png", adaptive)
+    if plant == "full":
+        pl = cfg.plant
+        height = pl.box_height_m if pl else cfg.box.height_m
+        (p1y, p1z), (p2y, p2z) = cfg.box.p1_B_m, cfg.box.p2_B_m
+        corners = [(p1y, p1z), (p1y, p1z + height), (p2y, p2z + height), (p2y, p2z)]
+        contacts = [cfg.box.p1_B_m, cfg.box.p2_B_m]
+        for log in logs:
+            plots.snapshots_figure(out / f"snapshots_{log.name}.png", log, corners, contacts)
+            plots.animation_gif(out / f"{log.name}.gif", log, corners, contacts)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False, default=_json_default) + "\n")
     return summary
 
@@ -138,7 +148,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--experiment", type=int, help="experiment number, 1-4 (default: the config's)")
     s.add_argument("--config", help="experiment TOML (default: configs/paper_exp<N>.toml)")
     s.add_argument("--out", help="output folder (default: runs/exp<N>-<plant>)")
-    s.add_argument("--plant", choices=["box"], default="box", help="plant model: box = ideal tensions")
+    s.add_argument(
+        "--plant", choices=["box", "full"], default="box",
+        help="box: the box on ideal tensions; full: four quadrotors, cables, contacts (default config full_exp<N>.toml)",
+    )
     s.set_defaults(func=cmd_simulate)
     return p
 

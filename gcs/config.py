@@ -7,7 +7,6 @@ naming the offending key.
 from __future__ import annotations
 
 import difflib
-import math
 import tomllib
 from pathlib import Path
 from typing import Annotated, Literal, Union
@@ -143,6 +142,51 @@ class AllocationConfig(Strict):
     max_iter: Annotated[int, Field(gt=0)] = 4000
 
 
+class PlantConfig(Strict):
+    """The full plant's box geometry, edges and ground (``simulate --plant full`` only)."""
+
+    box_height_m: Positive = 1.5
+    box_depth_m: Positive = 1.0  # edge length along x, traversed by each cable
+    edge1_cone_deg: Vec2 = (90.0, 180.0)  # normal cone of cable 1's edge (bottom-right)
+    edge2_cone_deg: Vec2 = (0.0, 90.0)  # bottom-left
+    friction_angle_deg: NonNegative = 0.0  # widens each edge's cone on both sides
+    ground_z_m: float = -3.0
+    ground_friction: NonNegative = 0.6
+
+
+class VehicleConfig(Strict):
+    """Every quadrotor (the GCS converts newtons to normalized thrust with the same numbers)."""
+
+    mass_kg: Positive = 0.5
+    inertia_kgm2: Positive = 0.005
+    thr_hover: Annotated[float, Field(gt=0, lt=1)] = 0.5  # MPC_THR_HOVER
+    motor_tau_s: Annotated[float, Field(ge=0.005, le=0.2)] = 0.025
+    torque_max_Nm: Positive = 1.0
+    mc_roll_p: Annotated[float, Field(gt=0, le=12)] = 12.0  # PX4's range tops out at 12
+    rate_max_deg_s: Positive = 220.0  # MC_ROLLRATE_MAX
+    rate_bandwidth_radps: Positive = 60.0
+    rate_integral_per_s2: NonNegative = 100.0
+    onboard_rate_hz: Annotated[float, Field(ge=250)] = 500.0
+
+
+class CablesConfig(Strict):
+    length_m: Positive = 2.5
+    stiffness_Npm: Positive = 2000.0
+    damping_Nspm: NonNegative = 10.0
+    x_offset_m: Vec2 = (0.0, 0.25)  # each robot's vehicles beyond the edge ends along x
+
+
+class GcsConfig(Strict):
+    """The GCS loop around the full plant."""
+
+    control_rate_hz: Positive = 100.0
+    delay_s: NonNegative = 0.010  # transport delay, each way
+    kp_per_s2: Positive = 36.0
+    kv_per_s: Positive = 12.0
+    tilt_max_deg: Annotated[float, Field(gt=0, lt=90)] = 60.0
+    contact_gain_per_s: NonNegative = 0.0  # contact estimator (0: contacts known)
+
+
 class RunConfig(Strict):
     name: str
     law: Literal["pd", "adaptive"]
@@ -177,6 +221,10 @@ class ExperimentConfig(Strict):
     pd: PDConfig
     adaptive: AdaptiveConfig = AdaptiveConfig()
     allocation: AllocationConfig = AllocationConfig()
+    plant: PlantConfig | None = None
+    vehicle: VehicleConfig | None = None
+    cables: CablesConfig | None = None
+    gcs: GcsConfig | None = None
     runs: list[RunConfig] = Field(min_length=1)
     events: list[EventConfig] = []
 
@@ -227,6 +275,3 @@ def _describe(e: ValidationError) -> str:
         msg = first["msg"]
     others = len(errors) - 1
     return f"{where}: {msg}" + (f" (and {others} more)" if others else "")
-
-def deg2rad(v: float) -> float:
-    return math.radians(v)

@@ -42,3 +42,37 @@ def unit(angle_rad: float) -> np.ndarray:
 def wrap_pi(angle_rad: float) -> float:
     """Wrap an angle to [-pi, pi)."""
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+# --- Plane <-> PX4 (NED world, FRD body) -------------------------------------------------------
+# The plant's y-z plane is NED's east-down plane seen from the north: plant y = east, plant z = up
+# = -down, plant x = north. A planar angle phi (counter-clockwise from +y towards +z, about plant +x)
+# is a roll of -phi about north. The thrust axis -z_FRD then points along b3 = [-sin phi, cos phi].
+
+
+def planar_to_ned(y_m: float, z_m: float) -> tuple[float, float, float]:
+    """Plant (y, z) to NED (north, east, down), on the plane north = 0."""
+    return 0.0, y_m, -z_m
+
+
+def ned_to_planar(north_m: float, east_m: float, down_m: float) -> tuple[float, float]:
+    """NED position (or velocity) to the plant's (y, z); the north component is dropped."""
+    return east_m, -down_m
+
+
+def planar_angle_to_q_ned_frd(phi_rad: float) -> tuple[float, float, float, float]:
+    """Quaternion [w, x, y, z] (body FRD to NED) of a vehicle tilted by phi in the plane."""
+    half = -0.5 * phi_rad
+    return math.cos(half), math.sin(half), 0.0, 0.0
+
+
+def q_ned_frd_to_planar_angle(q: tuple[float, float, float, float]) -> float:
+    """Planar tilt phi from an FRD->NED quaternion [w, x, y, z]: minus its roll (pitch, yaw ignored)."""
+    w, x, y, z = q
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    return -roll
+
+
+def thrust_axis(phi_rad: float) -> tuple[float, float]:
+    """b3 = [-sin phi, cos phi]: the direction of collective thrust in the plane."""
+    return -math.sin(phi_rad), math.cos(phi_rad)

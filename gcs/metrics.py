@@ -44,10 +44,11 @@ def run_metrics(
         "max_cone_violation_deg": float(np.max(violation)),
         "min_tension_N": float(np.min(tensions)),
         "max_tension_N": float(np.max(tensions)),
-        "tension_range_in_window_N": [
-            float(np.min(np.concatenate([columns["tension1_N"][win], columns["tension2_N"][win]]))),
-            float(np.max(np.concatenate([columns["tension1_N"][win], columns["tension2_N"][win]]))),
-        ],
+        "tension_range_in_window_N": (
+            [float(np.min(in_win)), float(np.max(in_win))]
+            if (in_win := np.concatenate([columns["tension1_N"][win], columns["tension2_N"][win]])).size
+            else None
+        ),
         "slip_events": int(slip_events),
         "alloc_relaxed_fraction": float(np.mean(status == "relaxed")),
         "alloc_best_effort_ticks": int(np.sum(status == "infeasible-best-effort")),
@@ -68,3 +69,16 @@ def run_metrics(
             None if (t_settle := settle_time_s(t, within, 0.0)) is None else float(t[0] + t_settle)
         )
     return m
+
+
+def full_metrics(columns: dict[str, np.ndarray], after_s: float = 1.0) -> dict:
+    """Extra metrics of the full plant: slack cables and releases."""
+    t = columns["t_s"]
+    late = t >= after_s
+    attached = (columns["attached1"] > 0) & (columns["attached2"] > 0)
+    slack = ((columns["cable1_N"] <= 0) | (columns["cable2_N"] <= 0)) & attached
+    return {
+        "slack_fraction_after_1s": float(np.mean(slack[late])) if late.any() else math.nan,
+        "released": bool(not attached.all()),
+        "release_time_s": float(t[np.argmin(attached)]) if not attached.all() else None,
+    }

@@ -160,3 +160,26 @@ class Estimates:
     mass_kg: float
     beta1_kgm: float
     beta2: float
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class VehicleState:
+    """Planar state of one quadrotor as the GCS sees it (PX4's estimate, converted to the plane)."""
+
+    t_s: float
+    p_W_m: np.ndarray  # (2,)
+    v_W_mps: np.ndarray  # (2,)
+    phi_rad: float  # planar tilt (thrust axis b3 = [-sin phi, cos phi])
+    omega_radps: float
+
+    def __post_init__(self):
+        _freeze(self, "p_W_m", (2,))
+        _freeze(self, "v_W_mps", (2,))
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleSetpoint:
+    """Exactly what SET_ATTITUDE_TARGET carries: attitude (FRD body to NED) and normalized thrust."""
+
+    q_NED_FRD: tuple[float, float, float, float]  # [w, x, y, z]
+    thrust_norm: float  # 0..1, PX4's normalized collective thrust

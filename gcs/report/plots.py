@@ -94,3 +94,94 @@ def estimates_figure(path: Path, logs) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+# --- Side views of the full plant ----------------------------------------------------------------
+
+
+def _box_outline(c, k: int, corners_B) -> np.ndarray:
+    th = c["theta_rad"][k]
+    R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    return np.array([c["y_m"][k], c["z_m"][k]]) + np.asarray(corners_B) @ R.T
+
+
+def _contact_W(c, k: int, p_B) -> np.ndarray:
+    th = c["theta_rad"][k]
+    R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    return np.array([c["y_m"][k], c["z_m"][k]]) + R @ np.asarray(p_B)
+
+
+class SideView:
+    """Draws the box, cables and vehicles of one logged instant onto an axis (reusable artists)."""
+
+    def __init__(self, ax, corners_B, contacts_B, limits):
+        self.corners_B, self.contacts_B = corners_B, contacts_B
+        self.box = ax.fill([], [], color="burlywood", ec="saddlebrown", lw=1.5)[0]
+        self.ref = ax.plot([], [], "b+", ms=10, mew=1.5)[0]
+        self.cables = [ax.plot([], [], color=col, lw=1.2)[0] for col in ("tab:orange", "tab:purple")]
+        self.vehicles = [ax.plot([], [], color="k", lw=3)[0] for _ in range(4)]
+        self.text = ax.text(0.02, 0.95, "", transform=ax.transAxes, va="top", fontsize=9)
+        ax.set_xlim(*limits[0])
+        ax.set_ylim(*limits[1])
+        ax.set_aspect("equal")
+        ax.set_xlabel("y [m]")
+        ax.set_ylabel("z [m]")
+        ax.grid(alpha=0.3)
+
+    def draw(self, c, k: int):
+        outline = _box_outline(c, k, self.corners_B)
+        self.box.set_xy(outline)
+        self.ref.set_data([c["ref_y_m"][k]], [c["ref_z_m"][k]])
+        for i, line in enumerate(self.cables):
+            if c[f"attached{i + 1}"][k] > 0:
+                p = _contact_W(c, k, self.contacts_B[i])
+                v = np.array([c[f"v{i + 1}_y_m"][k], c[f"v{i + 1}_z_m"][k]])
+                line.set_data([p[0], v[0]], [p[1], v[1]])
+            else:
+                line.set_data([], [])
+        for j, line in enumerate(self.vehicles):
+            y, z, phi = c[f"v{j + 1}_y_m"][k], c[f"v{j + 1}_z_m"][k], math.radians(c[f"v{j + 1}_phi_deg"][k])
+            half = 0.12 * np.array([math.cos(phi), math.sin(phi)])  # the rotor arm, normal to b3
+            line.set_data([y - half[0], y + half[0]], [z - half[1], z + half[1]])
+        self.text.set_text(f"t = {c['t_s'][k]:.1f} s   |r - r_d| = {1e3 * c['pos_err_m'][k]:.1f} mm")
+        return [self.box, self.ref, *self.cables, *self.vehicles, self.text]
+
+
+def _limits(c) -> tuple[tuple[float, float], tuple[float, float]]:
+    ys = np.concatenate([c["y_m"], c["v1_y_m"], c["v2_y_m"]])
+    zs = np.concatenate([c["z_m"], c["v1_z_m"], c["v2_z_m"]])
+    pad = 1.2
+    return (float(np.nanmin(ys)) - pad, float(np.nanmax(ys)) + pad), (float(np.nanmin(zs)) - pad, float(np.nanmax(zs)) + pad)
+
+
+def snapshots_figure(path: Path, log, corners_B, contacts_B, n: int = 6) -> None:
+    """Side views (box, cables, vehicles) at n instants spread over the run."""
+    c = log.columns
+    idx = np.linspace(0, len(c["t_s"]) - 1, n).astype(int)
+    cols = 3
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.2 * rows))
+    limits = _limits(c)
+    for ax, k in zip(np.ravel(axes), idx):
+        SideView(ax, corners_B, contacts_B, limits).draw(c, k)
+    for ax in np.ravel(axes)[len(idx):]:
+        ax.axis("off")
+    fig.suptitle(f"{log.name}: side view (box, cables, vehicles; + is the reference)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def animation_gif(path: Path, log, corners_B, contacts_B, frame_dt_s: float = 0.2, fps: int = 10) -> None:
+    """An animated GIF of the side view, one frame per ``frame_dt_s`` of simulated time."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    c = log.columns
+    t = c["t_s"]
+    idx = np.searchsorted(t, np.arange(t[0], t[-1] + 1e-9, frame_dt_s))
+    fig, ax = plt.subplots(figsize=(5, 5))
+    view = SideView(ax, corners_B, contacts_B, _limits(c))
+    ax.set_title(log.name)
+    anim = FuncAnimation(fig, lambda k: view.draw(c, int(k)), frames=idx, blit=False)
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=70)
+    plt.close(fig)

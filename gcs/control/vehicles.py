@@ -1,0 +1,153 @@
+"""Quadrotor layer: from allocated cable tensions to per-vehicle attitude + normalized thrust.
+
+Corrected eqs. (15)-(18) with the recipe of NOTES ("Quadrotor layer", "Under PX4-like conditions"):
+
+- Vehicle position references come from the reference trajectory and the *nominal* allocation only:
+  r_j^d(t) = r_d + R(theta_d) p_i + L_i eta_i, with eta_i the direction of robot i's nominal pull in
+  {W}. Their derivatives are central differences of that reference-only function: no measured signal
+  is ever differentiated.
+- Tension is realised by force feedforward: each vehicle carries half its robot's allocated pull,
+  F_j = m (g e_z + rdd_j^d + Kp e_j + Kv edot_j) + 1/2 R(theta) T_i; the attitude setpoint is the
+  direction of F_j, the thrust its projection on the current thrust axis b3.
+- The caller evaluates everything at the measured state's timestamp, not its own clock (delay).
+- Unknown contacts: an optional slow estimator moves each nominal contact p_i along the measured
+  cable direction until the measured vehicle-to-contact distance equals the free cable length (a
+  gradient step on (|d| - L)^2, positions only). It replaces the tension-error radial correction that
+  NOTES found unstable under delay.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from gcs.control.allocation import Allocator
+from gcs.frames import planar_angle_to_q_ned_frd
+from gcs.thrust import ThrustModel
+from gcs.trajectory import Trajectory
+from gcs.types import BoxState, Reference, Tensions, VehicleSetpoint, VehicleState
+
+ROBOT_OF_VEHICLE = (0, 1, 0, 1)
+
+
+@dataclass(frozen=True)
+class LayerGains:
+    kp_per_s2: float = 36.0  # position gain as an acceleration per metre (NOTES' PX4-like retune)
+    kv_per_s: float = 12.0
+    tilt_max_rad: float = math.radians(60.0)
+    contact_gain_per_s: float = 0.0  # contact estimator; 0 = contacts known
+    fd_step_s: float = 0.002  # central-difference step on the reference-only path
+
+
+@dataclass(frozen=True)
+class LayerGeometry:
+    """What the GCS knows of the cables: free lengths in the plane, stiffness, nominal contacts."""
+
+    free_length_m: tuple[float, float]  # planar contact-to-vehicle length of each unstretched cable
+    x_offset_m: tuple[float, float]
+    stiffness_Npm: tuple[float, float]
+    contacts_B_m: tuple[tuple[float, float], tuple[float, float]]
+
+
+@dataclass(frozen=True)
+class VehicleRefs:
+    """Reference positions, velocities and accelerations of the four vehicles, (4, 2) arrays."""
+
+    p_W_m: np.ndarray
+    v_W_mps: np.ndarray
+    a_W_mps2: np.ndarray
+
+
+class CatenaryLayer:
+    """Computes the four setpoints each tick (stateful only through the contact estimates)."""
+
+    def __init__(
+        self,
+        thrust: Sequence[ThrustModel],
+        geometry: LayerGeometry,
+        nominal_request: Callable[[Reference], np.ndarray],
+        nominal_allocator: Allocator,
+        gains: LayerGains = LayerGains(),
+        gravity_mps2: float = 9.81,
+    ):
+        self.thrust, self.geometry, self.gains, self.g = list(thrust), geometry, gains, gravity_mps2
+        self.nominal_request, self.nominal_allocator = nominal_request, nominal_allocator
+        self.contacts_B_m = [np.array(p, dtype=float) for p in geometry.contacts_B_m]
+
+    def planar_length_m(self, robot: int, cable_tension_N: float) -> float:
+        """Planar contact-to-vehicle distance with the cable stretched by its tension."""
+        g = self.geometry
+        dx = g.x_offset_m[robot]
+        seg = math.hypot(g.free_length_m[robot], dx) + 0.5 * cable_tension_N / g.stiffness_Npm[robot]
+        return math.sqrt(max(seg * seg - dx * dx, 0.0))
+
+    def nominal_positions(self, traj: Trajectory, t_s: float) -> np.ndarray:
+        """(4, 2) reference positions of the vehicles at t, from the reference alone."""
+        ref = traj.at(t_s)
+        self.nominal_allocator.reset()  # memoryless: no smoothing state along the reference path
+        T = self.nominal_allocator.allocate(self.nominal_request(ref)).tensions.T_B_N
+        c, s = math.cos(ref.theta_rad), math.sin(ref.theta_rad)
+        out = np.empty((4, 2))
+        for i in range(2):
+            pull_W = np.array([c * T[i, 0] - s * T[i, 1], s * T[i, 0] + c * T[i, 1]])
+            mag = float(np.hypot(*pull_W))
+            eta = pull_W / mag if mag > 1e-9 else np.array([0.0, 1.0])
+            py, pz = self.contacts_B_m[i]
+            contact = ref.p_W_m + np.array([c * py - s * pz, s * py + c * pz])
+            # Each cable's tension is half the robot's pull on the box (two segments pull on it).
+            out[i] = out[i + 2] = contact + self.planar_length_m(i, 0.5 * mag) * eta
+        return out
+
+    def references(self, traj: Trajectory, t_s: float) -> VehicleRefs:
+        h = self.gains.fd_step_s
+        before, now, after = (self.nominal_positions(traj, t_s + d) for d in (-h, 0.0, h))
+        return VehicleRefs(now, (after - before) / (2 * h), (after - 2 * now + before) / (h * h))
+
+    def update_contacts(self, box: BoxState, vehicles: Sequence[VehicleState], dt_s: float) -> None:
+        """One step of the contact estimator from measured positions (no-op when its gain is 0)."""
+        gain = self.gains.contact_gain_per_s
+        if gain <= 0.0:
+            return
+        c, s = math.cos(box.theta_rad), math.sin(box.theta_rad)
+        for i in range(2):
+            step = np.zeros(2)
+            for j in (i, i + 2):
+                py, pz = self.contacts_B_m[i]
+                d = vehicles[j].p_W_m - box.p_W_m - np.array([c * py - s * pz, s * py + c * pz])
+                dist = float(np.hypot(*d))
+                residual = dist - self.planar_length_m(i, 0.0)
+                if dist > 1e-6 and abs(residual) < 0.3:
+                    u = d / dist
+                    step += residual * np.array([c * u[0] + s * u[1], -s * u[0] + c * u[1]])
+            self.contacts_B_m[i] = self.contacts_B_m[i] + 0.5 * gain * dt_s * step
+
+    def setpoints(
+        self,
+        traj: Trajectory,
+        t_s: float,
+        tensions: Tensions,
+        box: BoxState,
+        vehicles: Sequence[VehicleState],
+    ) -> tuple[list[VehicleSetpoint], VehicleRefs]:
+        """Setpoints for the four vehicles; every input is the measurement taken at ``t_s``."""
+        refs = self.references(traj, t_s)
+        k = self.gains
+        c, s = math.cos(box.theta_rad), math.sin(box.theta_rad)
+        T = tensions.T_B_N
+        out = []
+        for j, veh in enumerate(vehicles):
+            i = ROBOT_OF_VEHICLE[j]
+            m = self.thrust[j].mass_kg
+            e = refs.p_W_m[j] - veh.p_W_m
+            edot = refs.v_W_mps[j] - veh.v_W_mps
+            a = refs.a_W_mps2[j] + k.kp_per_s2 * e + k.kv_per_s * edot
+            Fy = m * a[0] + 0.5 * (c * T[i, 0] - s * T[i, 1])
+            Fz = m * (a[1] + self.g) + 0.5 * (s * T[i, 0] + c * T[i, 1])
+            phi_d = math.atan2(-Fy, Fz)
+            phi_d = max(-k.tilt_max_rad, min(k.tilt_max_rad, phi_d))
+            force = -math.sin(veh.phi_rad) * Fy + math.cos(veh.phi_rad) * Fz  # F . b3
+            out.append(VehicleSetpoint(planar_angle_to_q_ned_frd(phi_d), self.thrust[j].to_norm(force)))
+        return out, refs

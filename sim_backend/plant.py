@@ -1,0 +1,284 @@
+"""Full planar plant: the box, four quadrotors with onboard PX4-style attitude control, two wrapped
+cables with friction-cone contacts, and the ground. Pure: no I/O, time is simulated.
+
+Layout. Vehicles 1 and 3 (index 0, 2) are robot 1's front and back quadrotors, 2 and 4 (index 1, 3)
+robot 2's. Robot i's cable runs from its front vehicle down to the front end of its contact edge,
+along the edge (the box depth, along x), and up to its back vehicle; the vehicles fly beyond the edge
+ends by ``x_offset_m`` so that the two robots' cables do not meet in 3D. One tension acts along the
+whole cable: a tension-only spring-damper on the total stretch.
+
+Contacts. Each cable presses into one box edge (a corner of the y-z cross-section). It holds while
+its pull on the box, in {B}, lies inside the edge's cone (the normal cone of the corner, widened by
+the friction angle). Outside, the cable slips: at a corner the face it is pulled along ends at once,
+so it runs off the edge and comes free (an event); from then on it exerts no force and the box falls.
+
+Integration. Symplectic (semi-implicit) Euler at a fixed step: velocities first, then positions with
+the new velocities. For the stiff cable (about 400 rad/s on the box) it is stable at 1 kHz and keeps
+the energy of undamped oscillations bounded, and it costs one force evaluation per step. The onboard
+attitude controller runs at its own rate with zero-order hold; motors follow a first-order lag.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from gcs.frames import q_ned_frd_to_planar_angle
+from gcs.thrust import ThrustModel
+from gcs.types import BoxState, VehicleSetpoint, VehicleState
+
+ROBOT_OF_VEHICLE = (0, 1, 0, 1)  # vehicle index -> robot index
+VEHICLES_OF_ROBOT = ((0, 2), (1, 3))  # robot index -> (front, back) vehicle indices
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """One quadrotor and its onboard attitude controller (PX4's structure, physical units)."""
+
+    mass_kg: float = 0.5
+    inertia_kgm2: float = 0.005  # about the roll axis
+    thr_hover: float = 0.5  # MPC_THR_HOVER
+    motor_tau_s: float = 0.025  # first-order lag of collective thrust and torque
+    torque_max_Nm: float = 1.0
+    mc_roll_p: float = 12.0  # MC_ROLL_P: attitude error (rad) -> rate setpoint (rad/s)
+    rate_max_radps: float = math.radians(220.0)  # MC_ROLLRATE_MAX
+    rate_bandwidth_radps: float = 60.0  # rate P as torque = J * this * rate error
+    rate_integral_per_s2: float = 100.0  # rate I as torque = J * this * integral of rate error
+    onboard_rate_hz: float = 500.0
+    gear_height_m: float = 0.1  # landing gear below the centre of mass
+
+
+@dataclass(frozen=True)
+class CableParams:
+    length_m: float = 2.5
+    stiffness_Npm: float = 2000.0
+    damping_Nspm: float = 10.0
+    x_offset_m: float = 0.0  # vehicles' |x| beyond the edge ends
+
+
+@dataclass(frozen=True)
+class ContactParams:
+    """Where a cable presses into the box, in {B} (origin at the centre of mass), and its cone."""
+
+    p_B_m: tuple[float, float]
+    edge_cone_deg: tuple[float, float]  # normal cone of the corner, e.g. (90, 180) bottom-right
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    box_mass_kg: float
+    box_inertia_kgm2: float
+    box_height_m: float
+    box_depth_m: float  # edge length along x, traversed by each cable
+    contacts: tuple[ContactParams, ContactParams]
+    cables: tuple[CableParams, CableParams]
+    vehicles: tuple[VehicleParams, VehicleParams, VehicleParams, VehicleParams]
+    friction_angle_deg: float = 0.0
+    gravity_mps2: float = 9.81
+    ground_z_m: float = 0.0
+    ground_stiffness_Npm: float = 2e4
+    ground_damping_Nspm: float = 40.0
+    ground_friction: float = 0.6
+
+    def free_length_m(self, robot: int) -> float:
+        """Planar distance from contact to each vehicle of a taut, unstretched cable."""
+        c = self.cables[robot]
+        seg = 0.5 * (c.length_m - self.box_depth_m)
+        return math.sqrt(max(seg * seg - c.x_offset_m * c.x_offset_m, 0.0))
+
+
+@dataclass
+class PlantState:
+    """Mutable state of the plant. Lists of floats, so the step stays fast."""
+
+    t_s: float
+    box: list[float]  # y, z, theta, vy, vz, omega
+    vehicles: list[list[float]]  # per vehicle: y, z, phi, vy, vz, omega, force_N, torque_Nm
+    attached: list[bool] = field(default_factory=lambda: [True, True])
+    contact_p_B_m: list[tuple[float, float]] = field(default_factory=list)
+    tension_N: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    pull_angle_B_deg: list[float] = field(default_factory=lambda: [math.nan, math.nan])
+
+
+@dataclass
+class Onboard:
+    """Per-vehicle onboard controller state and its held outputs."""
+
+    setpoint: VehicleSetpoint | None = None
+    rate_integral: float = 0.0
+    force_cmd_N: float = 0.0
+    torque_cmd_Nm: float = 0.0
+    thrust_scale: float = 1.0  # 0 after a motor loss event
+
+
+class Plant:
+    """The whole plant: ``step()`` advances one fixed step; setpoints come in as MAVLink carries them."""
+
+    def __init__(self, params: PlantParams, state: PlantState, dt_s: float = 1e-3):
+        self.params, self.state, self.dt_s = params, state, dt_s
+        if not state.contact_p_B_m:
+            state.contact_p_B_m = [c.p_B_m for c in params.contacts]
+        self.thrust = [ThrustModel(v.mass_kg, v.thr_hover, params.gravity_mps2) for v in params.vehicles]
+        self.onboard = [Onboard() for _ in range(4)]
+        self.onboard_every = [max(1, round(1.0 / (v.onboard_rate_hz * dt_s))) for v in params.vehicles]
+        self.events: list[tuple[float, str]] = []
+        self.external_force_W_N = (0.0, 0.0)  # wind on the box
+        self.mass_kg = params.box_mass_kg
+        self._k = 0
+        phi = math.radians(params.friction_angle_deg)
+        self._cones = [
+            (math.radians(c.edge_cone_deg[0]) - phi, math.radians(c.edge_cone_deg[1]) + phi) for c in params.contacts
+        ]
+        for j, vs in enumerate(state.vehicles):  # motors start at whatever force the state holds
+            self.onboard[j].force_cmd_N, self.onboard[j].torque_cmd_Nm = vs[6], vs[7]
+
+    # -- inputs ------------------------------------------------------------------------------
+    def set_setpoint(self, vehicle: int, setpoint: VehicleSetpoint) -> None:
+        self.onboard[vehicle].setpoint = setpoint
+
+    def set_mass(self, mass_kg: float) -> None:
+        self.mass_kg = mass_kg
+        self.events.append((self.state.t_s, f"box mass -> {mass_kg:g} kg"))
+
+    def lose_thrust(self, vehicle: int) -> None:
+        self.onboard[vehicle].thrust_scale = 0.0
+        self.events.append((self.state.t_s, f"vehicle {vehicle + 1} lost thrust"))
+
+    def set_wind(self, force_W_N: tuple[float, float]) -> None:
+        self.external_force_W_N = force_W_N
+        self.events.append((self.state.t_s, f"wind on box {force_W_N[0]:+.2f}, {force_W_N[1]:+.2f} N"))
+
+    # -- outputs -----------------------------------------------------------------------------
+    def box_state(self) -> BoxState:
+        b = self.state.box
+        return BoxState(self.state.t_s, (b[0], b[1]), b[2], (b[3], b[4]), b[5])
+
+    def vehicle_state(self, j: int) -> VehicleState:
+        v = self.state.vehicles[j]
+        return VehicleState(self.state.t_s, (v[0], v[1]), (v[3], v[4]), v[2], v[5])
+
+    # -- dynamics ----------------------------------------------------------------------------
+    def _onboard_update(self, j: int) -> None:
+        """PX4-style: attitude P -> rate setpoint (clamped) -> rate PI -> torque; thrust -> newtons."""
+        ob, vp, v = self.onboard[j], self.params.vehicles[j], self.state.vehicles[j]
+        if ob.setpoint is None:
+            ob.force_cmd_N, ob.torque_cmd_Nm = 0.0, 0.0
+            return
+        dt = self.onboard_every[j] * self.dt_s
+        err = math.remainder(q_ned_frd_to_planar_angle(ob.setpoint.q_NED_FRD) - v[2], math.tau)
+        rate_sp = max(-vp.rate_max_radps, min(vp.rate_max_radps, vp.mc_roll_p * err))
+        rate_err = rate_sp - v[5]
+        ob.rate_integral = max(-0.3, min(0.3, ob.rate_integral + rate_err * dt))
+        torque = vp.inertia_kgm2 * (vp.rate_bandwidth_radps * rate_err + vp.rate_integral_per_s2 * ob.rate_integral)
+        ob.torque_cmd_Nm = max(-vp.torque_max_Nm, min(vp.torque_max_Nm, torque))
+        ob.force_cmd_N = self.thrust[j].to_newtons(ob.setpoint.thrust_norm) * ob.thrust_scale
+
+    def step(self) -> None:
+        """Advance by one step of ``dt_s``."""
+        p, st, dt = self.params, self.state, self.dt_s
+        for j in range(4):
+            if self._k % self.onboard_every[j] == 0:
+                self._onboard_update(j)
+        self._k += 1
+        g = p.gravity_mps2
+        y, z, th, vy, vz, om = st.box
+        c, s = math.cos(th), math.sin(th)
+        Fy, Fz = self.external_force_W_N
+        Fz -= self.mass_kg * g
+        tau = 0.0
+        vf = [[0.0, 0.0] for _ in range(4)]  # cable force on each vehicle
+        for i in range(2):
+            if not st.attached[i]:
+                st.tension_N[i] = 0.0
+                continue
+            py, pz = st.contact_p_B_m[i]
+            ry, rz = c * py - s * pz, s * py + c * pz  # lever arm in {W}
+            cy, cz = y + ry, z + rz
+            cvy, cvz = vy - om * rz, vz + om * ry
+            cab = p.cables[i]
+            dx2 = cab.x_offset_m * cab.x_offset_m
+            length, rate = p.box_depth_m, 0.0
+            units = []
+            for j in VEHICLES_OF_ROBOT[i]:
+                v = st.vehicles[j]
+                dy, dz = v[0] - cy, v[1] - cz
+                seg = math.sqrt(dy * dy + dz * dz + dx2)
+                length += seg
+                rate += (dy * (v[3] - cvy) + dz * (v[4] - cvz)) / seg
+                units.append((j, dy / seg, dz / seg))
+            stretch = length - cab.length_m
+            T = max(0.0, cab.stiffness_Npm * stretch + cab.damping_Nspm * rate) if stretch > 0.0 else 0.0
+            st.tension_N[i] = T
+            by = bz = 0.0
+            for j, uy, uz in units:
+                vf[j][0] -= T * uy
+                vf[j][1] -= T * uz
+                by += T * uy
+                bz += T * uz
+            if T > 1e-9:
+                # Pull direction in {B}; slip when it leaves the edge's cone.
+                ang = math.atan2(-s * by + c * bz, c * by + s * bz)
+                st.pull_angle_B_deg[i] = math.degrees(ang)
+                lo, hi = self._cones[i]
+                mid = 0.5 * (lo + hi)
+                if abs(math.remainder(ang - mid, math.tau)) > 0.5 * (hi - lo):
+                    st.attached[i] = False
+                    self.events.append((st.t_s, f"cable {i + 1} slipped off its edge (pull {math.degrees(ang):.1f} deg in B) and came free"))
+            Fy += by
+            Fz += bz
+            tau += ry * bz - rz * by
+        gy, gz, gt = self._ground_on_box(y, z, c, s, vy, vz, om)
+        m, J = self.mass_kg, p.box_inertia_kgm2
+        vy += dt * (Fy + gy) / m
+        vz += dt * (Fz + gz) / m
+        om += dt * (tau + gt) / J
+        st.box = [y + dt * vy, z + dt * vz, th + dt * om, vy, vz, om]
+        for j in range(4):
+            self._vehicle_step(j, vf[j], g, dt)
+        st.t_s += dt
+
+    def _vehicle_step(self, j: int, cable_force, g: float, dt: float) -> None:
+        vp, v, ob = self.params.vehicles[j], self.state.vehicles[j], self.onboard[j]
+        y, z, phi, vy, vz, om, F, M = v
+        F += dt * (ob.force_cmd_N - F) / vp.motor_tau_s
+        M += dt * (ob.torque_cmd_Nm - M) / vp.motor_tau_s
+        ay = (-math.sin(phi) * F + cable_force[0]) / vp.mass_kg
+        az = (math.cos(phi) * F + cable_force[1]) / vp.mass_kg - g
+        alpha = M / vp.inertia_kgm2
+        gear = z - vp.gear_height_m - self.params.ground_z_m
+        if gear < 0.0:  # landing gear on the ground: penalty normal force, regularised friction
+            n = max(0.0, -self.params.ground_stiffness_Npm * gear - self.params.ground_damping_Nspm * vz)
+            az += n / vp.mass_kg
+            ay -= self.params.ground_friction * n * math.tanh(vy / 0.02) / vp.mass_kg
+            alpha -= 50.0 * om  # gear on the ground damps roll
+        vy += dt * ay
+        vz += dt * az
+        om += dt * alpha
+        v[:] = [y + dt * vy, z + dt * vz, phi + dt * om, vy, vz, om, F, M]
+
+    def _ground_on_box(self, y, z, c, s, vy, vz, om) -> tuple[float, float, float]:
+        """Penalty contact of the box's four cross-section corners with the ground z = ground_z_m."""
+        p = self.params
+        if z > p.ground_z_m + p.box_height_m + 2.0:
+            return 0.0, 0.0, 0.0  # far above: skip the corner loop
+        (p1y, p1z), (p2y, p2z) = (cp.p_B_m for cp in p.contacts)
+        corners = ((p1y, p1z), (p2y, p2z), (p1y, p1z + p.box_height_m), (p2y, p2z + p.box_height_m))
+        Fy = Fz = tau = 0.0
+        for by, bz in corners:
+            ry, rz = c * by - s * bz, s * by + c * bz
+            pen = z + rz - p.ground_z_m
+            if pen >= 0.0:
+                continue
+            cvy, cvz = vy - om * rz, vz + om * ry
+            n = max(0.0, -p.ground_stiffness_Npm * pen - p.ground_damping_Nspm * cvz)
+            f = -p.ground_friction * n * math.tanh(cvy / 0.02)
+            Fy += f
+            Fz += n
+            tau += ry * n - rz * f
+        return Fy, Fz, tau
+
+
+def with_vehicle_params(params: PlantParams, **changes) -> PlantParams:
+    """The same plant with every vehicle's parameters changed (e.g. ``mc_roll_p=6.5``)."""
+    return dataclasses.replace(params, vehicles=tuple(dataclasses.replace(v, **changes) for v in params.vehicles))
