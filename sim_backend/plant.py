@@ -12,9 +12,11 @@ its pull on the box, in {B}, lies inside the edge's cone (the normal cone of the
 the friction angle). Outside, the cable slips: at a corner the face it is pulled along ends at once,
 so it runs off the edge and comes free (an event); from then on it exerts no force and the box falls.
 
-Integration. Symplectic (semi-implicit) Euler at a fixed step: velocities first, then positions with
-the new velocities. For the stiff cable (about 400 rad/s on the box) it is stable at 1 kHz and keeps
-the energy of undamped oscillations bounded, and it costs one force evaluation per step. The onboard
+Integration. Velocity Verlet at a fixed step (half kick, drift, forces, half kick), one force
+evaluation per step: symplectic and second order, so for the stiff cable (about 400 rad/s on the box)
+it is stable at 1 kHz and the energy of an undamped oscillation stays within a few per cent without
+drift. Damping forces use the half-step velocities. Ground friction is applied as a velocity impulse
+capped by mu N dt, which gives exact stiction instead of the creep of a smoothed friction law. The onboard
 attitude controller runs at its own rate with zero-order hold; motors follow a first-order lag.
 """
 
@@ -126,6 +128,11 @@ class Plant:
         self.external_force_W_N = (0.0, 0.0)  # wind on the box
         self.mass_kg = params.box_mass_kg
         self._k = 0
+        self._acc = None  # accelerations at the current state (reused by the next step's first kick)
+        self._box_normal_N = 0.0
+        (p1y, p1z), (p2y, p2z) = (cp.p_B_m for cp in params.contacts)
+        h = params.box_height_m
+        self._corners_B = ((p1y, p1z), (p2y, p2z), (p1y, p1z + h), (p2y, p2z + h))
         phi = math.radians(params.friction_angle_deg)
         self._cones = [
             (math.radians(c.edge_cone_deg[0]) - phi, math.radians(c.edge_cone_deg[1]) + phi) for c in params.contacts
@@ -175,12 +182,44 @@ class Plant:
         ob.force_cmd_N = self.thrust[j].to_newtons(ob.setpoint.thrust_norm) * ob.thrust_scale
 
     def step(self) -> None:
-        """Advance by one step of ``dt_s``."""
-        p, st, dt = self.params, self.state, self.dt_s
+        """Advance by one step of ``dt_s`` (velocity Verlet: kick, drift, forces, kick)."""
+        st, dt = self.state, self.dt_s
         for j in range(4):
             if self._k % self.onboard_every[j] == 0:
                 self._onboard_update(j)
         self._k += 1
+        if self._acc is None:
+            self._acc = self._accelerations()
+        self._kick(self._acc, 0.5 * dt)
+        b = st.box
+        b[0] += dt * b[3]
+        b[1] += dt * b[4]
+        b[2] += dt * b[5]
+        for j, v in enumerate(st.vehicles):
+            v[0] += dt * v[3]
+            v[1] += dt * v[4]
+            v[2] += dt * v[5]
+            ob, tau_m = self.onboard[j], self.params.vehicles[j].motor_tau_s
+            v[6] += dt * (ob.force_cmd_N - v[6]) / tau_m
+            v[7] += dt * (ob.torque_cmd_Nm - v[7]) / tau_m
+        st.t_s += dt
+        self._acc = self._accelerations()
+        self._kick(self._acc, 0.5 * dt)
+        self._ground_friction(dt)
+
+    def _kick(self, acc, h: float) -> None:
+        b = self.state.box
+        b[3] += h * acc[0][0]
+        b[4] += h * acc[0][1]
+        b[5] += h * acc[0][2]
+        for v, a in zip(self.state.vehicles, acc[1:]):
+            v[3] += h * a[0]
+            v[4] += h * a[1]
+            v[5] += h * a[2]
+
+    def _accelerations(self) -> list[tuple[float, float, float]]:
+        """Accelerations of the box and the four vehicles; updates tensions and contact events."""
+        p, st = self.params, self.state
         g = p.gravity_mps2
         y, z, th, vy, vz, om = st.box
         c, s = math.cos(th), math.sin(th)
@@ -221,62 +260,63 @@ class Plant:
                 ang = math.atan2(-s * by + c * bz, c * by + s * bz)
                 st.pull_angle_B_deg[i] = math.degrees(ang)
                 lo, hi = self._cones[i]
-                mid = 0.5 * (lo + hi)
-                if abs(math.remainder(ang - mid, math.tau)) > 0.5 * (hi - lo):
+                if abs(math.remainder(ang - 0.5 * (lo + hi), math.tau)) > 0.5 * (hi - lo):
                     st.attached[i] = False
-                    self.events.append((st.t_s, f"cable {i + 1} slipped off its edge (pull {math.degrees(ang):.1f} deg in B) and came free"))
+                    st.tension_N[i] = 0.0
+                    self.events.append(
+                        (st.t_s, f"cable {i + 1} slipped off its edge (pull {math.degrees(ang):.1f} deg in B) and came free")
+                    )
+                    continue
             Fy += by
             Fz += bz
             tau += ry * bz - rz * by
-        gy, gz, gt = self._ground_on_box(y, z, c, s, vy, vz, om)
-        m, J = self.mass_kg, p.box_inertia_kgm2
-        vy += dt * (Fy + gy) / m
-        vz += dt * (Fz + gz) / m
-        om += dt * (tau + gt) / J
-        st.box = [y + dt * vy, z + dt * vz, th + dt * om, vy, vz, om]
+        gz, gt = self._ground_on_box(y, z, c, s, vz, om)
+        out = [(Fy / self.mass_kg, (Fz + gz) / self.mass_kg, (tau + gt) / p.box_inertia_kgm2)]
         for j in range(4):
-            self._vehicle_step(j, vf[j], g, dt)
-        st.t_s += dt
+            vp, v = p.vehicles[j], st.vehicles[j]
+            phi, F, M = v[2], v[6], v[7]
+            ay = (-math.sin(phi) * F + vf[j][0]) / vp.mass_kg
+            az = (math.cos(phi) * F + vf[j][1]) / vp.mass_kg - g
+            alpha = M / vp.inertia_kgm2
+            gear = v[1] - vp.gear_height_m - p.ground_z_m
+            if gear < 0.0:  # landing gear on the ground: penalty normal force, roll damped
+                az += max(0.0, -p.ground_stiffness_Npm * gear - p.ground_damping_Nspm * v[4]) / vp.mass_kg
+                alpha -= 50.0 * v[5]
+            out.append((ay, az, alpha))
+        return out
 
-    def _vehicle_step(self, j: int, cable_force, g: float, dt: float) -> None:
-        vp, v, ob = self.params.vehicles[j], self.state.vehicles[j], self.onboard[j]
-        y, z, phi, vy, vz, om, F, M = v
-        F += dt * (ob.force_cmd_N - F) / vp.motor_tau_s
-        M += dt * (ob.torque_cmd_Nm - M) / vp.motor_tau_s
-        ay = (-math.sin(phi) * F + cable_force[0]) / vp.mass_kg
-        az = (math.cos(phi) * F + cable_force[1]) / vp.mass_kg - g
-        alpha = M / vp.inertia_kgm2
-        gear = z - vp.gear_height_m - self.params.ground_z_m
-        if gear < 0.0:  # landing gear on the ground: penalty normal force, regularised friction
-            n = max(0.0, -self.params.ground_stiffness_Npm * gear - self.params.ground_damping_Nspm * vz)
-            az += n / vp.mass_kg
-            ay -= self.params.ground_friction * n * math.tanh(vy / 0.02) / vp.mass_kg
-            alpha -= 50.0 * om  # gear on the ground damps roll
-        vy += dt * ay
-        vz += dt * az
-        om += dt * alpha
-        v[:] = [y + dt * vy, z + dt * vz, phi + dt * om, vy, vz, om, F, M]
-
-    def _ground_on_box(self, y, z, c, s, vy, vz, om) -> tuple[float, float, float]:
-        """Penalty contact of the box's four cross-section corners with the ground z = ground_z_m."""
+    def _ground_on_box(self, y, z, c, s, vz, om) -> tuple[float, float]:
+        """Penalty contact of the box's four cross-section corners with the ground: (force, torque)."""
         p = self.params
+        self._box_normal_N = 0.0
         if z > p.ground_z_m + p.box_height_m + 2.0:
-            return 0.0, 0.0, 0.0  # far above: skip the corner loop
-        (p1y, p1z), (p2y, p2z) = (cp.p_B_m for cp in p.contacts)
-        corners = ((p1y, p1z), (p2y, p2z), (p1y, p1z + p.box_height_m), (p2y, p2z + p.box_height_m))
-        Fy = Fz = tau = 0.0
-        for by, bz in corners:
+            return 0.0, 0.0  # far above: skip the corner loop
+        Fz = tau = 0.0
+        for by, bz in self._corners_B:
             ry, rz = c * by - s * bz, s * by + c * bz
             pen = z + rz - p.ground_z_m
             if pen >= 0.0:
                 continue
-            cvy, cvz = vy - om * rz, vz + om * ry
-            n = max(0.0, -p.ground_stiffness_Npm * pen - p.ground_damping_Nspm * cvz)
-            f = -p.ground_friction * n * math.tanh(cvy / 0.02)
-            Fy += f
+            n = max(0.0, -p.ground_stiffness_Npm * pen - p.ground_damping_Nspm * (vz + om * ry))
             Fz += n
-            tau += ry * n - rz * f
-        return Fy, Fz, tau
+            tau += ry * n
+        self._box_normal_N = Fz
+        return Fz, tau
+
+    def _ground_friction(self, dt: float) -> None:
+        """Coulomb friction as a velocity impulse capped by mu N dt: exact stiction, no creep."""
+        p, st = self.params, self.state
+        if self._box_normal_N > 0.0:
+            st.box[3] = _toward_zero(st.box[3], p.ground_friction * self._box_normal_N * dt / self.mass_kg)
+        for vp, v in zip(p.vehicles, st.vehicles):
+            gear = v[1] - vp.gear_height_m - p.ground_z_m
+            if gear < 0.0:
+                n = max(0.0, -p.ground_stiffness_Npm * gear - p.ground_damping_Nspm * v[4])
+                v[3] = _toward_zero(v[3], p.ground_friction * n * dt / vp.mass_kg)
+
+
+def _toward_zero(v: float, dv: float) -> float:
+    return 0.0 if abs(v) <= dv else v - math.copysign(dv, v)
 
 
 def with_vehicle_params(params: PlantParams, **changes) -> PlantParams:

@@ -12,9 +12,10 @@ PURE = [
     "gcs/frames.py",
     "gcs/trajectory.py",
     "gcs/metrics.py",
+    "gcs/thrust.py",
     *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "gcs/control").glob("*.py")),
-    *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "sim_backend").glob("box_*.py")),
-    "sim_backend/events.py",
+    # Every plant module; the MAVLink emulator's I/O will live in its own adapter modules.
+    *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "sim_backend").glob("*.py")),
 ]
 ALLOWED_THIRD_PARTY = {"numpy", "osqp"}
 # scipy.sparse only as osqp's matrix format, and only in the OSQP adapter.
@@ -61,4 +62,4 @@ def test_pure_module_reads_no_clock(path):
 
 
 def test_pure_list_covers_the_control_package():
-    assert "gcs/control/allocation_osqp.py" in PURE and "sim_backend/box_plant.py" in PURE
+    assert "gcs/control/allocation_osqp.py" in PURE and "sim_backend/plant.py" in PURE
