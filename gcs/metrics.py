@@ -58,6 +58,7 @@ def run_metrics(
         after = t >= step_time_s
         m["step_time_s"] = step_time_s
         m["recovery_time_5mm_s"] = settle_time_s(t, columns["pos_err_m"] < recovery_tol_m, step_time_s)
+        m["recovery_time_2cm_s"] = settle_time_s(t, columns["pos_err_m"] < 0.02, step_time_s)
         m["peak_pos_err_after_step_m"] = float(np.max(columns["pos_err_m"][after]))
     mass_hat = columns["mass_hat_kg"]
     if np.isfinite(mass_hat).any():
