@@ -128,7 +128,6 @@ class Plant:
         self.external_force_W_N = (0.0, 0.0)  # wind on the box
         self.mass_kg = params.box_mass_kg
         self._k = 0
-        self._acc = None  # accelerations at the current state (reused by the next step's first kick)
         self._box_normal_N = 0.0
         (p1y, p1z), (p2y, p2z) = (cp.p_B_m for cp in params.contacts)
         h = params.box_height_m
@@ -139,6 +138,7 @@ class Plant:
         ]
         for j, vs in enumerate(state.vehicles):  # motors start at whatever force the state holds
             self.onboard[j].force_cmd_N, self.onboard[j].torque_cmd_Nm = vs[6], vs[7]
+        self._acc = self._accelerations()  # also sets the initial tensions
 
     # -- inputs ------------------------------------------------------------------------------
     def set_setpoint(self, vehicle: int, setpoint: VehicleSetpoint) -> None:
@@ -188,8 +188,6 @@ class Plant:
             if self._k % self.onboard_every[j] == 0:
                 self._onboard_update(j)
         self._k += 1
-        if self._acc is None:
-            self._acc = self._accelerations()
         self._kick(self._acc, 0.5 * dt)
         b = st.box
         b[0] += dt * b[3]

@@ -107,15 +107,14 @@ def test_friction_angle_widens_the_edge_cone():
 
 
 def hover_plant(**vehicle) -> Plant:
-    """Vehicles 0.2 m from their contacts (slack cables), level, motors at hover force."""
+    """Free vehicles, level, motors at hover force."""
     p = params(**vehicle)
     vs = vehicles_on_cables(stretch_m=-1.1)
     hover = p.vehicles[0].mass_kg * p.gravity_mps2
     for v in vs:
         v[6] = hover
-    plant = Plant(p, PlantState(0.0, [0.0, -20.0, 0.0, 0.0, 0.0, 0.0], vs))  # box far away, irrelevant
-    plant.state.attached = [False, False]
-    return plant
+    # The box far away and both cables already free: the vehicles fly on their own.
+    return Plant(p, PlantState(0.0, [0.0, -20.0, 0.0, 0.0, 0.0, 0.0], vs, attached=[False, False]))
 
 
 def test_hover_thrust_holds_altitude():
