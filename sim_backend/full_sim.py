@@ -116,7 +116,7 @@ def run_full(
         if k == n_steps:
             break
         plant.step()
-        if not all(math.isfinite(v) for v in plant.state.box):
+        if k % every == 0 and not all(math.isfinite(v) for v in plant.state.box):
             plant.events.append((t, "state diverged; run stopped"))
             break
         if on_progress is not None and k % progress_every == 0:

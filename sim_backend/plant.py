@@ -108,6 +108,8 @@ class Onboard:
     """Per-vehicle onboard controller state and its held outputs."""
 
     setpoint: VehicleSetpoint | None = None
+    tilt_sp_rad: float = 0.0  # decoded from the setpoint once, when it arrives
+    force_sp_N: float = 0.0
     rate_integral: float = 0.0
     force_cmd_N: float = 0.0
     torque_cmd_Nm: float = 0.0
@@ -133,16 +135,24 @@ class Plant:
         h = params.box_height_m
         self._corners_B = ((p1y, p1z), (p2y, p2z), (p1y, p1z + h), (p2y, p2z + h))
         phi = math.radians(params.friction_angle_deg)
-        self._cones = [
-            (math.radians(c.edge_cone_deg[0]) - phi, math.radians(c.edge_cone_deg[1]) + phi) for c in params.contacts
+        cones = [(math.radians(c.edge_cone_deg[0]) - phi, math.radians(c.edge_cone_deg[1]) + phi) for c in params.contacts]
+        self._cone_mid_half = [(0.5 * (lo + hi), 0.5 * (hi - lo)) for lo, hi in cones]
+        # Per cable: stiffness, damping, x offset squared, rest length of its two free segments, vehicles.
+        self._cable_consts = [
+            (cb.stiffness_Npm, cb.damping_Nspm, cb.x_offset_m**2, cb.length_m - params.box_depth_m, *VEHICLES_OF_ROBOT[i])
+            for i, cb in enumerate(params.cables)
         ]
+        self._vehicle_consts = [(v.mass_kg, v.inertia_kgm2, v.gear_height_m, 0.0, v.motor_tau_s) for v in params.vehicles]
         for j, vs in enumerate(state.vehicles):  # motors start at whatever force the state holds
             self.onboard[j].force_cmd_N, self.onboard[j].torque_cmd_Nm = vs[6], vs[7]
         self._acc = self._accelerations()  # also sets the initial tensions
 
     # -- inputs ------------------------------------------------------------------------------
     def set_setpoint(self, vehicle: int, setpoint: VehicleSetpoint) -> None:
-        self.onboard[vehicle].setpoint = setpoint
+        ob = self.onboard[vehicle]
+        ob.setpoint = setpoint
+        ob.tilt_sp_rad = q_ned_frd_to_planar_angle(setpoint.q_NED_FRD)
+        ob.force_sp_N = self.thrust[vehicle].to_newtons(setpoint.thrust_norm)
 
     def set_mass(self, mass_kg: float) -> None:
         self.mass_kg = mass_kg
@@ -173,58 +183,67 @@ class Plant:
             ob.force_cmd_N, ob.torque_cmd_Nm = 0.0, 0.0
             return
         dt = self.onboard_every[j] * self.dt_s
-        err = math.remainder(q_ned_frd_to_planar_angle(ob.setpoint.q_NED_FRD) - v[2], math.tau)
+        err = math.remainder(ob.tilt_sp_rad - v[2], math.tau)
         rate_sp = max(-vp.rate_max_radps, min(vp.rate_max_radps, vp.mc_roll_p * err))
         rate_err = rate_sp - v[5]
         ob.rate_integral = max(-0.3, min(0.3, ob.rate_integral + rate_err * dt))
         torque = vp.inertia_kgm2 * (vp.rate_bandwidth_radps * rate_err + vp.rate_integral_per_s2 * ob.rate_integral)
         ob.torque_cmd_Nm = max(-vp.torque_max_Nm, min(vp.torque_max_Nm, torque))
-        ob.force_cmd_N = self.thrust[j].to_newtons(ob.setpoint.thrust_norm) * ob.thrust_scale
+        ob.force_cmd_N = ob.force_sp_N * ob.thrust_scale
 
     def step(self) -> None:
         """Advance by one step of ``dt_s`` (velocity Verlet: kick, drift, forces, kick)."""
-        st, dt = self.state, self.dt_s
+        st, dt, h = self.state, self.dt_s, 0.5 * self.dt_s
+        k = self._k
         for j in range(4):
-            if self._k % self.onboard_every[j] == 0:
+            if k % self.onboard_every[j] == 0:
                 self._onboard_update(j)
-        self._k += 1
-        self._kick(self._acc, 0.5 * dt)
-        b = st.box
+        self._k = k + 1
+        acc, b = self._acc, st.box
+        b[3] += h * acc[0]
+        b[4] += h * acc[1]
+        b[5] += h * acc[2]
         b[0] += dt * b[3]
         b[1] += dt * b[4]
         b[2] += dt * b[5]
         for j, v in enumerate(st.vehicles):
+            a = 3 + 3 * j
+            v[3] += h * acc[a]
+            v[4] += h * acc[a + 1]
+            v[5] += h * acc[a + 2]
             v[0] += dt * v[3]
             v[1] += dt * v[4]
             v[2] += dt * v[5]
-            ob, tau_m = self.onboard[j], self.params.vehicles[j].motor_tau_s
-            v[6] += dt * (ob.force_cmd_N - v[6]) / tau_m
-            v[7] += dt * (ob.torque_cmd_Nm - v[7]) / tau_m
+            ob = self.onboard[j]
+            lag = dt / self._vehicle_consts[j][4]
+            v[6] += lag * (ob.force_cmd_N - v[6])
+            v[7] += lag * (ob.torque_cmd_Nm - v[7])
         st.t_s += dt
-        self._acc = self._accelerations()
-        self._kick(self._acc, 0.5 * dt)
+        acc = self._acc = self._accelerations()
+        b[3] += h * acc[0]
+        b[4] += h * acc[1]
+        b[5] += h * acc[2]
+        for j, v in enumerate(st.vehicles):
+            a = 3 + 3 * j
+            v[3] += h * acc[a]
+            v[4] += h * acc[a + 1]
+            v[5] += h * acc[a + 2]
         self._ground_friction(dt)
 
-    def _kick(self, acc, h: float) -> None:
-        b = self.state.box
-        b[3] += h * acc[0][0]
-        b[4] += h * acc[0][1]
-        b[5] += h * acc[0][2]
-        for v, a in zip(self.state.vehicles, acc[1:]):
-            v[3] += h * a[0]
-            v[4] += h * a[1]
-            v[5] += h * a[2]
+    def _accelerations(self) -> list[float]:
+        """Accelerations [box y, z, theta, then y, z, phi of each vehicle]; updates tensions and slips.
 
-    def _accelerations(self) -> list[tuple[float, float, float]]:
-        """Accelerations of the box and the four vehicles; updates tensions and contact events."""
-        p, st = self.params, self.state
-        g = p.gravity_mps2
+        Written with plain floats and precomputed constants: it runs once per physics step.
+        """
+        st = self.state
+        g = self.params.gravity_mps2
         y, z, th, vy, vz, om = st.box
         c, s = math.cos(th), math.sin(th)
         Fy, Fz = self.external_force_W_N
         Fz -= self.mass_kg * g
         tau = 0.0
-        vf = [[0.0, 0.0] for _ in range(4)]  # cable force on each vehicle
+        vf = [0.0] * 8  # cable force on each vehicle, (y, z) pairs
+        vehicles = st.vehicles
         for i in range(2):
             if not st.attached[i]:
                 st.tension_N[i] = 0.0
@@ -233,54 +252,59 @@ class Plant:
             ry, rz = c * py - s * pz, s * py + c * pz  # lever arm in {W}
             cy, cz = y + ry, z + rz
             cvy, cvz = vy - om * rz, vz + om * ry
-            cab = p.cables[i]
-            dx2 = cab.x_offset_m * cab.x_offset_m
-            length, rate = p.box_depth_m, 0.0
-            units = []
-            for j in VEHICLES_OF_ROBOT[i]:
-                v = st.vehicles[j]
-                dy, dz = v[0] - cy, v[1] - cz
-                seg = math.sqrt(dy * dy + dz * dz + dx2)
-                length += seg
-                rate += (dy * (v[3] - cvy) + dz * (v[4] - cvz)) / seg
-                units.append((j, dy / seg, dz / seg))
-            stretch = length - cab.length_m
-            T = max(0.0, cab.stiffness_Npm * stretch + cab.damping_Nspm * rate) if stretch > 0.0 else 0.0
+            k_c, c_c, dx2, rest, front, back = self._cable_consts[i]
+            vF, vB = vehicles[front], vehicles[back]
+            dyF, dzF = vF[0] - cy, vF[1] - cz
+            dyB, dzB = vB[0] - cy, vB[1] - cz
+            segF = math.sqrt(dyF * dyF + dzF * dzF + dx2)
+            segB = math.sqrt(dyB * dyB + dzB * dzB + dx2)
+            stretch = segF + segB - rest
+            if stretch <= 0.0:
+                st.tension_N[i] = 0.0
+                continue
+            rate = (dyF * (vF[3] - cvy) + dzF * (vF[4] - cvz)) / segF + (dyB * (vB[3] - cvy) + dzB * (vB[4] - cvz)) / segB
+            T = k_c * stretch + c_c * rate
+            if T <= 0.0:
+                st.tension_N[i] = 0.0
+                continue
             st.tension_N[i] = T
-            by = bz = 0.0
-            for j, uy, uz in units:
-                vf[j][0] -= T * uy
-                vf[j][1] -= T * uz
-                by += T * uy
-                bz += T * uz
-            if T > 1e-9:
-                # Pull direction in {B}; slip when it leaves the edge's cone.
-                ang = math.atan2(-s * by + c * bz, c * by + s * bz)
-                st.pull_angle_B_deg[i] = math.degrees(ang)
-                lo, hi = self._cones[i]
-                if abs(math.remainder(ang - 0.5 * (lo + hi), math.tau)) > 0.5 * (hi - lo):
-                    st.attached[i] = False
-                    st.tension_N[i] = 0.0
-                    self.events.append(
-                        (st.t_s, f"cable {i + 1} slipped off its edge (pull {math.degrees(ang):.1f} deg in B) and came free")
-                    )
-                    continue
+            tF, tB = T / segF, T / segB
+            vf[2 * front] -= tF * dyF
+            vf[2 * front + 1] -= tF * dzF
+            vf[2 * back] -= tB * dyB
+            vf[2 * back + 1] -= tB * dzB
+            by, bz = tF * dyF + tB * dyB, tF * dzF + tB * dzB
+            # Pull direction in {B}; slip when it leaves the edge's cone.
+            ang = math.atan2(-s * by + c * bz, c * by + s * bz)
+            st.pull_angle_B_deg[i] = math.degrees(ang)
+            mid, half = self._cone_mid_half[i]
+            if abs(math.remainder(ang - mid, math.tau)) > half:
+                st.attached[i] = False
+                st.tension_N[i] = 0.0
+                vf[2 * front] = vf[2 * front + 1] = vf[2 * back] = vf[2 * back + 1] = 0.0
+                self.events.append(
+                    (st.t_s, f"cable {i + 1} slipped off its edge (pull {math.degrees(ang):.1f} deg in B) and came free")
+                )
+                continue
             Fy += by
             Fz += bz
             tau += ry * bz - rz * by
         gz, gt = self._ground_on_box(y, z, c, s, vz, om)
-        out = [(Fy / self.mass_kg, (Fz + gz) / self.mass_kg, (tau + gt) / p.box_inertia_kgm2)]
+        m = self.mass_kg
+        out = [Fy / m, (Fz + gz) / m, (tau + gt) / self.params.box_inertia_kgm2]
+        ground, kg, cg = self.params.ground_z_m, self.params.ground_stiffness_Npm, self.params.ground_damping_Nspm
         for j in range(4):
-            vp, v = p.vehicles[j], st.vehicles[j]
-            phi, F, M = v[2], v[6], v[7]
-            ay = (-math.sin(phi) * F + vf[j][0]) / vp.mass_kg
-            az = (math.cos(phi) * F + vf[j][1]) / vp.mass_kg - g
-            alpha = M / vp.inertia_kgm2
-            gear = v[1] - vp.gear_height_m - p.ground_z_m
+            mv, Jv, gear_h, _, _ = self._vehicle_consts[j]
+            v = vehicles[j]
+            phi, F = v[2], v[6]
+            ay = (vf[2 * j] - math.sin(phi) * F) / mv
+            az = (vf[2 * j + 1] + math.cos(phi) * F) / mv - g
+            alpha = v[7] / Jv
+            gear = v[1] - gear_h - ground
             if gear < 0.0:  # landing gear on the ground: penalty normal force, roll damped
-                az += max(0.0, -p.ground_stiffness_Npm * gear - p.ground_damping_Nspm * v[4]) / vp.mass_kg
+                az += max(0.0, -kg * gear - cg * v[4]) / mv
                 alpha -= 50.0 * v[5]
-            out.append((ay, az, alpha))
+            out += (ay, az, alpha)
         return out
 
     def _ground_on_box(self, y, z, c, s, vz, om) -> tuple[float, float]:

@@ -76,6 +76,7 @@ class CatenaryLayer:
         self.thrust, self.geometry, self.gains, self.g = list(thrust), geometry, gains, gravity_mps2
         self.nominal_request, self.nominal_allocator = nominal_request, nominal_allocator
         self.contacts_B_m = [np.array(p, dtype=float) for p in geometry.contacts_B_m]
+        self._contacts_f = [tuple(map(float, p)) for p in self.contacts_B_m]
 
     def planar_length_m(self, robot: int, cable_tension_N: float) -> float:
         """Planar contact-to-vehicle distance with the cable stretched by its tension."""
@@ -84,27 +85,33 @@ class CatenaryLayer:
         seg = math.hypot(g.free_length_m[robot], dx) + 0.5 * cable_tension_N / g.stiffness_Npm[robot]
         return math.sqrt(max(seg * seg - dx * dx, 0.0))
 
-    def nominal_positions(self, traj: Trajectory, t_s: float) -> np.ndarray:
-        """(4, 2) reference positions of the vehicles at t, from the reference alone."""
+    def nominal_positions(self, traj: Trajectory, t_s: float) -> list[float]:
+        """Reference positions [y1, z1, y2, z2] of robot 1's and robot 2's vehicles at t (both
+        vehicles of a robot share one planar position), from the reference alone."""
         ref = traj.at(t_s)
         self.nominal_allocator.reset()  # memoryless: no smoothing state along the reference path
-        T = self.nominal_allocator.allocate(self.nominal_request(ref)).tensions.T_B_N
+        T = self.nominal_allocator.allocate(self.nominal_request(ref)).tensions.T_B_N.ravel().tolist()
         c, s = math.cos(ref.theta_rad), math.sin(ref.theta_rad)
-        out = np.empty((4, 2))
+        ry, rz = ref.p_W_m.tolist()
+        out = []
         for i in range(2):
-            pull_W = np.array([c * T[i, 0] - s * T[i, 1], s * T[i, 0] + c * T[i, 1]])
-            mag = float(np.hypot(*pull_W))
-            eta = pull_W / mag if mag > 1e-9 else np.array([0.0, 1.0])
-            py, pz = self.contacts_B_m[i]
-            contact = ref.p_W_m + np.array([c * py - s * pz, s * py + c * pz])
+            ty, tz = T[2 * i], T[2 * i + 1]
+            py_, pz_ = c * ty - s * tz, s * ty + c * tz
+            mag = math.hypot(py_, pz_)
+            ey, ez = (py_ / mag, pz_ / mag) if mag > 1e-9 else (0.0, 1.0)
+            cy, cz = self._contacts_f[i]
             # Each cable's tension is half the robot's pull on the box (two segments pull on it).
-            out[i] = out[i + 2] = contact + self.planar_length_m(i, 0.5 * mag) * eta
+            L = self.planar_length_m(i, 0.5 * mag)
+            out += (ry + c * cy - s * cz + L * ey, rz + s * cy + c * cz + L * ez)
         return out
 
     def references(self, traj: Trajectory, t_s: float) -> VehicleRefs:
         h = self.gains.fd_step_s
         before, now, after = (self.nominal_positions(traj, t_s + d) for d in (-h, 0.0, h))
-        return VehicleRefs(now, (after - before) / (2 * h), (after - 2 * now + before) / (h * h))
+        p = [now[k] for k in (0, 1, 2, 3, 0, 1, 2, 3)]
+        v = [(after[k] - before[k]) / (2 * h) for k in (0, 1, 2, 3, 0, 1, 2, 3)]
+        a = [(after[k] - 2 * now[k] + before[k]) / (h * h) for k in (0, 1, 2, 3, 0, 1, 2, 3)]
+        return VehicleRefs(np.reshape(p, (4, 2)), np.reshape(v, (4, 2)), np.reshape(a, (4, 2)))
 
     def update_contacts(self, box: BoxState, vehicles: Sequence[VehicleState], dt_s: float) -> None:
         """One step of the contact estimator from measured positions (no-op when its gain is 0)."""
@@ -123,6 +130,7 @@ class CatenaryLayer:
                     u = d / dist
                     step += residual * np.array([c * u[0] + s * u[1], -s * u[0] + c * u[1]])
             self.contacts_B_m[i] = self.contacts_B_m[i] + 0.5 * gain * dt_s * step
+            self._contacts_f[i] = tuple(map(float, self.contacts_B_m[i]))
 
     def setpoints(
         self,
@@ -136,18 +144,19 @@ class CatenaryLayer:
         refs = self.references(traj, t_s)
         k = self.gains
         c, s = math.cos(box.theta_rad), math.sin(box.theta_rad)
-        T = tensions.T_B_N
+        T = tensions.T_B_N.ravel().tolist()
+        pulls = [(c * T[0] - s * T[1], s * T[0] + c * T[1]), (c * T[2] - s * T[3], s * T[2] + c * T[3])]
+        P, V, A = refs.p_W_m.tolist(), refs.v_W_mps.tolist(), refs.a_W_mps2.tolist()
         out = []
         for j, veh in enumerate(vehicles):
-            i = ROBOT_OF_VEHICLE[j]
             m = self.thrust[j].mass_kg
-            e = refs.p_W_m[j] - veh.p_W_m
-            edot = refs.v_W_mps[j] - veh.v_W_mps
-            a = refs.a_W_mps2[j] + k.kp_per_s2 * e + k.kv_per_s * edot
-            Fy = m * a[0] + 0.5 * (c * T[i, 0] - s * T[i, 1])
-            Fz = m * (a[1] + self.g) + 0.5 * (s * T[i, 0] + c * T[i, 1])
-            phi_d = math.atan2(-Fy, Fz)
-            phi_d = max(-k.tilt_max_rad, min(k.tilt_max_rad, phi_d))
+            (y, z), (vy, vz) = veh.p_W_m.tolist(), veh.v_W_mps.tolist()
+            ay = A[j][0] + k.kp_per_s2 * (P[j][0] - y) + k.kv_per_s * (V[j][0] - vy)
+            az = A[j][1] + k.kp_per_s2 * (P[j][1] - z) + k.kv_per_s * (V[j][1] - vz)
+            pull = pulls[ROBOT_OF_VEHICLE[j]]
+            Fy = m * ay + 0.5 * pull[0]
+            Fz = m * (az + self.g) + 0.5 * pull[1]
+            phi_d = max(-k.tilt_max_rad, min(k.tilt_max_rad, math.atan2(-Fy, Fz)))
             force = -math.sin(veh.phi_rad) * Fy + math.cos(veh.phi_rad) * Fz  # F . b3
             out.append(VehicleSetpoint(planar_angle_to_q_ned_frd(phi_d), self.thrust[j].to_norm(force)))
         return out, refs
