@@ -140,6 +140,45 @@ def _json_default(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+def cmd_emulate(args) -> int:
+    import asyncio
+
+    from gcs.experiments import ground_plant_state, initial_plant_state, plant_params_of, trajectory_of
+    from sim_backend.emulator import Emulator
+    from sim_backend.plant import Plant
+
+    path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
+    cfg = load_config(path)
+    if args.speed <= 0:
+        raise CliError("--speed must be positive")
+    params = plant_params_of(cfg)
+    if cfg.emulator is not None and cfg.emulator.start == "hover":
+        from gcs.experiments import build_controller, build_layer
+
+        run = cfg.runs[0]
+        layer = build_layer(cfg, run, build_controller(cfg, run), params)
+        state = initial_plant_state(cfg, params, layer, trajectory_of(cfg))
+    else:
+        state = ground_plant_state(params)
+    plant = Plant(params, state, 1.0 / cfg.sim.physics_rate_hz)
+    emulator = Emulator(cfg, plant, speed=args.speed, lockstep=args.lockstep)
+    e = emulator.ecfg
+    print(
+        f"emulating 4 PX4 vehicles (sysid 1-4) on {e.host}: API links bind {e.api_bind_base}-{e.api_bind_base + 3}, "
+        f"ground-station links bind {e.gcs_bind_base}-{e.gcs_bind_base + 3}; box mocap sysid {e.mocap_sysid} -> "
+        f"port {e.mocap_send_port}; {'lockstep' if args.lockstep else f'{args.speed:g}x real time'}. Ctrl-C stops.",
+        flush=True,
+    )
+    try:
+        asyncio.run(emulator.run(args.duration))
+    except KeyboardInterrupt:
+        pass
+    except OSError as exc:
+        raise CliError(f"cannot open the emulator's ports: {exc}") from None
+    print(f"stopped at t = {emulator.t_s:.2f} s", flush=True)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="catenary", description="Catenary-robot cooperative transport ground station")
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
@@ -153,12 +192,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="box: the box on ideal tensions; full: four quadrotors, cables, contacts (default config full_exp<N>.toml)",
     )
     s.set_defaults(func=cmd_simulate)
+    e = sub.add_parser("emulate", help="run the full plant behind four PX4-like MAVLink endpoints (and a box mocap)")
+    e.add_argument("--config", help="TOML with the plant and an [emulator] section (default: configs/emulator.toml)")
+    e.add_argument("--speed", type=float, default=1.0, help="run this many times faster than real time")
+    e.add_argument("--lockstep", action="store_true",
+                   help="advance one control period when every flying vehicle has its setpoint (deterministic, fast)")
+    e.add_argument("--duration", type=float, help="stop after this many simulated seconds")
+    e.set_defaults(func=cmd_emulate)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    level = logging.DEBUG if args.verbose else (logging.INFO if args.command == "emulate" else logging.WARNING)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:
         return args.func(args)
     except (CliError, ConfigError) as e:

@@ -187,6 +187,56 @@ class GcsConfig(Strict):
     contact_gain_per_s: NonNegative = 0.0  # contact estimator (0: contacts known)
 
 
+class LinkFaultConfig(Strict):
+    """Faults on one vehicle's links (both the API and the ground-station link)."""
+
+    vehicle: Annotated[int, Field(ge=1, le=4)]
+    loss: Annotated[float, Field(ge=0, le=1)] = 0.0  # probability of dropping each datagram, each way
+    latency_s: NonNegative = 0.0  # added to every outgoing datagram
+    jitter_s: NonNegative = 0.0  # uniform extra latency in [0, jitter_s]
+    cut_at_s: NonNegative | None = None  # simulated time after which the links carry nothing
+
+
+class WorldEventConfig(Strict):
+    """A change to the simulated world at simulated time t_s."""
+
+    kind: Literal["wind", "mass_step", "motor_loss"]
+    t_s: NonNegative
+    force_W_N: Vec2 = (0.0, 0.0)  # wind on the box, (y, z)
+    mass_kg: Positive = 0.1  # mass_step
+    vehicle: Annotated[int, Field(ge=1, le=4)] = 1  # motor_loss
+
+
+class EmulatorConfig(Strict):
+    """`catenary emulate`: PX4 SITL's port conventions for instance i (sysid i + 1)."""
+
+    host: str = "127.0.0.1"
+    api_bind_base: Annotated[int, Field(gt=0, lt=65536)] = 14580  # binds 14580 + i
+    api_send_base: Annotated[int, Field(gt=0, lt=65536)] = 14540  # sends to 14540 + i until someone writes
+    gcs_bind_base: Annotated[int, Field(gt=0, lt=65536)] = 18570
+    gcs_send_port: Annotated[int, Field(gt=0, lt=65536)] = 14550
+    mocap_sysid: Annotated[int, Field(ge=1, le=255)] = 200
+    mocap_bind_port: Annotated[int, Field(gt=0, lt=65536)] = 14590
+    mocap_send_port: Annotated[int, Field(gt=0, lt=65536)] = 14570
+    mocap_rate_hz: Annotated[float, Field(ge=100)] = 120.0
+    home_lat_deg: float = 47.397742  # PX4 SITL's default home
+    home_lon_deg: float = 8.545594
+    home_alt_m: float = 488.0
+    start: Literal["ground", "hover"] = "ground"
+    lockstep_period_s: Positive = 0.01  # one control period of the GCS
+    lockstep_timeout_s: Positive = 0.5  # wall time to wait for late setpoints before advancing anyway
+    signing_key_hex: str | None = None  # 64 hex digits: every link then requires signed messages
+    link_faults: list[LinkFaultConfig] = []
+    world_events: list[WorldEventConfig] = []
+
+    @field_validator("signing_key_hex")
+    @classmethod
+    def _key(cls, v):
+        if v is not None and (len(v) != 64 or any(c not in "0123456789abcdefABCDEF" for c in v)):
+            raise ValueError("signing_key_hex must be 64 hex digits (a 32-byte key)")
+        return v
+
+
 class RunConfig(Strict):
     name: str
     law: Literal["pd", "adaptive"]
@@ -225,6 +275,7 @@ class ExperimentConfig(Strict):
     vehicle: VehicleConfig | None = None
     cables: CablesConfig | None = None
     gcs: GcsConfig | None = None
+    emulator: EmulatorConfig | None = None
     runs: list[RunConfig] = Field(min_length=1)
     events: list[EventConfig] = []
 

@@ -154,6 +154,17 @@ class Plant:
         ob.tilt_sp_rad = q_ned_frd_to_planar_angle(setpoint.q_NED_FRD)
         ob.force_sp_N = self.thrust[vehicle].to_newtons(setpoint.thrust_norm)
 
+    def clear_setpoint(self, vehicle: int) -> None:
+        """Motors off (disarmed)."""
+        ob = self.onboard[vehicle]
+        ob.setpoint, ob.force_sp_N, ob.rate_integral = None, 0.0, 0.0
+
+    def set_vehicle_param(self, vehicle: int, **changes) -> None:
+        """Change one vehicle's parameters at run time (e.g. MC_ROLL_P set over MAVLink)."""
+        vehicles = list(self.params.vehicles)
+        vehicles[vehicle] = dataclasses.replace(vehicles[vehicle], **changes)
+        self.params = dataclasses.replace(self.params, vehicles=tuple(vehicles))
+
     def set_mass(self, mass_kg: float) -> None:
         self.mass_kg = mass_kg
         self.events.append((self.state.t_s, f"box mass -> {mass_kg:g} kg"))

@@ -14,8 +14,8 @@ PURE = [
     "gcs/metrics.py",
     "gcs/thrust.py",
     *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "gcs/control").glob("*.py")),
-    # Every plant module; the MAVLink emulator's I/O will live in its own adapter modules.
-    *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "sim_backend").glob("*.py")),
+    # Every plant module but the emulator, the adapter that owns sockets and clocks.
+    *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "sim_backend").glob("*.py") if p.name != "emulator.py"),
 ]
 ALLOWED_THIRD_PARTY = {"numpy", "osqp"}
 # scipy.sparse only as osqp's matrix format, and only in the OSQP adapter.
@@ -63,3 +63,4 @@ def test_pure_module_reads_no_clock(path):
 
 def test_pure_list_covers_the_control_package():
     assert "gcs/control/allocation_osqp.py" in PURE and "sim_backend/plant.py" in PURE
+    assert "sim_backend/px4_model.py" in PURE and "sim_backend/emulator.py" not in PURE

@@ -1,0 +1,450 @@
+"""`catenary emulate`: the full plant behind four PX4-like MAVLink 2 endpoints and a mocap source.
+
+Adapter module (sockets, clocks, logging). Each vehicle i (sysid i + 1) has PX4 SITL's two links:
+the API link binds ``api_bind_base + i`` and sends to ``api_send_base + i``, the ground-station link
+binds ``gcs_bind_base + i`` and sends to ``gcs_send_port``; each replies to whoever wrote to it last.
+The box pose is published as ATT_POS_MOCAP from its own sysid, the way a mocap bridge would.
+Messages are packed and parsed with pymavlink's generated codec on our own asyncio sockets.
+Bad input (garbage, wrong CRC, unknown ids, bad signatures, NaN setpoints) is counted, logged at a
+bounded rate and dropped; it never stops the emulator.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import logging
+import math
+import random
+import time
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from gcs.config import EmulatorConfig, ExperimentConfig
+from gcs.frames import planar_angle_to_q_ned_frd
+from sim_backend import px4_model as px4
+from sim_backend.plant import Plant
+
+log = logging.getLogger("catenary.emulator")
+
+# PX4-like default rates (Hz) per link; SET_MESSAGE_INTERVAL changes them per link.
+API_RATES = {"HEARTBEAT": 1.0, "ATTITUDE": 50.0, "ATTITUDE_QUATERNION": 50.0, "LOCAL_POSITION_NED": 30.0,
+             "GLOBAL_POSITION_INT": 10.0, "SYS_STATUS": 2.0, "EXTENDED_SYS_STATE": 5.0, "BATTERY_STATUS": 1.0,
+             "GPS_RAW_INT": 5.0, "HOME_POSITION": 0.5}
+GCS_RATES = {"HEARTBEAT": 1.0, "ATTITUDE": 20.0, "ATTITUDE_QUATERNION": 10.0, "LOCAL_POSITION_NED": 5.0,
+             "GLOBAL_POSITION_INT": 5.0, "SYS_STATUS": 1.0, "EXTENDED_SYS_STATE": 1.0, "BATTERY_STATUS": 0.5,
+             "GPS_RAW_INT": 1.0, "HOME_POSITION": 0.5}
+MSG_IDS = {name: getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in API_RATES}
+MSG_IDS["AUTOPILOT_VERSION"] = mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+SENSORS_OK = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x8000 | 0x100000 | 0x200000 | 0x10000000  # incl. geofence, AHRS, prearm
+CAPABILITIES = 0x4 | 0x8 | 0x40 | 0x80 | 0x100 | 0x2000  # mission int, param float, command int, targets, MAVLink 2
+EARTH_RADIUS_M = 6378137.0
+
+
+class RateLimitedLog:
+    """Warns about a kind of bad input at most once per ``period_s`` (and counts the rest)."""
+
+    def __init__(self, period_s: float = 2.0):
+        self.period_s, self.last, self.suppressed = period_s, {}, collections.Counter()
+
+    def warn(self, kind: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self.last.get(kind, -math.inf) >= self.period_s:
+            extra = f" ({self.suppressed[kind]} more since)" if self.suppressed[kind] else ""
+            log.warning("%s%s", text, extra)
+            self.last[kind], self.suppressed[kind] = now, 0
+        else:
+            self.suppressed[kind] += 1
+
+
+@dataclass
+class LinkFaults:
+    loss: float = 0.0
+    latency_s: float = 0.0
+    jitter_s: float = 0.0
+    cut_at_s: float | None = None
+
+
+class Link(asyncio.DatagramProtocol):
+    """One UDP socket speaking MAVLink 2 as (sysid, compid); replies to whoever wrote last."""
+
+    def __init__(self, emulator: "Emulator", name: str, sysid: int, compid: int, peer, vehicle: int | None,
+                 faults: LinkFaults, key: bytes | None):
+        self.emulator, self.name, self.vehicle, self.peer, self.faults = emulator, name, vehicle, peer, faults
+        self.mav = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        self.transport: asyncio.DatagramTransport | None = None
+        self.stats: collections.Counter = collections.Counter()
+        self.rates = dict(API_RATES if name.startswith("api") else GCS_RATES) if vehicle is not None else {}
+        self.next_due = {k: 0.0 for k in self.rates}
+        if key:
+            self.set_key(key)
+
+    def set_key(self, key: bytes) -> None:
+        s = self.mav.signing
+        s.secret_key, s.sign_outgoing, s.link_id = key, True, 1
+        s.timestamp = int((time.time() - 1420070400) * 1e5)  # 10 us units since 2015-01-01
+        s.allow_unsigned_callback = lambda mav, msgid: False
+
+    def connection_made(self, transport) -> None:
+        self.transport = transport
+
+    def error_received(self, exc) -> None:  # e.g. ICMP port unreachable: nobody listens yet
+        self.stats["send_errors"] += 1
+
+    def cut(self) -> bool:
+        return self.faults.cut_at_s is not None and self.emulator.t_s >= self.faults.cut_at_s
+
+    def datagram_received(self, data: bytes, addr) -> None:
+        self.stats["rx_datagrams"] += 1
+        if self.cut() or (self.faults.loss and self.emulator.rng.random() < self.faults.loss):
+            self.stats["rx_dropped_fault"] += 1
+            return
+        self.peer = addr
+        if self.mav.buf_len():  # UDP: a frame never spans datagrams, so leftovers were truncated
+            self.stats["rx_bad"] += 1
+            self.mav.buf, self.mav.buf_index = bytearray(), 0
+            self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception as exc:  # pymavlink raises on some malformed input even when robust
+            self.stats["rx_bad"] += 1
+            self.mav.buf, self.mav.buf_index = bytearray(), 0
+            self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+            self.emulator.badlog.warn("parse", f"{self.name}: dropped malformed datagram ({exc})")
+            return
+        for msg in msgs:
+            if msg.get_type() == "BAD_DATA":
+                reason = getattr(msg, "reason", "")
+                kind = "rx_rejected_signature" if "signature" in reason.lower() else "rx_bad"
+                self.stats[kind] += 1
+                self.emulator.badlog.warn(kind, f"{self.name}: dropped bad data ({reason})")
+                continue
+            self.stats["rx_messages"] += 1
+            try:
+                self.emulator.on_message(self, msg)
+            except Exception as exc:  # a bug or a hostile message must not stop the emulator
+                self.stats["rx_handler_errors"] += 1
+                self.emulator.badlog.warn("handler", f"{self.name}: {msg.get_type()} not handled: {exc!r}")
+
+    def send(self, msg) -> None:
+        if self.transport is None or self.cut():
+            return
+        if self.faults.loss and self.emulator.rng.random() < self.faults.loss:
+            self.stats["tx_dropped_fault"] += 1
+            return
+        buf = msg.pack(self.mav)
+        delay = self.faults.latency_s + (self.emulator.rng.random() * self.faults.jitter_s if self.faults.jitter_s else 0.0)
+        self.stats["tx_messages"] += 1
+        if delay > 0:
+            asyncio.get_running_loop().call_later(delay, self._sendto, buf)
+        else:
+            self._sendto(buf)
+
+    def _sendto(self, buf: bytes) -> None:
+        try:
+            self.transport.sendto(buf, self.peer)
+        except OSError:
+            self.stats["send_errors"] += 1
+
+
+@dataclass
+class VehicleSlot:
+    index: int
+    px4: px4.Px4Vehicle
+    links: list[Link] = field(default_factory=list)
+    x_north_m: float = 0.0
+    setpoint_since_advance: bool = False
+
+
+class Emulator:
+    """Owns the plant, the PX4 models and the links; ``run()`` is the one asyncio task."""
+
+    def __init__(self, cfg: ExperimentConfig, plant: Plant, speed: float = 1.0, lockstep: bool = False, seed: int = 0):
+        self.cfg, self.ecfg = cfg, cfg.emulator or EmulatorConfig()
+        self.plant, self.speed, self.lockstep = plant, speed, lockstep
+        self.rng = random.Random(seed)
+        self.badlog = RateLimitedLog()
+        self.t_s = 0.0
+        self.px4_every = max(1, round(0.004 / plant.dt_s))  # flight-stack logic at 250 Hz
+        self._k = 0
+        self._setpoint_event = asyncio.Event()
+        self._pending_world = sorted(self.ecfg.world_events, key=lambda e: e.t_s)
+        key = bytes.fromhex(self.ecfg.signing_key_hex) if self.ecfg.signing_key_hex else None
+        depth = plant.params.box_depth_m
+        self.vehicles: list[VehicleSlot] = []
+        for i in range(4):
+            vp = plant.params.vehicles[i]
+            model = px4.Px4Vehicle(i + 1, vp.mass_kg, plant.params.ground_z_m)
+            model.params["MPC_THR_HOVER"], model.params["MC_ROLL_P"] = vp.thr_hover, vp.mc_roll_p
+            robot = i % 2
+            x = 0.5 * depth + plant.params.cables[robot].x_offset_m
+            slot = VehicleSlot(i, model, x_north_m=x if i < 2 else -x)
+            faults = LinkFaults()
+            for f in self.ecfg.link_faults:
+                if f.vehicle == i + 1:
+                    faults = LinkFaults(f.loss, f.latency_s, f.jitter_s, f.cut_at_s)
+            h = self.ecfg.host
+            slot.links = [
+                Link(self, f"api{i + 1}", i + 1, 1, (h, self.ecfg.api_send_base + i), i, faults, key),
+                Link(self, f"gcs{i + 1}", i + 1, 1, (h, self.ecfg.gcs_send_port), i, faults, key),
+            ]
+            self.vehicles.append(slot)
+        self.world = Link(self, "mocap", self.ecfg.mocap_sysid, 1, (self.ecfg.host, self.ecfg.mocap_send_port),
+                          None, LinkFaults(), key)
+        self._mocap_next = 0.0
+        self._world_hb_next = 0.0
+        self.stopped = asyncio.Event()
+
+    # -- sockets --------------------------------------------------------------------------------
+    async def open(self) -> None:
+        loop = asyncio.get_running_loop()
+        e = self.ecfg
+        for slot in self.vehicles:
+            ports = (e.api_bind_base + slot.index, e.gcs_bind_base + slot.index)
+            for link, port in zip(slot.links, ports):
+                await loop.create_datagram_endpoint(lambda link=link: link, local_addr=(e.host, port))
+        await loop.create_datagram_endpoint(lambda: self.world, local_addr=(e.host, e.mocap_bind_port))
+        log.info("emulating 4 vehicles: API ports %d-%d, GCS ports %d-%d, mocap sysid %d -> %s:%d",
+                 e.api_bind_base, e.api_bind_base + 3, e.gcs_bind_base, e.gcs_bind_base + 3,
+                 e.mocap_sysid, e.host, e.mocap_send_port)
+
+    def close(self) -> None:
+        for link in [lk for s in self.vehicles for lk in s.links] + [self.world]:
+            if link.transport is not None:
+                link.transport.close()
+
+    # -- messages in ------------------------------------------------------------------------------
+    def on_message(self, link: Link, msg) -> None:
+        kind = msg.get_type()
+        if link.vehicle is None:
+            return  # the mocap source only talks
+        slot = self.vehicles[link.vehicle]
+        model, sysid = slot.px4, slot.index + 1
+        target = getattr(msg, "target_system", None)
+        if target is not None and target not in (0, sysid):
+            link.stats["rx_other_system"] += 1
+            return
+        state = self.plant.vehicle_state(slot.index)
+        landed = self.landed(slot.index)
+        if kind == "COMMAND_LONG":
+            params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
+            ack = model.command(msg.command, params, self.t_s, state, landed)
+            link.send(link.mav.command_ack_encode(msg.command, ack.result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+            if ack.result == px4.MAV_RESULT_ACCEPTED:
+                self._command_side_effects(slot, link, msg.command, params)
+        elif kind == "SET_ATTITUDE_TARGET":
+            if model.attitude_target(tuple(msg.q), msg.thrust, msg.type_mask, self.t_s):
+                self._got_setpoint(slot)
+            else:
+                link.stats["rx_bad_setpoint"] += 1
+                self.badlog.warn("setpoint", f"{link.name}: dropped an invalid attitude setpoint")
+        elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+            if msg.coordinate_frame == mavlink2.MAV_FRAME_LOCAL_NED and model.position_target(msg.y, msg.z, msg.type_mask, self.t_s):
+                self._got_setpoint(slot)
+            else:
+                link.stats["rx_bad_setpoint"] += 1
+        elif kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+            self._params(slot, link, msg)
+        elif kind == "MISSION_REQUEST_LIST":
+            link.send(link.mav.mission_count_encode(msg.get_srcSystem(), msg.get_srcComponent(), 0, msg.mission_type))
+        elif kind == "SETUP_SIGNING":
+            link.set_key(bytes(msg.secret_key))
+            log.info("%s: signing key set by SETUP_SIGNING", link.name)
+        elif kind in ("HEARTBEAT", "REQUEST_DATA_STREAM", "SYSTEM_TIME", "TIMESYNC", "PING"):
+            pass  # a ground station's chatter
+        else:
+            link.stats["rx_unhandled"] += 1
+
+    def _got_setpoint(self, slot: VehicleSlot) -> None:
+        slot.setpoint_since_advance = True
+        self._setpoint_event.set()
+
+    def _command_side_effects(self, slot: VehicleSlot, link: Link, cmd: int, p) -> None:
+        if cmd == px4.CMD_SET_MESSAGE_INTERVAL and math.isfinite(p[0]) and math.isfinite(p[1]):
+            name = next((n for n, i in MSG_IDS.items() if i == int(p[0])), None)
+            if name in link.rates:
+                link.rates[name] = 0.0 if p[1] < 0 else (API_RATES[name] if p[1] == 0 else 1e6 / p[1])
+        elif cmd == px4.CMD_REQUEST_MESSAGE and math.isfinite(p[0]):
+            self._send_named(slot, link, int(p[0]))
+        elif cmd == px4.CMD_REQUEST_CAPABILITIES:
+            self._send_named(slot, link, MSG_IDS["AUTOPILOT_VERSION"])
+        elif cmd == px4.CMD_GET_HOME:
+            self._send_named(slot, link, MSG_IDS["HOME_POSITION"])
+
+    def _send_named(self, slot: VehicleSlot, link: Link, msg_id: int) -> None:
+        name = next((n for n, i in MSG_IDS.items() if i == msg_id), None)
+        if name is not None:
+            link.send(self._telemetry(slot, link, name))
+
+    def _params(self, slot: VehicleSlot, link: Link, msg) -> None:
+        params = slot.px4.params
+        names = sorted(params)
+        kind = msg.get_type()
+
+        def value(name):
+            return link.mav.param_value_encode(name.encode(), params[name], mavlink2.MAV_PARAM_TYPE_REAL32, len(names), names.index(name))
+
+        if kind == "PARAM_REQUEST_LIST":
+            for name in names:
+                link.send(value(name))
+            return
+        name = _param_name(msg.param_id)
+        if kind == "PARAM_REQUEST_READ" and name not in params and 0 <= msg.param_index < len(names):
+            name = names[msg.param_index]
+        if kind == "PARAM_SET":
+            if slot.px4.set_param(name, msg.param_value):
+                self._apply_param(slot.index, name, params[name])
+            else:
+                self.badlog.warn("param", f"{link.name}: PARAM_SET {name!r} refused")
+        if name in params:
+            link.send(value(name))
+
+    def _apply_param(self, j: int, name: str, value: float) -> None:
+        if name == "MC_ROLL_P":
+            self.plant.set_vehicle_param(j, mc_roll_p=value)
+
+    # -- time --------------------------------------------------------------------------------
+    def landed(self, j: int) -> bool:
+        v, vp = self.plant.state.vehicles[j], self.plant.params.vehicles[j]
+        return v[1] - vp.gear_height_m - self.plant.params.ground_z_m < 0.03 and abs(v[4]) < 0.3
+
+    def advance(self, steps: int) -> None:
+        """Step plant and flight stacks by ``steps`` physics steps, then send what is due."""
+        plant = self.plant
+        for _ in range(steps):
+            while self._pending_world and self._pending_world[0].t_s <= self.t_s:
+                self._world_event(self._pending_world.pop(0))
+            if self._k % self.px4_every == 0:
+                for slot in self.vehicles:
+                    sp = slot.px4.update(self.t_s, self.px4_every * plant.dt_s, plant.vehicle_state(slot.index), self.landed(slot.index))
+                    plant.set_setpoint(slot.index, sp) if sp is not None else plant.clear_setpoint(slot.index)
+            plant.step()
+            self._k += 1
+            self.t_s = plant.state.t_s
+        self._send_due()
+
+    def _world_event(self, e) -> None:
+        if e.kind == "wind":
+            self.plant.set_wind(tuple(e.force_W_N))
+        elif e.kind == "mass_step":
+            self.plant.set_mass(e.mass_kg)
+        else:
+            self.plant.lose_thrust(e.vehicle - 1)
+
+    def _send_due(self) -> None:
+        t = self.t_s
+        for slot in self.vehicles:
+            for link in slot.links:
+                for name, rate in link.rates.items():
+                    if rate > 0 and t >= link.next_due[name]:
+                        link.next_due[name] = max(link.next_due[name] + 1.0 / rate, t)
+                        link.send(self._telemetry(slot, link, name))
+        if t >= self._mocap_next:
+            self._mocap_next = max(self._mocap_next + 1.0 / self.ecfg.mocap_rate_hz, t)
+            b = self.plant.state.box
+            q = planar_angle_to_q_ned_frd(b[2])
+            self.world.send(self.world.mav.att_pos_mocap_encode(int(t * 1e6), list(q), 0.0, b[0], -b[1], [math.nan] + [0.0] * 20))
+        if t >= self._world_hb_next:
+            self._world_hb_next = t + 1.0
+            self.world.send(self.world.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE))
+
+    def _telemetry(self, slot: VehicleSlot, link: Link, name: str):
+        m, model, e = link.mav, slot.px4, self.ecfg
+        y, z, phi, vy, vz, om, _, _ = self.plant.state.vehicles[slot.index]
+        boot_ms = int(self.t_s * 1000) & 0xFFFFFFFF
+        lat, lon = _geodetic(e.home_lat_deg, e.home_lon_deg, slot.x_north_m, y)
+        alt_mm = int((e.home_alt_m + z - self.plant.params.ground_z_m) * 1000)
+        rel_mm = int((z - self.plant.params.ground_z_m) * 1000)
+        if name == "HEARTBEAT":
+            return m.heartbeat_encode(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4, model.base_mode,
+                                      model.custom_mode_word(), model.system_status)
+        if name == "ATTITUDE":
+            return m.attitude_encode(boot_ms, -phi, 0.0, 0.0, -om, 0.0, 0.0)
+        if name == "ATTITUDE_QUATERNION":
+            return m.attitude_quaternion_encode(boot_ms, *planar_angle_to_q_ned_frd(phi), -om, 0.0, 0.0)
+        if name == "LOCAL_POSITION_NED":
+            return m.local_position_ned_encode(boot_ms, slot.x_north_m, y, -z, 0.0, vy, -vz)
+        if name == "GLOBAL_POSITION_INT":
+            return m.global_position_int_encode(boot_ms, lat, lon, alt_mm, rel_mm, 0, int(vy * 100), int(-vz * 100), 0)
+        if name == "SYS_STATUS":
+            return m.sys_status_encode(SENSORS_OK, SENSORS_OK, SENSORS_OK, 200, 16000, 500, 90, 0, 0, 0, 0, 0, 0)
+        if name == "EXTENDED_SYS_STATE":
+            return m.extended_sys_state_encode(0, model.landed_state(self.landed(slot.index)))
+        if name == "BATTERY_STATUS":
+            return m.battery_status_encode(0, 0, 3, 32767, [16000] + [65535] * 9, 500, -1, -1, 90)
+        if name == "GPS_RAW_INT":
+            return m.gps_raw_int_encode(int(self.t_s * 1e6), 3, lat, lon, alt_mm, 80, 120, int(abs(vy) * 100), 0, 14)
+        if name == "HOME_POSITION":
+            hlat, hlon = _geodetic(e.home_lat_deg, e.home_lon_deg, slot.x_north_m, 0.0)
+            return m.home_position_encode(hlat, hlon, int(e.home_alt_m * 1000), slot.x_north_m, 0.0,
+                                          -self.plant.params.ground_z_m, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
+        if name == "AUTOPILOT_VERSION":
+            return m.autopilot_version_encode(CAPABILITIES, 0x010E00FF, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x0011, slot.index + 1)
+        raise KeyError(name)
+
+    # -- the loop -------------------------------------------------------------------------------
+    async def run(self, duration_s: float | None = None) -> None:
+        """Advance the plant in real time (times ``speed``) or in lockstep until stopped."""
+        await self.open()
+        loop = asyncio.get_running_loop()
+        batch = max(1, round(0.004 / self.plant.dt_s))
+        period_steps = max(1, round(self.ecfg.lockstep_period_s / self.plant.dt_s))
+        wall0 = loop.time()
+        try:
+            while not self.stopped.is_set() and (duration_s is None or self.t_s < duration_s):
+                if self.lockstep:
+                    await self._lockstep_gate()
+                    self.advance(period_steps)
+                    await asyncio.sleep(0)
+                else:
+                    self.advance(batch)
+                    delay = wall0 + self.t_s / self.speed - loop.time()
+                    await asyncio.sleep(max(0.0, delay))
+        finally:
+            self.close()
+
+    async def _lockstep_gate(self) -> None:
+        """Wait until every armed or streaming vehicle sent a setpoint for this period (or time out)."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.ecfg.lockstep_timeout_s
+        while True:
+            waiting = [s for s in self.vehicles
+                       if (s.px4.armed or s.px4.setpoint_fresh(self.t_s)) and not s.setpoint_since_advance]
+            required = [s for s in self.vehicles if s.px4.armed or s.px4.setpoint_fresh(self.t_s)]
+            if required and not waiting:
+                break
+            remaining = deadline - loop.time()
+            if remaining <= 0:
+                break
+            if not required:  # nobody flying: keep real-time pace so clients can connect
+                await asyncio.sleep(min(remaining, self.ecfg.lockstep_period_s))
+                break
+            self._setpoint_event.clear()
+            try:
+                await asyncio.wait_for(self._setpoint_event.wait(), remaining)
+            except asyncio.TimeoutError:
+                break
+        for s in self.vehicles:
+            s.setpoint_since_advance = False
+
+    def stats(self) -> dict:
+        out = {}
+        for link in [lk for s in self.vehicles for lk in s.links] + [self.world]:
+            sg = link.mav.signing
+            out[link.name] = dict(link.stats, goodsig=sg.goodsig_count, badsig=sg.badsig_count, rejected=sg.reject_count)
+        return out
+
+
+def _param_name(raw) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode(errors="replace")
+    return raw.split("\x00", 1)[0]
+
+
+def _geodetic(lat0_deg: float, lon0_deg: float, north_m: float, east_m: float) -> tuple[int, int]:
+    """Flat-earth offset from home, as degE7 integers."""
+    lat = lat0_deg + math.degrees(north_m / EARTH_RADIUS_M)
+    lon = lon0_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))))
+    return int(lat * 1e7), int(lon * 1e7)
