@@ -28,11 +28,13 @@ from sim_backend.plant import Plant
 
 log = logging.getLogger("catenary.emulator")
 
-# PX4-like default rates (Hz) per link; SET_MESSAGE_INTERVAL changes them per link.
+# Default rates (Hz) per link; SET_MESSAGE_INTERVAL changes them per link. The ground-station link
+# uses PX4's "normal" mode rates (src/modules/mavlink/mavlink_main.cpp, configure_streams_to_default);
+# the API link is PX4's "onboard" mode, with attitude at 50 Hz rather than its 100-250 Hz.
 API_RATES = {"HEARTBEAT": 1.0, "ATTITUDE": 50.0, "ATTITUDE_QUATERNION": 50.0, "LOCAL_POSITION_NED": 30.0,
              "GLOBAL_POSITION_INT": 10.0, "SYS_STATUS": 2.0, "EXTENDED_SYS_STATE": 5.0, "BATTERY_STATUS": 1.0,
              "GPS_RAW_INT": 5.0, "HOME_POSITION": 0.5}
-GCS_RATES = {"HEARTBEAT": 1.0, "ATTITUDE": 20.0, "ATTITUDE_QUATERNION": 10.0, "LOCAL_POSITION_NED": 5.0,
+GCS_RATES = {"HEARTBEAT": 1.0, "ATTITUDE": 15.0, "ATTITUDE_QUATERNION": 10.0, "LOCAL_POSITION_NED": 1.0,
              "GLOBAL_POSITION_INT": 5.0, "SYS_STATUS": 1.0, "EXTENDED_SYS_STATE": 1.0, "BATTERY_STATUS": 0.5,
              "GPS_RAW_INT": 1.0, "HOME_POSITION": 0.5}
 MSG_IDS = {name: getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in API_RATES}
@@ -167,7 +169,7 @@ class Emulator:
         self.rng = random.Random(seed)
         self.badlog = RateLimitedLog()
         self.t_s = 0.0
-        self.px4_every = max(1, round(0.004 / plant.dt_s))  # flight-stack logic at 250 Hz
+        self.px4_every = max(1, round(0.01 / plant.dt_s))  # flight-stack logic (modes, failsafes, position loop) at 100 Hz
         self._k = 0
         self._setpoint_event = asyncio.Event()
         self._pending_world = sorted(self.ecfg.world_events, key=lambda e: e.t_s)
@@ -219,7 +221,10 @@ class Emulator:
     def on_message(self, link: Link, msg) -> None:
         kind = msg.get_type()
         if link.vehicle is None:
-            return  # the mocap source only talks
+            if kind == "COMMAND_LONG" and msg.target_system in (0, self.ecfg.mocap_sysid):
+                result = self._runtime_fault(msg)
+                link.send(link.mav.command_ack_encode(msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+            return
         slot = self.vehicles[link.vehicle]
         model, sysid = slot.px4, slot.index + 1
         target = getattr(msg, "target_system", None)
@@ -237,6 +242,8 @@ class Emulator:
         elif kind == "SET_ATTITUDE_TARGET":
             if model.attitude_target(tuple(msg.q), msg.thrust, msg.type_mask, self.t_s):
                 self._got_setpoint(slot)
+                if model.armed and model.mode is px4.Mode.OFFBOARD:  # straight to the attitude loop, as PX4 does
+                    self.plant.set_setpoint(slot.index, model.offboard_attitude)
             else:
                 link.stats["rx_bad_setpoint"] += 1
                 self.badlog.warn("setpoint", f"{link.name}: dropped an invalid attitude setpoint")
@@ -256,6 +263,32 @@ class Emulator:
             pass  # a ground station's chatter
         else:
             link.stats["rx_unhandled"] += 1
+
+    def _runtime_fault(self, msg) -> int:
+        """Faults at run time: COMMAND_LONG MAV_CMD_USER_1 (31010) to the mocap/world sysid.
+
+        param1 = 1 wind (param2, param3: force on the box, y and z, N), 2 mass step (param2: kg),
+        3 motor loss (param2: vehicle 1-4), 4 link cut (param2: vehicle 1-4).
+        """
+        if msg.command != mavlink2.MAV_CMD_USER_1 or not all(map(math.isfinite, (msg.param1, msg.param2))):
+            return px4.MAV_RESULT_UNSUPPORTED
+        kind, a, b = int(msg.param1), msg.param2, msg.param3 if math.isfinite(msg.param3) else 0.0
+        vehicle = int(a) - 1
+        if kind == 1:
+            self.plant.set_wind((a, b))
+        elif kind == 2 and a > 0:
+            self.plant.set_mass(a)
+        elif kind in (3, 4) and 0 <= vehicle < 4:
+            if kind == 3:
+                self.plant.lose_thrust(vehicle)
+            else:
+                for link in self.vehicles[vehicle].links:
+                    link.faults.cut_at_s = self.t_s
+                self.plant.events.append((self.t_s, f"vehicle {vehicle + 1} links cut"))
+        else:
+            return px4.MAV_RESULT_DENIED
+        log.info("runtime fault %d applied at t = %.2f s", kind, self.t_s)
+        return px4.MAV_RESULT_ACCEPTED
 
     def _got_setpoint(self, slot: VehicleSlot) -> None:
         slot.setpoint_since_advance = True
@@ -341,7 +374,7 @@ class Emulator:
                     if rate > 0 and t >= link.next_due[name]:
                         link.next_due[name] = max(link.next_due[name] + 1.0 / rate, t)
                         link.send(self._telemetry(slot, link, name))
-        if t >= self._mocap_next:
+        if t >= self._mocap_next or self.lockstep:  # lockstep: one pose per period, to pace the GCS
             self._mocap_next = max(self._mocap_next + 1.0 / self.ecfg.mocap_rate_hz, t)
             b = self.plant.state.box
             q = planar_angle_to_q_ned_frd(b[2])
@@ -354,9 +387,10 @@ class Emulator:
         m, model, e = link.mav, slot.px4, self.ecfg
         y, z, phi, vy, vz, om, _, _ = self.plant.state.vehicles[slot.index]
         boot_ms = int(self.t_s * 1000) & 0xFFFFFFFF
-        lat, lon = _geodetic(e.home_lat_deg, e.home_lon_deg, slot.x_north_m, y)
-        alt_mm = int((e.home_alt_m + z - self.plant.params.ground_z_m) * 1000)
-        rel_mm = int((z - self.plant.params.ground_z_m) * 1000)
+        if name in ("GLOBAL_POSITION_INT", "GPS_RAW_INT"):
+            lat, lon = _geodetic(e.home_lat_deg, e.home_lon_deg, slot.x_north_m, y)
+            alt_mm = int((e.home_alt_m + z - self.plant.params.ground_z_m) * 1000)
+            rel_mm = int((z - self.plant.params.ground_z_m) * 1000)
         if name == "HEARTBEAT":
             return m.heartbeat_encode(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4, model.base_mode,
                                       model.custom_mode_word(), model.system_status)
