@@ -176,6 +176,12 @@ def cmd_emulate(args) -> int:
     except OSError as exc:
         raise CliError(f"cannot open the emulator's ports: {exc}") from None
     print(f"stopped at t = {emulator.t_s:.2f} s", flush=True)
+    columns = {"rx_messages": "in", "tx_messages": "out", "rx_bad": "malformed", "rx_rejected_signature": "bad-sig",
+               "rx_other_system": "not-for-us", "rx_bad_setpoint": "bad-setpoint", "rx_unhandled": "unhandled",
+               "rx_dropped_fault": "lost-in", "tx_dropped_fault": "lost-out"}
+    print("link   " + " ".join(f"{title:>12}" for title in columns.values()))
+    for name, st in emulator.stats().items():
+        print(f"{name:<6} " + " ".join(f"{st.get(k, 0):>12}" for k in columns))
     return 0
 
 
