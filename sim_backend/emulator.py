@@ -171,7 +171,7 @@ class Emulator:
         self.t_s = 0.0
         self.px4_every = max(1, round(0.01 / plant.dt_s))  # flight-stack logic (modes, failsafes, position loop) at 100 Hz
         self._k = 0
-        self._setpoint_event = asyncio.Event()
+        self._wake: asyncio.Future | None = None  # lockstep: resolved by the next setpoint
         self._pending_world = sorted(self.ecfg.world_events, key=lambda e: e.t_s)
         key = bytes.fromhex(self.ecfg.signing_key_hex) if self.ecfg.signing_key_hex else None
         depth = plant.params.box_depth_m
@@ -292,7 +292,8 @@ class Emulator:
 
     def _got_setpoint(self, slot: VehicleSlot) -> None:
         slot.setpoint_since_advance = True
-        self._setpoint_event.set()
+        if self._wake is not None:
+            _resolve(self._wake)
 
     def _command_side_effects(self, slot: VehicleSlot, link: Link, cmd: int, p) -> None:
         if cmd == px4.CMD_SET_MESSAGE_INTERVAL and math.isfinite(p[0]) and math.isfinite(p[1]):
@@ -368,12 +369,8 @@ class Emulator:
 
     def _send_due(self) -> None:
         t = self.t_s
-        for slot in self.vehicles:
-            for link in slot.links:
-                for name, rate in link.rates.items():
-                    if rate > 0 and t >= link.next_due[name]:
-                        link.next_due[name] = max(link.next_due[name] + 1.0 / rate, t)
-                        link.send(self._telemetry(slot, link, name))
+        # The box pose first: in lockstep it starts the controller's period, which then overlaps
+        # with the packing of the vehicles' telemetry below.
         if t >= self._mocap_next or self.lockstep:  # lockstep: one pose per period, to pace the GCS
             self._mocap_next = max(self._mocap_next + 1.0 / self.ecfg.mocap_rate_hz, t)
             b = self.plant.state.box
@@ -382,6 +379,12 @@ class Emulator:
         if t >= self._world_hb_next:
             self._world_hb_next = t + 1.0
             self.world.send(self.world.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE))
+        for slot in self.vehicles:
+            for link in slot.links:
+                for name, rate in link.rates.items():
+                    if rate > 0 and t >= link.next_due[name]:
+                        link.next_due[name] = max(link.next_due[name] + 1.0 / rate, t)
+                        link.send(self._telemetry(slot, link, name))
 
     def _telemetry(self, slot: VehicleSlot, link: Link, name: str):
         m, model, e = link.mav, slot.px4, self.ecfg
@@ -444,10 +447,8 @@ class Emulator:
         loop = asyncio.get_running_loop()
         deadline = loop.time() + self.ecfg.lockstep_timeout_s
         while True:
-            waiting = [s for s in self.vehicles
-                       if (s.px4.armed or s.px4.setpoint_fresh(self.t_s)) and not s.setpoint_since_advance]
             required = [s for s in self.vehicles if s.px4.armed or s.px4.setpoint_fresh(self.t_s)]
-            if required and not waiting:
+            if required and all(s.setpoint_since_advance for s in required):
                 break
             remaining = deadline - loop.time()
             if remaining <= 0:
@@ -455,11 +456,11 @@ class Emulator:
             if not required:  # nobody flying: keep real-time pace so clients can connect
                 await asyncio.sleep(min(remaining, self.ecfg.lockstep_period_s))
                 break
-            self._setpoint_event.clear()
-            try:
-                await asyncio.wait_for(self._setpoint_event.wait(), remaining)
-            except asyncio.TimeoutError:
-                break
+            # A bare future woken by the next setpoint (cheaper per period than asyncio.wait_for).
+            self._wake = loop.create_future()
+            timer = loop.call_later(remaining, _resolve, self._wake)
+            await self._wake
+            timer.cancel()
         for s in self.vehicles:
             s.setpoint_since_advance = False
 
@@ -469,6 +470,11 @@ class Emulator:
             sg = link.mav.signing
             out[link.name] = dict(link.stats, goodsig=sg.goodsig_count, badsig=sg.badsig_count, rejected=sg.reject_count)
         return out
+
+
+def _resolve(fut: asyncio.Future) -> None:
+    if not fut.done():
+        fut.set_result(None)
 
 
 def _param_name(raw) -> str:
