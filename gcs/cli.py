@@ -163,14 +163,14 @@ def cmd_emulate(args) -> int:
     plant = Plant(params, state, 1.0 / cfg.sim.physics_rate_hz)
     emulator = Emulator(cfg, plant, speed=args.speed, lockstep=args.lockstep)
     e = emulator.ecfg
-    print(
+    ready = lambda: print(  # noqa: E731 - printed once the ports are open: scripts wait for this line
         f"emulating 4 PX4 vehicles (sysid 1-4) on {e.host}: API links bind {e.api_bind_base}-{e.api_bind_base + 3}, "
         f"ground-station links bind {e.gcs_bind_base}-{e.gcs_bind_base + 3}; box mocap sysid {e.mocap_sysid} -> "
         f"port {e.mocap_send_port}; {'lockstep' if args.lockstep else f'{args.speed:g}x real time'}. Ctrl-C stops.",
         flush=True,
     )
     try:
-        asyncio.run(emulator.run(args.duration))
+        asyncio.run(emulator.run(args.duration, on_ready=ready))
     except KeyboardInterrupt:
         pass
     except OSError as exc:

@@ -422,9 +422,14 @@ class Emulator:
         raise KeyError(name)
 
     # -- the loop -------------------------------------------------------------------------------
-    async def run(self, duration_s: float | None = None) -> None:
-        """Advance the plant in real time (times ``speed``) or in lockstep until stopped."""
+    async def run(self, duration_s: float | None = None, on_ready=None) -> None:
+        """Advance the plant in real time (times ``speed``) or in lockstep until stopped.
+
+        ``on_ready`` is called once every socket is bound, before the first step.
+        """
         await self.open()
+        if on_ready is not None:
+            on_ready()
         loop = asyncio.get_running_loop()
         batch = max(1, round(0.004 / self.plant.dt_s))
         period_steps = max(1, round(self.ecfg.lockstep_period_s / self.plant.dt_s))

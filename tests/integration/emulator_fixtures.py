@@ -7,6 +7,7 @@ import random
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -63,8 +64,15 @@ def running_emulator(config: Path, *args: str):
     proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "emulate", "--config", str(config), *args],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        line = proc.stdout.readline()
-        assert "emulating 4 PX4 vehicles" in line, line + (proc.stdout.read() if proc.poll() is not None else "")
+        seen = []
+        for _ in range(20):  # the CLI prints its ready line once every port is bound
+            line = proc.stdout.readline()
+            seen.append(line)
+            if "emulating 4 PX4 vehicles" in line or not line:
+                break
+        assert "emulating 4 PX4 vehicles" in line, "".join(seen) + (proc.stdout.read() if proc.poll() is not None else "")
+        # Keep reading its output so a chatty emulator never blocks on a full pipe.
+        threading.Thread(target=lambda: [None for _ in proc.stdout], daemon=True).start()
         yield proc
     finally:
         proc.terminate()
