@@ -1,4 +1,5 @@
-"""Turn an experiment config into core objects and run it on the box-level plant."""
+"""Turn an experiment config into core objects and run it: the box-level plant, the full plant, and the
+emulator's starting states."""
 
 from __future__ import annotations
 

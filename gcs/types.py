@@ -125,22 +125,6 @@ class AllocationResult:
 
 
 @dataclass(frozen=True, eq=False, slots=True)
-class BoxParams:
-    """Rigid box parameters. Contact points p_i are in {B}, relative to the box origin (centre of mass)."""
-
-    mass_kg: float
-    inertia_kgm2: float
-    p1_B_m: np.ndarray  # (2,)
-    p2_B_m: np.ndarray  # (2,)
-
-    def __post_init__(self):
-        _freeze(self, "p1_B_m", (2,))
-        _freeze(self, "p2_B_m", (2,))
-        if not self.mass_kg > 0 or not self.inertia_kgm2 > 0:
-            raise ValueError("box mass and inertia must be positive")
-
-
-@dataclass(frozen=True, eq=False, slots=True)
 class Cone:
     """Admissible directions of a cable's pull in {B}: angles atan2(T^z, T^y) in [min, max]."""
 

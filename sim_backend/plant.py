@@ -204,24 +204,18 @@ class Plant:
 
     def step(self) -> None:
         """Advance by one step of ``dt_s`` (velocity Verlet: kick, drift, forces, kick)."""
-        st, dt, h = self.state, self.dt_s, 0.5 * self.dt_s
+        st, dt = self.state, self.dt_s
         k = self._k
         for j in range(4):
             if k % self.onboard_every[j] == 0:
                 self._onboard_update(j)
         self._k = k + 1
-        acc, b = self._acc, st.box
-        b[3] += h * acc[0]
-        b[4] += h * acc[1]
-        b[5] += h * acc[2]
+        self._kick(self._acc)
+        b = st.box
         b[0] += dt * b[3]
         b[1] += dt * b[4]
         b[2] += dt * b[5]
         for j, v in enumerate(st.vehicles):
-            a = 3 + 3 * j
-            v[3] += h * acc[a]
-            v[4] += h * acc[a + 1]
-            v[5] += h * acc[a + 2]
             v[0] += dt * v[3]
             v[1] += dt * v[4]
             v[2] += dt * v[5]
@@ -230,16 +224,22 @@ class Plant:
             v[6] += lag * (ob.force_cmd_N - v[6])
             v[7] += lag * (ob.torque_cmd_Nm - v[7])
         st.t_s += dt
-        acc = self._acc = self._accelerations()
+        self._acc = self._accelerations()
+        self._kick(self._acc)
+        self._ground_friction(dt)
+
+    def _kick(self, acc: list[float]) -> None:
+        """Half a step of velocity change from the accelerations ``acc``."""
+        h = 0.5 * self.dt_s
+        b = self.state.box
         b[3] += h * acc[0]
         b[4] += h * acc[1]
         b[5] += h * acc[2]
-        for j, v in enumerate(st.vehicles):
+        for j, v in enumerate(self.state.vehicles):
             a = 3 + 3 * j
             v[3] += h * acc[a]
             v[4] += h * acc[a + 1]
             v[5] += h * acc[a + 2]
-        self._ground_friction(dt)
 
     def _accelerations(self) -> list[float]:
         """Accelerations [box y, z, theta, then y, z, phi of each vehicle]; updates tensions and slips.

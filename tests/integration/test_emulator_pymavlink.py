@@ -1,7 +1,6 @@
 """pymavlink against `catenary emulate` (its own process, loopback, free ports)."""
 
 import struct
-import threading
 import time
 
 import pytest
