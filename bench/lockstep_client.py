@@ -11,6 +11,7 @@ import time
 from pymavlink.dialects.v20 import common as mavlink2
 
 from gcs.frames import planar_angle_to_q_ned_frd
+from vehicle_bridge.codec import pack
 
 Q0 = planar_angle_to_q_ned_frd(0.0)
 
@@ -49,12 +50,12 @@ class LockstepTeam:
 
     def send_all(self, thrust: float) -> None:
         for i, (s, addr) in enumerate(self.links):
-            s.sendto(self.mav.set_attitude_target_encode(0, i + 1, 1, 0x07, list(Q0), 0, 0, 0, thrust).pack(self.mav), addr)
+            s.sendto(pack(self.mav, self.mav.set_attitude_target_encode(0, i + 1, 1, 0x07, list(Q0), 0, 0, 0, thrust)), addr)
 
     def command_all(self, cmd: int, *params: float) -> None:
         p = list(params) + [0.0] * (7 - len(params))
         for i, (s, addr) in enumerate(self.links):
-            s.sendto(self.mav.command_long_encode(i + 1, 1, cmd, 0, *p).pack(self.mav), addr)
+            s.sendto(pack(self.mav, self.mav.command_long_encode(i + 1, 1, cmd, 0, *p)), addr)
 
     def read_telemetry(self) -> None:
         """Count what the vehicles sent (by message type) and keep their altitudes."""

@@ -25,6 +25,7 @@ from gcs.config import EmulatorConfig, ExperimentConfig
 from gcs.frames import planar_angle_to_q_ned_frd
 from sim_backend import px4_model as px4
 from sim_backend.plant import Plant
+from vehicle_bridge.codec import pack
 
 log = logging.getLogger("catenary.emulator")
 
@@ -133,10 +134,10 @@ class Link(asyncio.DatagramProtocol):
     def send(self, msg) -> None:
         if self.transport is None or self.cut():
             return
+        buf = pack(self.mav, msg)  # packed first: a datagram lost on the way still used its sequence number
         if self.faults.loss and self.emulator.rng.random() < self.faults.loss:
             self.stats["tx_dropped_fault"] += 1
             return
-        buf = msg.pack(self.mav)
         delay = self.faults.latency_s + (self.emulator.rng.random() * self.faults.jitter_s if self.faults.jitter_s else 0.0)
         self.stats["tx_messages"] += 1
         if delay > 0:

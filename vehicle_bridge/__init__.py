@@ -1,1 +1,1 @@
-"""MAVLink links to the vehicles (one per vehicle). Arrives with the mission runtime."""
+"""Links to the vehicles: one asyncio MAVLink link per vehicle, typed telemetry, link health."""

@@ -14,6 +14,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink2
 
 from tests.conftest import ROOT
+from vehicle_bridge.codec import pack
 
 
 def _free(port: int) -> bool:
@@ -101,7 +102,7 @@ class MavClient:
         self.sock.close()
 
     def send(self, msg) -> None:
-        self.sock.sendto(msg.pack(self.mav), self.target)
+        self.sock.sendto(pack(self.mav, msg), self.target)
 
     def send_raw(self, data: bytes) -> None:
         self.sock.sendto(data, self.target)

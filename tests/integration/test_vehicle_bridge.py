@@ -1,0 +1,75 @@
+"""The pymavlink vehicle link against `catenary emulate` (its own process, loopback, free ports)."""
+
+import asyncio
+import socket
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from gcs.frames import planar_angle_to_q_ned_frd
+from tests.integration.emulator_fixtures import emulator_config, running_emulator
+from vehicle_bridge.link import CommandError
+from vehicle_bridge.mavlink_link import MavlinkLink
+from vehicle_bridge.urls import parse_url
+
+pytestmark = pytest.mark.slow
+LOSSY = """
+[[emulator.link_faults]]
+vehicle = 3
+loss = 0.3
+"""
+
+
+def test_urls():
+    assert parse_url("udpin:0.0.0.0:14540").kind == "udpin"
+    assert parse_url("udpout:10.0.0.2:14580").port == 14580
+    assert parse_url("tcp:127.0.0.1:5760").kind == "tcp"
+    with pytest.raises(ValueError, match="serial"):
+        parse_url("/dev/ttyACM0:57600")
+    with pytest.raises(ValueError, match="expected"):
+        parse_url("udpin:nowhere")
+
+
+async def fly(ports):
+    link = MavlinkLink(f"udpin:127.0.0.1:{ports['api_send']}", sysid=1)
+    lossy = MavlinkLink(f"udpin:127.0.0.1:{ports['api_send'] + 2}", sysid=3)
+    await link.open()
+    await lossy.open()
+    try:
+        assert await link.wait_heartbeat(5.0)
+        await asyncio.sleep(1.0)
+        t = link.telemetry()
+        assert t.mode == "HOLD" and not t.armed and t.sensors_healthy
+        assert t.p_NED_m[2] == pytest.approx(-0.1, abs=0.05) and t.q_NED_FRD[0] == pytest.approx(1.0, abs=1e-3)
+        with pytest.raises(CommandError) as refused:
+            await link.set_mode("OFFBOARD")  # no setpoint stream yet
+        assert refused.value.result == mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+        q = planar_angle_to_q_ned_frd(0.0)
+        for _ in range(25):
+            link.send_attitude(q, 0.0)
+            await asyncio.sleep(0.05)
+        await link.set_mode("OFFBOARD")
+        await link.arm()
+        for _ in range(30):
+            link.send_attitude(q, 0.6)
+            await asyncio.sleep(0.05)
+        assert link.telemetry().armed and link.telemetry().p_NED_m[2] < -0.3
+        h = link.health()
+        assert h.alive() and h.telemetry_age_s < 0.2 and h.packet_loss < 0.01 and not h.duplicate_sysid
+        assert 0.15 < lossy.health().packet_loss < 0.45  # 30 % of vehicle 3's datagrams dropped
+        # A second source claiming sysid 1 is noticed.
+        mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for _ in range(3):
+                s.sendto(mav.heartbeat_encode(2, 12, 0, 0, 3).pack(mav), ("127.0.0.1", ports["api_send"]))
+                await asyncio.sleep(0.05)
+        assert link.health().duplicate_sysid
+    finally:
+        await link.close()
+        await lossy.close()
+
+
+def test_mavlink_link_flies_a_vehicle(tmp_path):
+    cfg, ports = emulator_config(tmp_path, extra=LOSSY)
+    with running_emulator(cfg):
+        asyncio.run(fly(ports))

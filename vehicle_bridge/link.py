@@ -1,0 +1,103 @@
+"""The vehicle-link interface and the typed values it produces.
+
+Units and frames are in the names: NED world, FRD body, as PX4 reports them. Times named ``_mono_s``
+are this process's monotonic clock when the message arrived; ``time_boot_ms`` is the vehicle's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+# PX4 custom_mode words (main << 16 | sub << 24) for the modes the GCS uses.
+PX4_MODES = {
+    "OFFBOARD": (6, 0),
+    "HOLD": (4, 3),
+    "LAND": (4, 6),
+    "TAKEOFF": (4, 2),
+    "POSCTL": (3, 0),
+}
+
+
+def px4_mode_name(custom_mode: int) -> str:
+    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+    for name, (m, s) in PX4_MODES.items():
+        if m == main and (s == sub or m != 4):
+            return name
+    return f"MODE({main},{sub})"
+
+
+@dataclass(frozen=True)
+class VehicleTelemetry:
+    """The latest of everything a vehicle reported (None where nothing arrived yet)."""
+
+    sysid: int
+    heartbeat_mono_s: float | None = None
+    armed: bool = False
+    custom_mode: int = 0
+    system_status: int = 0
+    landed_state: int = 0
+    position_mono_s: float | None = None
+    time_boot_ms: int = 0
+    p_NED_m: tuple[float, float, float] | None = None
+    v_NED_mps: tuple[float, float, float] | None = None
+    attitude_mono_s: float | None = None
+    q_NED_FRD: tuple[float, float, float, float] | None = None
+    rates_FRD_radps: tuple[float, float, float] | None = None
+    battery_V: float | None = None
+    battery_remaining_pct: int | None = None
+    sensors_healthy: bool | None = None
+
+    @property
+    def mode(self) -> str:
+        return px4_mode_name(self.custom_mode)
+
+
+@dataclass(frozen=True)
+class LinkHealth:
+    """How well the link works, from this side."""
+
+    heartbeat_age_s: float  # inf before the first heartbeat
+    telemetry_age_s: float
+    packet_loss: float  # fraction of the vehicle's messages missing from its sequence numbers
+    received: int
+    malformed: int
+    duplicate_sysid: bool  # heartbeats with our sysid from two different sources
+
+    def alive(self, heartbeat_timeout_s: float = 3.0) -> bool:
+        return self.heartbeat_age_s <= heartbeat_timeout_s
+
+
+class CommandError(RuntimeError):
+    """A command that was not accepted (the MAV_RESULT, or no answer after the retries)."""
+
+    def __init__(self, command: int, result: int | None):
+        self.command, self.result = command, result
+        what = "no COMMAND_ACK" if result is None else f"MAV_RESULT {result}"
+        super().__init__(f"command {command}: {what}")
+
+
+class VehicleLink(Protocol):
+    """What the GCS runtime needs from one vehicle, whatever carries it (pymavlink or MAVSDK)."""
+
+    sysid: int
+
+    async def open(self) -> None: ...
+
+    async def close(self) -> None: ...
+
+    async def wait_heartbeat(self, timeout_s: float) -> bool: ...
+
+    async def command(self, command: int, *params: float, timeout_s: float = 0.5, retries: int = 3) -> int: ...
+
+    async def arm(self) -> None: ...
+
+    async def disarm(self, force: bool = False) -> None: ...
+
+    async def set_mode(self, name: str) -> None: ...
+
+    def send_attitude(self, q_NED_FRD: tuple[float, float, float, float], thrust_norm: float) -> None: ...
+
+    def telemetry(self) -> VehicleTelemetry: ...
+
+    def health(self) -> LinkHealth: ...

@@ -1,0 +1,209 @@
+"""One vehicle over MAVLink 2 with pymavlink's generated codec on our own asyncio transport.
+
+Sends a GCS heartbeat at 1 Hz, runs the command protocol (ACK matching, retries with the
+confirmation counter, timeouts), streams SET_ATTITUDE_TARGET, decodes telemetry into a typed
+``VehicleTelemetry``, and keeps link health: heartbeat and telemetry age, packet loss from sequence
+numbers, malformed input, and two sources answering with the vehicle's sysid.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import logging
+import math
+import time
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from vehicle_bridge.codec import pack
+from vehicle_bridge.link import PX4_MODES, CommandError, LinkHealth, VehicleTelemetry
+from vehicle_bridge.urls import parse_url
+
+log = logging.getLogger("catenary.link")
+
+MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS = 0, 5
+
+
+class MavlinkLink(asyncio.DatagramProtocol):
+    """A ``VehicleLink`` for one vehicle (sysid) reached at ``url``."""
+
+    def __init__(self, url: str, sysid: int, gcs_sysid: int = 255, gcs_compid: int = 190, key: bytes | None = None):
+        self.url, self.sysid = parse_url(url), sysid
+        self.mav = mavlink2.MAVLink(None, srcSystem=gcs_sysid, srcComponent=gcs_compid)
+        self.mav.robust_parsing = True
+        if key:
+            s = self.mav.signing
+            s.secret_key, s.sign_outgoing, s.link_id = key, True, 3
+            s.timestamp = int((time.time() - 1420070400) * 1e5)
+            s.allow_unsigned_callback = lambda mav, msgid: False
+        self._telemetry = VehicleTelemetry(sysid)
+        self._transport = None
+        self._writer = None
+        self._peer = None if self.url.kind == "udpin" else (self.url.host, self.url.port)
+        self._tasks: list[asyncio.Task] = []
+        self._acks: dict[int, asyncio.Future] = {}
+        self._heartbeat = asyncio.Event()
+        self._last_seq: int | None = None
+        self._received = self._lost = self._malformed = 0
+        self._sources: dict[tuple, float] = {}
+
+    # -- transport ------------------------------------------------------------------------------
+    async def open(self) -> None:
+        loop = asyncio.get_running_loop()
+        u = self.url
+        if u.kind == "udpin":
+            await loop.create_datagram_endpoint(lambda: self, local_addr=(u.host, u.port))
+        elif u.kind == "udpout":
+            await loop.create_datagram_endpoint(lambda: self, remote_addr=(u.host, u.port))
+        else:
+            reader, self._writer = await asyncio.open_connection(u.host, u.port)
+            self._tasks.append(asyncio.create_task(self._tcp_reader(reader)))
+        self._tasks.append(asyncio.create_task(self._heartbeats()))
+
+    async def close(self) -> None:
+        for t in self._tasks:
+            t.cancel()
+        for t in self._tasks:
+            try:
+                await t
+            except (asyncio.CancelledError, Exception):
+                pass
+        if self._transport is not None:
+            self._transport.close()
+        if self._writer is not None:
+            self._writer.close()
+
+    def connection_made(self, transport) -> None:
+        self._transport = transport
+
+    def error_received(self, exc) -> None:
+        log.debug("link %s: %s", self.url, exc)
+
+    def datagram_received(self, data: bytes, addr) -> None:
+        if self.mav.buf_len():  # a UDP datagram holds whole frames: drop a truncated leftover
+            self._malformed += 1
+            self.mav.buf, self.mav.buf_index = bytearray(), 0
+            self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        self._feed(data, addr)
+
+    async def _tcp_reader(self, reader: asyncio.StreamReader) -> None:
+        while data := await reader.read(4096):
+            self._feed(data, (self.url.host, self.url.port))
+
+    def _feed(self, data: bytes, addr) -> None:
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:
+            self._malformed += 1
+            self.mav.buf, self.mav.buf_index = bytearray(), 0
+            return
+        for msg in msgs:
+            if msg.get_type() == "BAD_DATA":
+                self._malformed += 1
+            elif msg.get_srcSystem() == self.sysid:
+                if self.url.kind == "udpin":
+                    self._peer = addr  # reply to where the vehicle speaks from
+                self._on_message(msg, addr)
+
+    def _send(self, msg) -> None:
+        buf = pack(self.mav, msg)
+        if self._writer is not None:
+            self._writer.write(buf)
+        elif self._transport is not None and self._peer is not None:
+            self._transport.sendto(buf, self._peer if self.url.kind == "udpin" else None)
+
+    async def _heartbeats(self) -> None:
+        while True:
+            self._send(self.mav.heartbeat_encode(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE))
+            await asyncio.sleep(1.0)
+
+    # -- decoding -------------------------------------------------------------------------------
+    def _on_message(self, msg, addr) -> None:
+        now = time.monotonic()
+        if msg.get_srcComponent() == 1:
+            seq = msg.get_seq()
+            if self._last_seq is not None:
+                gap = (seq - self._last_seq - 1) % 256
+                self._lost += gap if gap < 128 else 0  # a large jump is a reboot or reordering, not loss
+            self._last_seq = seq
+            self._received += 1
+        kind = msg.get_type()
+        t = self._telemetry
+        if kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
+            self._sources[addr] = now
+            t = dataclasses.replace(t, heartbeat_mono_s=now, armed=bool(msg.base_mode & 128),
+                                    custom_mode=msg.custom_mode, system_status=msg.system_status)
+            self._heartbeat.set()
+        elif kind == "LOCAL_POSITION_NED":
+            t = dataclasses.replace(t, position_mono_s=now, time_boot_ms=msg.time_boot_ms,
+                                    p_NED_m=(msg.x, msg.y, msg.z), v_NED_mps=(msg.vx, msg.vy, msg.vz))
+        elif kind == "ATTITUDE_QUATERNION":
+            t = dataclasses.replace(t, attitude_mono_s=now, q_NED_FRD=(msg.q1, msg.q2, msg.q3, msg.q4),
+                                    rates_FRD_radps=(msg.rollspeed, msg.pitchspeed, msg.yawspeed))
+        elif kind == "EXTENDED_SYS_STATE":
+            t = dataclasses.replace(t, landed_state=msg.landed_state)
+        elif kind == "SYS_STATUS":
+            healthy = (msg.onboard_control_sensors_health & msg.onboard_control_sensors_enabled) == msg.onboard_control_sensors_enabled
+            t = dataclasses.replace(t, battery_V=msg.voltage_battery / 1000.0, battery_remaining_pct=msg.battery_remaining,
+                                    sensors_healthy=healthy)
+        elif kind == "COMMAND_ACK":
+            fut = self._acks.get(msg.command)
+            if fut is not None and not fut.done() and msg.result != MAV_RESULT_IN_PROGRESS:
+                fut.set_result(msg.result)
+        self._telemetry = t
+
+    # -- the interface --------------------------------------------------------------------------
+    async def wait_heartbeat(self, timeout_s: float) -> bool:
+        try:
+            await asyncio.wait_for(self._heartbeat.wait(), timeout_s)
+            return True
+        except asyncio.TimeoutError:
+            return False
+
+    async def command(self, command: int, *params: float, timeout_s: float = 0.5, retries: int = 3) -> int:
+        """Send COMMAND_LONG until it is acknowledged; returns the MAV_RESULT (raises CommandError if none)."""
+        p = [float(x) for x in params] + [math.nan] * (7 - len(params))
+        loop = asyncio.get_running_loop()
+        for confirmation in range(retries):
+            fut = self._acks[command] = loop.create_future()
+            self._send(self.mav.command_long_encode(self.sysid, 1, command, confirmation, *p))
+            try:
+                return await asyncio.wait_for(fut, timeout_s)
+            except asyncio.TimeoutError:
+                continue
+            finally:
+                self._acks.pop(command, None)
+        raise CommandError(command, None)
+
+    async def _accepted(self, command: int, *params: float) -> None:
+        result = await self.command(command, *params)
+        if result != MAV_RESULT_ACCEPTED:
+            raise CommandError(command, result)
+
+    async def arm(self) -> None:
+        await self._accepted(400, 1)
+
+    async def disarm(self, force: bool = False) -> None:
+        await self._accepted(400, 0, 21196 if force else 0)
+
+    async def set_mode(self, name: str) -> None:
+        main, sub = PX4_MODES[name]
+        await self._accepted(176, 1, main, sub)
+
+    def send_attitude(self, q_NED_FRD, thrust_norm: float) -> None:
+        self._send(self.mav.set_attitude_target_encode(0, self.sysid, 1, 0x07, list(q_NED_FRD), 0.0, 0.0, 0.0, thrust_norm))
+
+    def telemetry(self) -> VehicleTelemetry:
+        return self._telemetry
+
+    def health(self) -> LinkHealth:
+        now, t = time.monotonic(), self._telemetry
+        recent = [a for a, seen in self._sources.items() if now - seen < 3.0]
+        total = self._received + self._lost
+        return LinkHealth(
+            now - t.heartbeat_mono_s if t.heartbeat_mono_s is not None else math.inf,
+            now - t.position_mono_s if t.position_mono_s is not None else math.inf,
+            self._lost / total if total else 0.0,
+            self._received, self._malformed, len(recent) > 1,
+        )
