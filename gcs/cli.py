@@ -185,6 +185,41 @@ def cmd_emulate(args) -> int:
     return 0
 
 
+def cmd_launch(args) -> int:
+    import asyncio
+    import subprocess
+
+    path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
+    cfg = load_config(path)
+    out = Path(args.out or "runs/launch")
+    out.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "-m", "gcs.cli", "emulate", "--config", str(path)] + (["--lockstep"] if args.lockstep else [])
+    emulator = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        for _ in range(20):
+            line = emulator.stdout.readline()
+            if "emulating 4 PX4 vehicles" in line or not line:
+                break
+        if emulator.poll() is not None:
+            raise CliError(f"the emulator did not start: {line.strip()}")
+        import threading
+
+        threading.Thread(target=lambda: [None for _ in emulator.stdout], daemon=True).start()
+        from gcs.launch import fly_mission
+
+        summary = asyncio.run(fly_mission(cfg, out, lockstep=args.lockstep))
+    finally:
+        emulator.terminate()
+        try:
+            emulator.wait(10)
+        except subprocess.TimeoutExpired:
+            emulator.kill()
+    m = summary["tracking"]
+    print(f"mission {'completed' if summary['completed'] else 'NOT completed'}; tracking rms {m.get('rms_pos_m', float('nan')) * 1e3:.1f} mm; "
+          f"failsafes: {summary['failsafes'] or 'none'}; wrote {out}/")
+    return 0 if summary["completed"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="catenary", description="Catenary-robot cooperative transport ground station")
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
@@ -205,6 +240,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="advance one control period when every flying vehicle has its setpoint (deterministic, fast)")
     e.add_argument("--duration", type=float, help="stop after this many simulated seconds")
     e.set_defaults(func=cmd_emulate)
+    la = sub.add_parser("launch", help="start the emulator and fly the whole mission against it over MAVLink")
+    la.add_argument("--config", help="mission and emulator TOML (default: configs/emulator.toml)")
+    la.add_argument("--out", help="run folder (default: runs/launch)")
+    la.add_argument("--lockstep", action="store_true", help="run as fast as the loop allows, deterministically")
+    la.set_defaults(func=cmd_launch)
     return p
 
 

@@ -119,3 +119,80 @@ class MinimumJerk:
 def _sine(offset: float, amplitude: float, omega: float, t_s: float) -> tuple[float, float, float]:
     s, c = math.sin(omega * t_s), math.cos(omega * t_s)
     return offset + amplitude * s, amplitude * omega * c, -amplitude * omega * omega * s
+
+
+@dataclass(frozen=True)
+class Shifted:
+    """``inner`` started at ``t0_s``: at(t) = inner.at(t - t0_s), stamped with t."""
+
+    inner: Trajectory
+    t0_s: float
+
+    def at(self, t_s: float) -> Reference:
+        r = self.inner.at(t_s - self.t0_s)
+        return Reference(t_s, r.p_W_m, r.v_W_mps, r.a_W_mps2, r.theta_rad, r.omega_radps, r.alpha_radps2)
+
+
+@dataclass(frozen=True)
+class Piecewise:
+    """Segments (start time, trajectory), each in force from its start until the next one's."""
+
+    segments: tuple[tuple[float, Trajectory], ...]
+
+    def at(self, t_s: float) -> Reference:
+        active = self.segments[0][1]
+        for start, traj in self.segments:
+            if t_s >= start:
+                active = traj
+            else:
+                break
+        return active.at(t_s)
+
+
+def _quintic(x0, v0, a0, x1, v1, a1, T):
+    """Coefficients c0..c5 of the quintic with the given position, velocity, acceleration at 0 and T."""
+    c0, c1, c2 = x0, v0, 0.5 * a0
+    d = x1 - (c0 + c1 * T + c2 * T * T)
+    dv = v1 - (c1 + 2 * c2 * T)
+    da = a1 - 2 * c2
+    c3 = (10 * d - 4 * dv * T + 0.5 * da * T * T) / T**3
+    c4 = (-15 * d + 7 * dv * T - da * T * T) / T**4
+    c5 = (6 * d - 3 * dv * T + 0.5 * da * T * T) / T**5
+    return c0, c1, c2, c3, c4, c5
+
+
+@dataclass(frozen=True)
+class Blend:
+    """A smooth transfer from the state of ``start`` at t0 to the state of ``end`` at t0 + duration.
+
+    Quintic per axis (y, z, theta) matching position, velocity and acceleration at both ends, so a
+    transfer can hand over to a moving reference (such as the circle) without a jump.
+    """
+
+    start: Trajectory
+    end: Trajectory
+    t0_s: float
+    duration_s: float
+
+    def at(self, t_s: float) -> Reference:
+        T = self.duration_s
+        if t_s >= self.t0_s + T:
+            return self.end.at(t_s)
+        if t_s <= self.t0_s:
+            return self.start.at(t_s)
+        a, b = self.start.at(self.t0_s), self.end.at(self.t0_s + T)
+        starts = ((a.p_W_m[0], a.v_W_mps[0], a.a_W_mps2[0]), (a.p_W_m[1], a.v_W_mps[1], a.a_W_mps2[1]),
+                  (a.theta_rad, a.omega_radps, a.alpha_radps2))
+        ends = ((b.p_W_m[0], b.v_W_mps[0], b.a_W_mps2[0]), (b.p_W_m[1], b.v_W_mps[1], b.a_W_mps2[1]),
+                (b.theta_rad, b.omega_radps, b.alpha_radps2))
+        s = t_s - self.t0_s
+        out = []
+        for (x0, v0, a0), (x1, v1, a1) in zip(starts, ends):
+            c = _quintic(x0, v0, a0, x1, v1, a1, T)
+            out.append((
+                c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5])))),
+                c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + s * 5 * c[5]))),
+                2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + s * 20 * c[5])),
+            ))
+        (y, vy, ay), (z, vz, az), (th, om, al) = out
+        return Reference(t_s, [y, z], [vy, vz], [ay, az], th, om, al)

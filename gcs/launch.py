@@ -1,0 +1,82 @@
+"""Wiring of one mission run: links, mocap source, core objects, runtime, and the run folder."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from gcs.box_source import MocapBoxSource
+from gcs.config import EmulatorConfig, ExperimentConfig
+from gcs.experiments import build_controller, build_layer, plant_params_of, trajectory_of
+
+from gcs.mission import MissionTiming
+from gcs.runtime import RUN_COLUMNS, Runtime
+from vehicle_bridge.mavlink_link import MavlinkLink
+
+
+class _Progress:
+    def __init__(self):
+        self.last = -1.0
+
+    def __call__(self, phase: str, t_mission_s: float, err_m: float) -> None:
+        if t_mission_s - self.last >= 1.0:
+            self.last = t_mission_s
+            sys.stderr.write(f"\r  t = {t_mission_s:6.1f} s  {phase:<14} |r - r_d| = {err_m * 1e3:7.1f} mm   ")
+            sys.stderr.flush()
+
+
+async def fly_mission(cfg: ExperimentConfig, out: Path, lockstep: bool) -> dict:
+    e = cfg.emulator or EmulatorConfig()
+    links = [MavlinkLink(f"udpin:{e.host}:{e.api_send_base + i}", sysid=i + 1) for i in range(4)]
+    box = MocapBoxSource(e.host, e.mocap_send_port, e.mocap_sysid)
+    run = cfg.runs[0]
+    controller = build_controller(cfg, run)
+    layer = build_layer(cfg, run, controller, plant_params_of(cfg))
+    timing = MissionTiming(track_s=cfg.sim.duration_s)
+    runtime = Runtime(links, box, controller, layer, trajectory_of(cfg), timing, lockstep,
+                      (cfg.gcs.control_rate_hz if cfg.gcs else 100.0), _Progress())
+    for link in links:
+        await link.open()
+    await box.open()
+    try:
+        result = await runtime.run()
+    finally:
+        for link in links:
+            await link.close()
+        box.close()
+    sys.stderr.write("\n")
+    columns = {k: np.array([r[i] for r in result.rows], dtype=object if k in ("phase", "alloc_status") else float)
+               for i, k in enumerate(RUN_COLUMNS)}
+    tracking = {}
+    if result.rows:
+        from gcs.report.runlog import write_csv
+
+        write_csv(out / "mission.csv", columns)
+        starts = dict(result.phases)
+        if "track" in starts:
+            t0 = starts["track"] + 5.0  # skip the hand-over from the transfer
+            window = (t0, starts.get("return", columns["t_s"][-1]))
+            cols = {k: columns[k] for k in ("t_s", "pos_err_m", "theta_err_deg", "mass_hat_kg")}
+            m = run_metrics_light(cols, window)
+            tracking = m
+    summary = {"completed": result.completed, "phases": [{"name": n, "t_s": t} for n, t in result.phases],
+               "failsafes": result.failsafes, "tracking": tracking, "lockstep": lockstep}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def run_metrics_light(cols, window) -> dict:
+    t = cols["t_s"]
+    win = (t >= window[0]) & (t <= window[1])
+    if not win.any():
+        return {}
+    return {"window_s": list(map(float, window)), "rms_pos_m": float(np.sqrt(np.mean(cols["pos_err_m"][win] ** 2))),
+            "rms_theta_deg": float(np.sqrt(np.mean(cols["theta_err_deg"][win] ** 2))),
+            "max_pos_err_m": float(np.max(cols["pos_err_m"][win])),
+            "mass_estimate_final_kg": float(cols["mass_hat_kg"][-1])}
+
+
+

@@ -1,0 +1,179 @@
+"""The GCS runtime: one asyncio loop that flies the mission over four vehicle links.
+
+Each tick (a new box pose in lockstep; 100 Hz deadlines otherwise) it reads the box pose and the
+vehicles' states, advances the mission, runs the pure core (box controller + quadrotor layer) and
+sends the four attitude setpoints. Commands (mode changes, arming, landing) run as tasks so the
+setpoint stream never pauses for an ACK.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.box_source import MocapBoxSource
+from gcs.control.box_controller import BoxController
+from gcs.control.vehicles import CatenaryLayer
+from gcs.frames import planar_angle_to_q_ned_frd, q_ned_frd_to_planar_angle
+from gcs.mission import MissionPlan, MissionTiming, Phase
+from gcs.trajectory import Trajectory
+from gcs.types import Tensions, VehicleState
+from vehicle_bridge.link import VehicleLink
+
+log = logging.getLogger("catenary.runtime")
+
+RUN_COLUMNS = ("t_s", "phase", "y_m", "z_m", "theta_rad", "ref_y_m", "ref_z_m", "ref_theta_rad", "pos_err_m",
+               "theta_err_deg", "T1y_B_N", "T1z_B_N", "T2y_B_N", "T2z_B_N", "tension_scale", "alloc_status",
+               "mass_hat_kg", "beta1_hat_kgm", "beta2_hat") + tuple(
+    f"v{j}_{q}" for j in range(1, 5) for q in ("y_m", "z_m", "phi_deg", "thrust_norm"))
+
+
+def vehicle_state(link: VehicleLink, t_s: float) -> VehicleState | None:
+    """A link's telemetry in the plane (y east, z up), or None before position and attitude arrived."""
+    tel = link.telemetry()
+    if tel.p_NED_m is None or tel.q_NED_FRD is None:
+        return None
+    _, east, down = tel.p_NED_m
+    _, ve, vd = tel.v_NED_mps
+    return VehicleState(t_s, (east, -down), (ve, -vd), q_ned_frd_to_planar_angle(tel.q_NED_FRD), -tel.rates_FRD_radps[0])
+
+
+@dataclass
+class MissionResult:
+    completed: bool = False
+    phases: list[tuple[str, float]] = field(default_factory=list)
+    failsafes: list[str] = field(default_factory=list)
+    rows: list[tuple] = field(default_factory=list)
+
+
+class Runtime:
+    def __init__(self, links: list[VehicleLink], box: MocapBoxSource, controller: BoxController, layer: CatenaryLayer,
+                 track: Trajectory, timing: MissionTiming, lockstep: bool, rate_hz: float = 100.0,
+                 on_progress=None):
+        self.links, self.box, self.controller, self.layer = links, box, controller, layer
+        self.track, self.timing, self.lockstep, self.period_s = track, timing, lockstep, 1.0 / rate_hz
+        self.on_progress = on_progress
+        self.result = MissionResult()
+        self.phase = Phase.CONNECT
+        self.plan: MissionPlan | None = None
+        self.ground_pose = None
+        self._task: asyncio.Task | None = None
+        self._phase_t0 = 0.0
+        self._lifted = False
+        self._land_sent = False
+
+    def _enter(self, phase: Phase, t_s: float) -> None:
+        if phase is not self.phase:
+            self.phase, self._phase_t0 = phase, t_s
+            self.result.phases.append((phase.value, t_s))
+            log.info("t = %.2f s: %s", t_s, phase.value)
+
+    async def run(self, timeout_s: float = 300.0) -> MissionResult:
+        deadline = time.monotonic() + timeout_s
+        for link in self.links:
+            if not await link.wait_heartbeat(10.0):
+                self.result.failsafes.append(f"vehicle {link.sysid}: no heartbeat")
+                return self.result
+            # Vehicle state at the control rate: PX4's default 30 Hz position would be up to 33 ms old.
+            for msg_id in (32, 31):  # LOCAL_POSITION_NED, ATTITUDE_QUATERNION
+                await link.command(511, msg_id, 1e6 * self.period_s)
+        next_tick = asyncio.get_running_loop().time()
+        while self.phase is not Phase.DONE and time.monotonic() < deadline:
+            if self.lockstep:
+                self.box.new_pose.clear()
+                try:
+                    await asyncio.wait_for(self.box.new_pose.wait(), 2.0)
+                except asyncio.TimeoutError:
+                    pass
+            else:
+                next_tick += self.period_s
+                await asyncio.sleep(max(0.0, next_tick - asyncio.get_running_loop().time()))
+            self.tick()
+        return self.result
+
+    def _command_all(self, make) -> None:
+        async def all_of():
+            await asyncio.gather(*(make(link) for link in self.links))
+        self._task = asyncio.create_task(all_of())
+
+    def _task_done(self) -> bool | None:
+        """None while running, else whether it succeeded (logging the failure)."""
+        if self._task is None or not self._task.done():
+            return None
+        exc = self._task.exception()
+        self._task = None
+        if exc is not None:
+            self.result.failsafes.append(f"{self.phase.value}: {exc}")
+            return False
+        return True
+
+    def tick(self) -> None:
+        box = self.box.state
+        if box is None:
+            return
+        t = box.t_s
+        vehicles = [vehicle_state(link, t) for link in self.links]
+        if any(v is None for v in vehicles):
+            return
+        if self.phase is Phase.CONNECT:
+            self.ground_pose = (float(box.p_W_m[0]), float(box.p_W_m[1]), box.theta_rad)
+            self._enter(Phase.STREAM, t)
+        if self.phase is Phase.STREAM:
+            for link in self.links:
+                link.send_attitude(planar_angle_to_q_ned_frd(0.0), 0.0)
+            if t - self._phase_t0 >= self.timing.stream_s:
+                self._enter(Phase.OFFBOARD, t)
+                self._command_all(lambda link: link.set_mode("OFFBOARD"))
+            return
+        if self.phase in (Phase.OFFBOARD, Phase.ARM):
+            for link in self.links:
+                link.send_attitude(planar_angle_to_q_ned_frd(0.0), 0.0)
+            done = self._task_done()
+            if done is False:
+                self._enter(Phase.DONE, t)
+            elif done and self.phase is Phase.OFFBOARD:
+                self._enter(Phase.ARM, t)
+                self._command_all(lambda link: link.arm())
+            elif done and self.phase is Phase.ARM:
+                self.plan = MissionPlan(self.ground_pose, self.track, t, self.timing)
+                self._enter(Phase.TAKE_UP_SLACK, t)
+            return
+        plan = self.plan
+        self._lifted = self._lifted or box.p_W_m[1] > self.ground_pose[1] + 0.03
+        step = plan.step(t, self._lifted)
+        self._enter(step.phase, t)
+        if step.phase is Phase.LAND and not self._land_sent:
+            self._land_sent = True
+            self._command_all(lambda link: link.command(21))  # MAV_CMD_NAV_LAND: PX4 lands on its own
+        if step.phase is Phase.LAND and all(not link.telemetry().armed for link in self.links):
+            self.result.completed = not self.result.failsafes
+            self._enter(Phase.DONE, t)
+            return
+        if hasattr(self.controller.law, "adapt"):
+            self.controller.law.adapt = step.adapt  # frozen while the box rests on the ground
+        ref = plan.reference.at(t)
+        cmd = self.controller.tick(box, ref, self.period_s)
+        tensions = Tensions(cmd.allocation.tensions.T_B_N * step.tension_scale)
+        if step.adapt:
+            self.layer.update_contacts(box, vehicles, self.period_s)
+        setpoints, _ = self.layer.setpoints(plan.reference, t, tensions, box, vehicles)
+        for link, sp in zip(self.links, setpoints):
+            # While landing PX4 ignores these; they keep a lockstep emulator stepping.
+            link.send_attitude(sp.q_NED_FRD, sp.thrust_norm if step.phase is not Phase.LAND else 0.0)
+        est = cmd.estimates
+        err = box.p_W_m - ref.p_W_m
+        T = tensions.as_vector()
+        row = [t, step.phase.value, box.p_W_m[0], box.p_W_m[1], box.theta_rad, ref.p_W_m[0], ref.p_W_m[1],
+               ref.theta_rad, math.hypot(*err), math.degrees(box.theta_rad - ref.theta_rad), *T,
+               step.tension_scale, cmd.allocation.status.value,
+               est.mass_kg if est else math.nan, est.beta1_kgm if est else math.nan, est.beta2 if est else math.nan]
+        for v, sp in zip(vehicles, setpoints):
+            row += [v.p_W_m[0], v.p_W_m[1], math.degrees(v.phi_rad), sp.thrust_norm]
+        self.result.rows.append(tuple(row))
+        if self.on_progress is not None:
+            self.on_progress(step.phase.value, t - plan.t_start_s, float(np.hypot(*err)))

@@ -1,0 +1,27 @@
+"""`catenary launch --lockstep`: the whole mission over MAVLink against the emulator, end to end."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import ROOT
+from tests.integration.emulator_fixtures import emulator_config
+
+pytestmark = pytest.mark.slow
+PHASES = ["stream", "offboard", "arm", "take_up_slack", "lift", "transfer", "track", "return", "set_down",
+          "release", "land", "done"]
+
+
+def test_launch_flies_the_default_mission(tmp_path):
+    cfg, _ = emulator_config(tmp_path, duration_s=10.0)  # a 10 s tracking phase keeps the test short
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--lockstep", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] and summary["failsafes"] == []
+    assert [p["name"] for p in summary["phases"]] == PHASES
+    assert summary["tracking"]["rms_pos_m"] < 0.02
+    assert (out / "mission.csv").stat().st_size > 0
