@@ -54,7 +54,11 @@ async def fly_mission(cfg: ExperimentConfig, out: Path, lockstep: bool) -> dict:
     if result.rows:
         from gcs.report.runlog import write_csv
 
+        from gcs.report.plots import tracking_figure
+        from sim_backend.box_sim import RunLog
+
         write_csv(out / "mission.csv", columns)
+        tracking_figure(out / "tracking.png", [RunLog("mission", columns)], f"{cfg.title}: the mission over MAVLink")
         starts = dict(result.phases)
         if "track" in starts:
             t0 = starts["track"] + 5.0  # skip the hand-over from the transfer

@@ -90,11 +90,24 @@ class Runtime:
                     await asyncio.wait_for(self.box.new_pose.wait(), 2.0)
                 except asyncio.TimeoutError:
                     pass
+                await self._vehicles_caught_up()
             else:
                 next_tick += self.period_s
                 await asyncio.sleep(max(0.0, next_tick - asyncio.get_running_loop().time()))
             self.tick()
         return self.result
+
+    async def _vehicles_caught_up(self, timeout_s: float = 0.1) -> None:
+        """Lockstep: wait for each vehicle's position of the same period as the box pose (the
+        emulator sends the pose first), so box and vehicles are measured at one instant."""
+        if self.box.state is None:
+            return
+        t_ms = self.box.state.t_s * 1e3 - 1.0  # time_boot_ms is truncated to whole milliseconds
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if all(link.telemetry().time_boot_ms >= t_ms for link in self.links):
+                return
+            await asyncio.sleep(0.0002)
 
     def _command_all(self, make) -> None:
         async def all_of():
