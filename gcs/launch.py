@@ -30,7 +30,8 @@ class _Progress:
 
 async def fly_mission(cfg: ExperimentConfig, out: Path, lockstep: bool) -> dict:
     e = cfg.emulator or EmulatorConfig()
-    links = [MavlinkLink(f"udpin:{e.host}:{e.api_send_base + i}", sysid=i + 1) for i in range(4)]
+    links = [MavlinkLink(f"udpin:{e.host}:{e.api_send_base + i}", sysid=i + 1, tlog_path=out / f"vehicle{i + 1}.tlog")
+             for i in range(4)]
     box = MocapBoxSource(e.host, e.mocap_send_port, e.mocap_sysid)
     run = cfg.runs[0]
     controller = build_controller(cfg, run)

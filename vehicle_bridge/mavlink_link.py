@@ -12,6 +12,7 @@ import asyncio
 import dataclasses
 import logging
 import math
+import struct
 import time
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -28,8 +29,12 @@ MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS = 0, 5
 class MavlinkLink(asyncio.DatagramProtocol):
     """A ``VehicleLink`` for one vehicle (sysid) reached at ``url``."""
 
-    def __init__(self, url: str, sysid: int, gcs_sysid: int = 255, gcs_compid: int = 190, key: bytes | None = None):
+    def __init__(self, url: str, sysid: int, gcs_sysid: int = 255, gcs_compid: int = 190, key: bytes | None = None,
+                 tlog_path=None):
         self.url, self.sysid = parse_url(url), sysid
+        # A .tlog: every frame in and out, each after its 8-byte big-endian time in us since the epoch
+        # (the format pymavlink, MAVProxy, MAVExplorer and QGroundControl read).
+        self._tlog = open(tlog_path, "wb") if tlog_path else None
         self.mav = mavlink2.MAVLink(None, srcSystem=gcs_sysid, srcComponent=gcs_compid)
         self.mav.robust_parsing = True
         if key:
@@ -73,6 +78,13 @@ class MavlinkLink(asyncio.DatagramProtocol):
             self._transport.close()
         if self._writer is not None:
             self._writer.close()
+        if self._tlog is not None:
+            self._tlog.close()
+            self._tlog = None
+
+    def _log_frame(self, frame: bytes) -> None:
+        if self._tlog is not None:
+            self._tlog.write(struct.pack(">Q", int(time.time() * 1e6)) + frame)
 
     def connection_made(self, transport) -> None:
         self._transport = transport
@@ -102,12 +114,14 @@ class MavlinkLink(asyncio.DatagramProtocol):
             if msg.get_type() == "BAD_DATA":
                 self._malformed += 1
             elif msg.get_srcSystem() == self.sysid:
+                self._log_frame(bytes(msg.get_msgbuf()))
                 if self.url.kind == "udpin":
                     self._peer = addr  # reply to where the vehicle speaks from
                 self._on_message(msg, addr)
 
     def _send(self, msg) -> None:
         buf = pack(self.mav, msg)
+        self._log_frame(buf)
         if self._writer is not None:
             self._writer.write(buf)
         elif self._transport is not None and self._peer is not None:

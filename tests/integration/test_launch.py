@@ -25,3 +25,12 @@ def test_launch_flies_the_default_mission(tmp_path):
     assert [p["name"] for p in summary["phases"]] == PHASES
     assert summary["tracking"]["rms_pos_m"] < 0.02
     assert (out / "mission.csv").stat().st_size > 0
+    # Each vehicle's .tlog opens in pymavlink's reader (as MAVExplorer would) and holds the flight.
+    from pymavlink import mavutil
+
+    for n in range(1, 5):
+        log = mavutil.mavlink_connection(str(out / f"vehicle{n}.tlog"))
+        kinds = set()
+        while (m := log.recv_match()) is not None:
+            kinds.add(m.get_type())
+        assert {"HEARTBEAT", "LOCAL_POSITION_NED", "COMMAND_ACK", "SET_ATTITUDE_TARGET"} <= kinds, kinds
