@@ -187,33 +187,19 @@ def cmd_emulate(args) -> int:
 
 def cmd_launch(args) -> int:
     import asyncio
-    import subprocess
 
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
     cfg = load_config(path)
     out = Path(args.out or "runs/launch")
     out.mkdir(parents=True, exist_ok=True)
-    cmd = [sys.executable, "-m", "gcs.cli", "emulate", "--config", str(path)] + (["--lockstep"] if args.lockstep else [])
-    emulator = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    from gcs.launch import fly_mission
+    from sim_backend.emulator_process import EmulatorDidNotStart, emulator_process
+
     try:
-        for _ in range(20):
-            line = emulator.stdout.readline()
-            if "emulating 4 PX4 vehicles" in line or not line:
-                break
-        if emulator.poll() is not None:
-            raise CliError(f"the emulator did not start: {line.strip()}")
-        import threading
-
-        threading.Thread(target=lambda: [None for _ in emulator.stdout], daemon=True).start()
-        from gcs.launch import fly_mission
-
-        summary = asyncio.run(fly_mission(cfg, out, lockstep=args.lockstep))
-    finally:
-        emulator.terminate()
-        try:
-            emulator.wait(10)
-        except subprocess.TimeoutExpired:
-            emulator.kill()
+        with emulator_process(path, *(["--lockstep"] if args.lockstep else [])):
+            summary = asyncio.run(fly_mission(cfg, out, lockstep=args.lockstep))
+    except EmulatorDidNotStart as exc:
+        raise CliError(f"the emulator did not start: {exc}") from None
     m = summary["tracking"]
     print(f"mission {'completed' if summary['completed'] else 'NOT completed'}; tracking rms {m.get('rms_pos_m', float('nan')) * 1e3:.1f} mm; "
           f"failsafes: {summary['failsafes'] or 'none'}; wrote {out}/")

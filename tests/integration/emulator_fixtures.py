@@ -5,14 +5,12 @@ from __future__ import annotations
 import contextlib
 import random
 import socket
-import subprocess
-import sys
-import threading
 import time
 from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from sim_backend.emulator_process import emulator_process
 from tests.conftest import ROOT
 from vehicle_bridge.codec import pack
 
@@ -60,27 +58,8 @@ def emulator_config(tmp_path: Path, extra: str = "", **emulator) -> tuple[Path, 
                   "gcs_send": base + 30, "mocap_send": base + 32}
 
 
-@contextlib.contextmanager
 def running_emulator(config: Path, *args: str):
-    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "emulate", "--config", str(config), *args],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        seen = []
-        for _ in range(20):  # the CLI prints its ready line once every port is bound
-            line = proc.stdout.readline()
-            seen.append(line)
-            if "emulating 4 PX4 vehicles" in line or not line:
-                break
-        assert "emulating 4 PX4 vehicles" in line, "".join(seen) + (proc.stdout.read() if proc.poll() is not None else "")
-        # Keep reading its output so a chatty emulator never blocks on a full pipe.
-        threading.Thread(target=lambda: [None for _ in proc.stdout], daemon=True).start()
-        yield proc
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+    return emulator_process(config, *args, cwd=ROOT)
 
 
 class MavClient:

@@ -14,8 +14,8 @@ PURE = [
     "gcs/metrics.py",
     "gcs/thrust.py",
     *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "gcs/control").glob("*.py")),
-    # Every plant module but the emulator, the adapter that owns sockets and clocks.
-    *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "sim_backend").glob("*.py") if p.name != "emulator.py"),
+    # Every plant module but the emulator's adapters, which own sockets, processes and clocks.
+    *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "sim_backend").glob("*.py") if not p.name.startswith("emulator")),
 ]
 ALLOWED_THIRD_PARTY = {"numpy", "osqp"}
 # scipy.sparse only as osqp's matrix format, and only in the OSQP adapter.
