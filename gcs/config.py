@@ -200,7 +200,7 @@ class LinkFaultConfig(Strict):
 class WorldEventConfig(Strict):
     """A change to the simulated world at simulated time t_s."""
 
-    kind: Literal["wind", "mass_step", "motor_loss"]
+    kind: Literal["wind", "mass_step", "motor_loss", "mocap_cut"]  # mocap_cut: the box pose stops
     t_s: NonNegative
     force_W_N: Vec2 = (0.0, 0.0)  # wind on the box, (y, z)
     mass_kg: Positive = 0.1  # mass_step

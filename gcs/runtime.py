@@ -54,10 +54,10 @@ class MissionResult:
 class Runtime:
     def __init__(self, links: list[VehicleLink], box: MocapBoxSource, controller: BoxController, layer: CatenaryLayer,
                  track: Trajectory, timing: MissionTiming, lockstep: bool, rate_hz: float = 100.0,
-                 on_progress=None):
+                 on_progress=None, stale_s: float = 0.25):
         self.links, self.box, self.controller, self.layer = links, box, controller, layer
         self.track, self.timing, self.lockstep, self.period_s = track, timing, lockstep, 1.0 / rate_hz
-        self.on_progress = on_progress
+        self.on_progress, self.stale_s = on_progress, stale_s
         self.result = MissionResult()
         self.phase = Phase.CONNECT
         self.plan: MissionPlan | None = None
@@ -66,6 +66,7 @@ class Runtime:
         self._phase_t0 = 0.0
         self._lifted = False
         self._land_sent = False
+        self._failsafe_mono = 0.0
 
     def _enter(self, phase: Phase, t_s: float) -> None:
         if phase is not self.phase:
@@ -125,9 +126,33 @@ class Runtime:
             return False
         return True
 
+    def _stale(self) -> str | None:
+        """Why the state is too old to fly on, if it is (pose or vehicle telemetry, in wall time)."""
+        if self.box.age_s() > self.stale_s:
+            return f"stale box pose ({self.box.age_s():.2f} s old)"
+        for link in self.links:
+            h = link.health()
+            if h.telemetry_age_s > self.stale_s or not h.alive():
+                return f"vehicle {link.sysid}: stale state ({h.telemetry_age_s:.2f} s old)"
+        return None
+
     def tick(self) -> None:
         box = self.box.state
         if box is None:
+            return
+        if self.phase is Phase.FAILSAFE:
+            # Nothing is sent any more: PX4's own offboard-loss failsafe takes over (Hold or Land).
+            if all(link.telemetry().mode in ("HOLD", "LAND") for link in self.links) or \
+                    time.monotonic() - self._failsafe_mono > 5.0:
+                self._enter(Phase.DONE, box.t_s)
+            return
+        why = self._stale() if self.phase not in (Phase.CONNECT,) else None
+        if why is not None:
+            # Never keep streaming a setpoint that was not recomputed from fresh state.
+            self.result.failsafes.append(why)
+            log.warning("failsafe: %s; no more setpoints, PX4 takes over", why)
+            self._failsafe_mono = time.monotonic()
+            self._enter(Phase.FAILSAFE, box.t_s)
             return
         t = box.t_s
         vehicles = [vehicle_state(link, t) for link in self.links]

@@ -365,6 +365,9 @@ class Emulator:
             self.plant.set_wind(tuple(e.force_W_N))
         elif e.kind == "mass_step":
             self.plant.set_mass(e.mass_kg)
+        elif e.kind == "mocap_cut":
+            self.world.faults.cut_at_s = self.t_s
+            self.plant.events.append((self.t_s, "mocap stopped"))
         else:
             self.plant.lose_thrust(e.vehicle - 1)
 

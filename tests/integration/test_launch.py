@@ -34,3 +34,18 @@ def test_launch_flies_the_default_mission(tmp_path):
         while (m := log.recv_match()) is not None:
             kinds.add(m.get_type())
         assert {"HEARTBEAT", "LOCAL_POSITION_NED", "COMMAND_ACK", "SET_ATTITUDE_TARGET"} <= kinds, kinds
+
+
+def test_stale_mocap_stops_the_stream_and_px4_takes_over(tmp_path):
+    """The box pose stops mid-lift: the GCS stops sending (it never streams stale setpoints),
+    records the failsafe, the vehicles fall back to Hold, and launch reports failure."""
+    cfg, _ = emulator_config(tmp_path, extra='\n[[emulator.world_events]]\nkind = "mocap_cut"\nt_s = 8.0\n')
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--out", str(out)],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 1, proc.stdout[-2000:] + proc.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert not summary["completed"]
+    assert any("stale box pose" in f for f in summary["failsafes"]), summary["failsafes"]
+    names = [p["name"] for p in summary["phases"]]
+    assert names[-2:] == ["failsafe", "done"] and "track" not in names
