@@ -12,6 +12,7 @@ from gcs.box_source import MocapBoxSource
 from gcs.config import EmulatorConfig, ExperimentConfig
 from gcs.experiments import build_controller, build_layer, plant_params_of, trajectory_of
 
+from gcs.metrics import window_metrics
 from gcs.mission import MissionTiming
 from gcs.runtime import RUN_COLUMNS, Runtime
 from vehicle_bridge.mavlink_link import MavlinkLink
@@ -53,9 +54,8 @@ async def fly_mission(cfg: ExperimentConfig, out: Path, lockstep: bool) -> dict:
                for i, k in enumerate(RUN_COLUMNS)}
     tracking = {}
     if result.rows:
-        from gcs.report.runlog import write_csv
-
         from gcs.report.plots import tracking_figure
+        from gcs.report.runlog import write_csv
         from sim_backend.box_sim import RunLog
 
         write_csv(out / "mission.csv", columns)
@@ -64,24 +64,9 @@ async def fly_mission(cfg: ExperimentConfig, out: Path, lockstep: bool) -> dict:
         if "track" in starts:
             t0 = starts["track"] + 5.0  # skip the hand-over from the transfer
             window = (t0, starts.get("return", columns["t_s"][-1]))
-            cols = {k: columns[k] for k in ("t_s", "pos_err_m", "theta_err_deg", "mass_hat_kg")}
-            m = run_metrics_light(cols, window)
-            tracking = m
+            tracking = window_metrics(columns, window)
+            tracking["mass_estimate_final_kg"] = float(columns["mass_hat_kg"][-1])
     summary = {"completed": result.completed, "phases": [{"name": n, "t_s": t} for n, t in result.phases],
                "failsafes": result.failsafes, "tracking": tracking, "lockstep": lockstep}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
-
-
-def run_metrics_light(cols, window) -> dict:
-    t = cols["t_s"]
-    win = (t >= window[0]) & (t <= window[1])
-    if not win.any():
-        return {}
-    return {"window_s": list(map(float, window)), "rms_pos_m": float(np.sqrt(np.mean(cols["pos_err_m"][win] ** 2))),
-            "rms_theta_deg": float(np.sqrt(np.mean(cols["theta_err_deg"][win] ** 2))),
-            "max_pos_err_m": float(np.max(cols["pos_err_m"][win])),
-            "mass_estimate_final_kg": float(cols["mass_hat_kg"][-1])}
-
-
-

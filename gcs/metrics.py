@@ -23,6 +23,18 @@ def settle_time_s(t: np.ndarray, ok: np.ndarray, t_from: float) -> float | None:
     return float(t[last_bad + 1] - t_from)
 
 
+def window_metrics(columns: dict[str, np.ndarray], window_s: tuple[float, float]) -> dict:
+    """RMS and maximum tracking errors over t in ``window_s`` (NaN when the window is empty)."""
+    t = columns["t_s"]
+    win = (t >= window_s[0]) & (t <= window_s[1])
+    return {
+        "window_s": [float(w) for w in window_s],
+        "rms_pos_m": _rms(columns["pos_err_m"][win]),
+        "rms_theta_deg": _rms(columns["theta_err_deg"][win]),
+        "max_pos_err_m": float(np.max(columns["pos_err_m"][win])) if win.any() else math.nan,
+    }
+
+
 def run_metrics(
     columns: dict[str, np.ndarray],
     window_s: tuple[float, float],
@@ -37,10 +49,7 @@ def run_metrics(
     violation = np.maximum(columns["cone_violation1_deg"], columns["cone_violation2_deg"])
     status = columns["alloc_status"]
     m = {
-        "window_s": list(window_s),
-        "rms_pos_m": _rms(columns["pos_err_m"][win]),
-        "rms_theta_deg": _rms(columns["theta_err_deg"][win]),
-        "max_pos_err_m": float(np.max(columns["pos_err_m"][win])) if win.any() else math.nan,
+        **window_metrics(columns, window_s),
         "max_cone_violation_deg": float(np.max(violation)),
         "min_tension_N": float(np.min(tensions)),
         "max_tension_N": float(np.max(tensions)),

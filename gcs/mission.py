@@ -71,15 +71,14 @@ class MissionPlan:
         below = SetPoint(y, z - 0.01, th)  # set down with a little pressure on the ground
         t = t_start_s
         self.starts: dict[Phase, float] = {}
-        segments = []
-        for phase, duration, traj in (
-            (Phase.TAKE_UP_SLACK, k.slack_s, ground),
-            (Phase.LIFT, k.ramp_s + k.lift_s, None),
-            (Phase.TRANSFER, k.transfer_s, None),
-            (Phase.TRACK, k.track_s, None),
-            (Phase.RETURN, k.return_s, None),
-            (Phase.SET_DOWN, k.set_down_s, None),
-            (Phase.RELEASE, k.release_s, below),
+        for phase, duration in (
+            (Phase.TAKE_UP_SLACK, k.slack_s),
+            (Phase.LIFT, k.ramp_s + k.lift_s),
+            (Phase.TRANSFER, k.transfer_s),
+            (Phase.TRACK, k.track_s),
+            (Phase.RETURN, k.return_s),
+            (Phase.SET_DOWN, k.set_down_s),
+            (Phase.RELEASE, k.release_s),
         ):
             self.starts[phase] = t
             t += duration

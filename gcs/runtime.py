@@ -110,6 +110,12 @@ class Runtime:
                 return
             await asyncio.sleep(0.0002)
 
+    def _send_idle(self) -> None:
+        """Level attitude, zero thrust: proof of life for OFFBOARD before the vehicles fly."""
+        q = planar_angle_to_q_ned_frd(0.0)
+        for link in self.links:
+            link.send_attitude(q, 0.0)
+
     def _command_all(self, make) -> None:
         async def all_of():
             await asyncio.gather(*(make(link) for link in self.links))
@@ -162,15 +168,13 @@ class Runtime:
             self.ground_pose = (float(box.p_W_m[0]), float(box.p_W_m[1]), box.theta_rad)
             self._enter(Phase.STREAM, t)
         if self.phase is Phase.STREAM:
-            for link in self.links:
-                link.send_attitude(planar_angle_to_q_ned_frd(0.0), 0.0)
+            self._send_idle()
             if t - self._phase_t0 >= self.timing.stream_s:
                 self._enter(Phase.OFFBOARD, t)
                 self._command_all(lambda link: link.set_mode("OFFBOARD"))
             return
         if self.phase in (Phase.OFFBOARD, Phase.ARM):
-            for link in self.links:
-                link.send_attitude(planar_angle_to_q_ned_frd(0.0), 0.0)
+            self._send_idle()
             done = self._task_done()
             if done is False:
                 self._enter(Phase.DONE, t)
