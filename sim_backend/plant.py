@@ -26,9 +26,13 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from gcs.frames import q_ned_frd_to_planar_angle
 from gcs.thrust import ThrustModel
 from gcs.types import BoxState, VehicleSetpoint, VehicleState
+from sim_backend import plant_kernel as K
+from sim_backend.plant_jit import run as run_kernel
 
 ROBOT_OF_VEHICLE = (0, 1, 0, 1)  # vehicle index -> robot index
 VEHICLES_OF_ROBOT = ((0, 2), (1, 3))  # robot index -> (front, back) vehicle indices
@@ -92,7 +96,7 @@ class PlantParams:
 
 @dataclass
 class PlantState:
-    """Mutable state of the plant. Lists of floats, so the step stays fast."""
+    """The plant's state as given to ``Plant`` (which copies it) and as ``Plant.state`` reads it."""
 
     t_s: float
     box: list[float]  # y, z, theta, vy, vz, omega
@@ -103,60 +107,139 @@ class PlantState:
     pull_angle_B_deg: list[float] = field(default_factory=lambda: [math.nan, math.nan])
 
 
-@dataclass(slots=True)
-class Onboard:
-    """Per-vehicle onboard controller state and its held outputs."""
+class LiveState:
+    """``Plant.state``: PlantState's fields, read from the plant's state array whenever asked (so it
+    follows the plant as it steps). Read-only: each read gives new lists of Python floats."""
 
-    setpoint: VehicleSetpoint | None = None
-    tilt_sp_rad: float = 0.0  # decoded from the setpoint once, when it arrives
-    force_sp_N: float = 0.0
-    rate_integral: float = 0.0
-    force_cmd_N: float = 0.0
-    torque_cmd_Nm: float = 0.0
-    thrust_scale: float = 1.0  # 0 after a motor loss event
+    __slots__ = ("_contacts", "_s", "_vehicles")
+
+    def __init__(self, s: np.ndarray, contacts: list[tuple[float, float]]):
+        self._s, self._contacts = s, contacts
+        self._vehicles = s[K.VEHICLES:K.VEHICLES + 4 * K.VEHICLE_SIZE].reshape(4, K.VEHICLE_SIZE)
+
+    @property
+    def t_s(self) -> float:
+        return self._s.item(K.T_S)
+
+    @property
+    def box(self) -> list[float]:
+        return self._s[K.BOX:K.BOX + 6].tolist()
+
+    @property
+    def vehicles(self) -> list[list[float]]:
+        return self._vehicles.tolist()
+
+    @property
+    def attached(self) -> list[bool]:
+        return [a != 0.0 for a in self._s[K.ATTACHED:K.ATTACHED + 2].tolist()]
+
+    @property
+    def contact_p_B_m(self) -> list[tuple[float, float]]:
+        return list(self._contacts)
+
+    @property
+    def tension_N(self) -> list[float]:
+        return self._s[K.TENSION_N:K.TENSION_N + 2].tolist()
+
+    @property
+    def pull_angle_B_deg(self) -> list[float]:
+        return self._s[K.PULL_ANGLE_B_DEG:K.PULL_ANGLE_B_DEG + 2].tolist()
+
+
+def _onboard_field(offset: int, doc: str) -> property:
+    return property(lambda ob: ob._s.item(ob._at + offset), lambda ob, v: ob._s.__setitem__(ob._at + offset, v), doc=doc)
+
+
+class Onboard:
+    """Per-vehicle onboard controller state and its held outputs (in the plant's state array)."""
+
+    __slots__ = ("_at", "_s", "_setpoint")
+
+    def __init__(self, s: np.ndarray, vehicle: int):
+        self._s, self._at, self._setpoint = s, K.ONBOARD + K.ONBOARD_SIZE * vehicle, None
+
+    @property
+    def setpoint(self) -> VehicleSetpoint | None:
+        return self._setpoint
+
+    @setpoint.setter
+    def setpoint(self, sp: VehicleSetpoint | None) -> None:
+        self._setpoint = sp
+        self._s[self._at + K.HAS_SETPOINT] = 0.0 if sp is None else 1.0
+
+    tilt_sp_rad = _onboard_field(K.TILT_SP_RAD, "decoded from the setpoint once, when it arrives")
+    force_sp_N = _onboard_field(K.FORCE_SP_N, "the setpoint's thrust in newtons")
+    rate_integral = _onboard_field(K.RATE_INTEGRAL, "rate PI's integral, rad")
+    force_cmd_N = _onboard_field(K.FORCE_CMD_N, "held collective thrust command, N")
+    torque_cmd_Nm = _onboard_field(K.TORQUE_CMD_NM, "held roll torque command, N m")
+    thrust_scale = _onboard_field(K.THRUST_SCALE, "1, or 0 after a motor loss event")
 
 
 class Plant:
-    """The whole plant: ``step()`` advances one fixed step; setpoints come in as MAVLink carries them."""
+    """The whole plant: ``step()`` advances one fixed step; setpoints come in as MAVLink carries them.
+
+    Its state lives in one float64 array that the inner loop (sim_backend/plant_kernel.py, compiled
+    by sim_backend/plant_jit.py when numba is there) advances in place; ``state`` and ``onboard``
+    read and write it.
+    """
 
     def __init__(self, params: PlantParams, state: PlantState, dt_s: float = 1e-3):
-        self.params, self.state, self.dt_s = params, state, dt_s
-        # Python floats throughout: numpy scalars (e.g. from a state built with numpy) give the
-        # same IEEE results but make every operation of the step several times slower.
-        state.t_s = float(state.t_s)
-        state.box[:] = map(float, state.box)
-        for v in state.vehicles:
-            v[:] = map(float, v)
-        if not state.contact_p_B_m:
-            state.contact_p_B_m = [c.p_B_m for c in params.contacts]
+        self.params, self.dt_s = params, dt_s
+        self._kernel = run_kernel  # run(steps, initial, state, constants) -> slips
+        self._s = s = np.zeros(K.STATE_SIZE)
+        self._c = np.zeros(K.CONSTS_SIZE)
+        s[K.T_S] = state.t_s
+        s[K.BOX:K.BOX + 6] = state.box
+        s[K.VEHICLES:K.VEHICLES + 4 * K.VEHICLE_SIZE] = [x for v in state.vehicles for x in v]
+        s[K.ATTACHED:K.ATTACHED + 2] = state.attached
+        s[K.TENSION_N:K.TENSION_N + 2] = state.tension_N
+        s[K.PULL_ANGLE_B_DEG:K.PULL_ANGLE_B_DEG + 2] = state.pull_angle_B_deg
+        s[K.SLIP_T_S:K.SLIP_T_S + 2] = math.nan
+        contacts = list(state.contact_p_B_m) or [c.p_B_m for c in params.contacts]
+        self.state = LiveState(s, contacts)
         self.thrust = [ThrustModel(v.mass_kg, v.thr_hover, params.gravity_mps2) for v in params.vehicles]
-        self.onboard = [Onboard() for _ in range(4)]
+        self.onboard = [Onboard(s, j) for j in range(4)]
         self.events: list[tuple[float, str]] = []
         self.external_force_W_N = (0.0, 0.0)  # wind on the box
         self.mass_kg = params.box_mass_kg
-        self._k = 0
+        c = self._c
+        c[K.DT_S], c[K.GRAVITY], c[K.BOX_INERTIA] = dt_s, params.gravity_mps2, params.box_inertia_kgm2
+        c[K.GROUND_Z], c[K.GROUND_K], c[K.GROUND_C] = params.ground_z_m, params.ground_stiffness_Npm, params.ground_damping_Nspm
+        c[K.GROUND_MU] = params.ground_friction
         (p1y, p1z), (p2y, p2z) = (cp.p_B_m for cp in params.contacts)
         h = params.box_height_m
-        self._corners_B = ((p1y, p1z), (p2y, p2z), (p1y, p1z + h), (p2y, p2z + h))
+        corners_B = ((p1y, p1z), (p2y, p2z), (p1y, p1z + h), (p2y, p2z + h))
+        c[K.CORNERS_B:K.CORNERS_B + 8] = [x for corner in corners_B for x in corner]
         # No corner is lower than this below the centre of mass, whatever the angle (1 um spare
         # for rounding): above it the ground cannot touch the box.
-        self._corner_reach_m = max(math.hypot(by, bz) for by, bz in self._corners_B) + 1e-6
+        c[K.CORNER_REACH] = max(math.hypot(by, bz) for by, bz in corners_B) + 1e-6
         phi = math.radians(params.friction_angle_deg)
-        cones = [(math.radians(c.edge_cone_deg[0]) - phi, math.radians(c.edge_cone_deg[1]) + phi) for c in params.contacts]
-        # Per cable: stiffness, damping, x offset squared, rest length of its two free segments,
-        # its (front, back) vehicles, and the middle and half width of its edge's cone (rad).
-        self._cable_consts = [
-            (cb.stiffness_Npm, cb.damping_Nspm, cb.x_offset_m**2, cb.length_m - params.box_depth_m,
-             *VEHICLES_OF_ROBOT[i], 0.5 * (lo + hi), 0.5 * (hi - lo))
-            for i, (cb, (lo, hi)) in enumerate(zip(params.cables, cones))
-        ]
-        self._gravity, self._box_inertia = params.gravity_mps2, params.box_inertia_kgm2
-        self._ground_z, self._ground_k = params.ground_z_m, params.ground_stiffness_Npm
-        self._ground_c = params.ground_damping_Nspm
+        for i, (cb, cp, p_B) in enumerate(zip(params.cables, params.contacts, contacts)):
+            lo, hi = math.radians(cp.edge_cone_deg[0]) - phi, math.radians(cp.edge_cone_deg[1]) + phi
+            b = K.CABLES + K.CABLE_SIZE * i
+            c[b:b + K.CABLE_SIZE] = (cb.stiffness_Npm, cb.damping_Nspm, cb.x_offset_m**2, cb.length_m - params.box_depth_m,
+                                     0.5 * (lo + hi), 0.5 * (hi - lo), *p_B)
         self._refresh_constants()
         for j, vs in enumerate(state.vehicles):  # motors start at whatever force the state holds
-            self.onboard[j].force_cmd_N, self.onboard[j].torque_cmd_Nm = vs[6], vs[7]
+            ob = self.onboard[j]
+            ob.force_cmd_N, ob.torque_cmd_Nm, ob.thrust_scale = vs[6], vs[7], 1.0
         self._run(0, initial=True)  # the accelerations the first half kick needs
+
+    @property
+    def mass_kg(self) -> float:
+        return self._s.item(K.BOX_MASS_KG)
+
+    @mass_kg.setter
+    def mass_kg(self, mass_kg: float) -> None:
+        self._s[K.BOX_MASS_KG] = mass_kg
+
+    @property
+    def external_force_W_N(self) -> tuple[float, float]:
+        return tuple(self._s[K.WIND_W_N:K.WIND_W_N + 2].tolist())
+
+    @external_force_W_N.setter
+    def external_force_W_N(self, force_W_N: tuple[float, float]) -> None:
+        self._s[K.WIND_W_N:K.WIND_W_N + 2] = force_W_N
 
     # -- inputs ------------------------------------------------------------------------------
     def set_setpoint(self, vehicle: int, setpoint: VehicleSetpoint) -> None:
@@ -191,36 +274,25 @@ class Plant:
 
     # -- outputs -----------------------------------------------------------------------------
     def box_state(self) -> BoxState:
-        y, z, theta, vy, vz, omega = self.state.box
-        return BoxState.from_floats(self.state.t_s, y, z, theta, vy, vz, omega)
+        t, (y, z, theta, vy, vz, omega) = self._s.item(K.T_S), self._s[K.BOX:K.BOX + 6].tolist()
+        return BoxState.from_floats(t, y, z, theta, vy, vz, omega)
 
     def vehicle_state(self, j: int) -> VehicleState:
-        y, z, phi, vy, vz, omega, _, _ = self.state.vehicles[j]
-        return VehicleState.from_floats(self.state.t_s, y, z, vy, vz, phi, omega)
+        b = K.VEHICLES + K.VEHICLE_SIZE * j
+        t, (y, z, phi, vy, vz, omega) = self._s.item(K.T_S), self._s[b:b + 6].tolist()
+        return VehicleState.from_floats(t, y, z, vy, vz, phi, omega)
 
     # -- dynamics ----------------------------------------------------------------------------
     def _refresh_constants(self) -> None:
-        """Per-vehicle constants the step reads, as tuples of floats (rebuilt when a parameter changes).
-
-        onboard: (steps between onboard updates, its period s, MC_ROLL_P, rate max rad/s, inertia,
-        rate P in 1/s, rate I in 1/s^2, torque max N m); body: (mass kg, inertia kg m^2, gear height m,
-        motor lag per step = dt / tau).
-        """
+        """The per-vehicle constants the loop reads (rebuilt when a parameter changes); see plant_kernel."""
         dt = self.dt_s
         self.onboard_every = [max(1, round(1.0 / (v.onboard_rate_hz * dt))) for v in self.params.vehicles]
-        self._onboard_consts = [
-            (n, n * dt, v.mc_roll_p, v.rate_max_radps, v.inertia_kgm2, v.rate_bandwidth_radps,
-             v.rate_integral_per_s2, v.torque_max_Nm)
-            for n, v in zip(self.onboard_every, self.params.vehicles)
-        ]
-        self._vehicle_consts = [
-            (v.mass_kg, v.inertia_kgm2, v.gear_height_m, dt / v.motor_tau_s) for v in self.params.vehicles
-        ]
-        # What the loop iterates over: (index, onboard state, onboard constants, *body constants).
-        self._per_vehicle = tuple(
-            (j, ob, oc, *vc)
-            for j, (ob, oc, vc) in enumerate(zip(self.onboard, self._onboard_consts, self._vehicle_consts))
-        )
+        for j, (n, v) in enumerate(zip(self.onboard_every, self.params.vehicles)):
+            b = K.VEHICLE_CONSTS + K.VEHICLE_CONSTS_SIZE * j
+            self._c[b:b + K.VEHICLE_CONSTS_SIZE] = (
+                n, n * dt, v.mc_roll_p, v.rate_max_radps, v.rate_bandwidth_radps, v.rate_integral_per_s2,
+                v.torque_max_Nm, v.mass_kg, v.inertia_kgm2, v.gear_height_m, dt / v.motor_tau_s,
+            )
 
     def step(self) -> None:
         """Advance by one step of ``dt_s`` (velocity Verlet: kick, drift, forces, kick)."""
@@ -231,186 +303,17 @@ class Plant:
         self._run(steps)
 
     def _run(self, steps: int, initial: bool = False) -> None:
-        """The velocity Verlet loop. ``initial`` (with no steps) only evaluates the accelerations of
-        the state as given, which the first half kick needs; it also sets the tensions.
+        if self._kernel(steps, initial, self._s, self._c):
+            self._log_slips()
 
-        A step is (a) onboard loops when due, half kick, drift, motor lag, then (b) forces, half
-        kick, ground friction. The loop runs (a) of the first step, then (b) of each step with (a)
-        of the next, then (b) of the last: a vehicle's (b) and next (a) touch only that vehicle, so
-        they share one pass. This is the simulation's innermost loop (1 kHz), so the state lives in
-        local floats meanwhile (a local is several times cheaper than a list element in CPython),
-        one tuple per vehicle, and is written back at the end.
-        """
-        st, dt, half_dt = self.state, self.dt_s, 0.5 * self.dt_s
-        sqrt, sin, cos, atan2, remainder, tau_rad = math.sqrt, math.sin, math.cos, math.atan2, math.remainder, math.tau
-        y, z, th, vy, vz, om = st.box
-        vehicles = [tuple(v) for v in st.vehicles]  # (y, z, phi, vy, vz, omega, force_N, torque_Nm)
-        per_vehicle = self._per_vehicle
-        attached, tension, contacts = st.attached, st.tension_N, st.contact_p_B_m
-        box_mass, box_inertia, g = self.mass_kg, self._box_inertia, self._gravity
-        ground, kg, cg, mu = self._ground_z, self._ground_k, self._ground_c, self.params.ground_friction
-        wind_y, wind_z = self.external_force_W_N
-        reach = self._corner_reach_m
-        (box_ay, box_az, box_alpha), vehicle_acc = self._acc if not initial else ((0.0, 0.0, 0.0), [None] * 4)
-        pulls = [_NO_PULL] * 4  # cable force on each vehicle (y, z), N
-        t, k = st.t_s, self._k
-        for n in range(steps + 1):
-            finish = n > 0  # (b) of step n
-            start = n < steps  # (a) of step n + 1
-            forces = finish or initial
-            if forces:
-                # Cables: one tension-only spring-damper per cable on its total stretch.
-                c, s = cos(th), sin(th)
-                Fy, Fz = wind_y, wind_z - box_mass * g
-                tau = 0.0
-                pulls[:] = _NO_PULLS
-                for i, (k_c, c_c, dx2, rest, front, back, mid, half) in enumerate(self._cable_consts):
-                    if not attached[i]:
-                        tension[i] = 0.0
-                        continue
-                    py, pz = contacts[i]
-                    ry, rz = c * py - s * pz, s * py + c * pz  # lever arm in {W}
-                    cy, cz = y + ry, z + rz
-                    cvy, cvz = vy - om * rz, vz + om * ry
-                    yF, zF, _, vyF, vzF, _, _, _ = vehicles[front]
-                    yB, zB, _, vyB, vzB, _, _, _ = vehicles[back]
-                    dyF, dzF = yF - cy, zF - cz
-                    dyB, dzB = yB - cy, zB - cz
-                    segF = sqrt(dyF * dyF + dzF * dzF + dx2)
-                    segB = sqrt(dyB * dyB + dzB * dzB + dx2)
-                    stretch = segF + segB - rest
-                    if stretch <= 0.0:
-                        tension[i] = 0.0
-                        continue
-                    rate = ((dyF * (vyF - cvy) + dzF * (vzF - cvz)) / segF
-                            + (dyB * (vyB - cvy) + dzB * (vzB - cvz)) / segB)  # stretch rate, m/s
-                    T = k_c * stretch + c_c * rate
-                    if T <= 0.0:
-                        tension[i] = 0.0
-                        continue
-                    tension[i] = T
-                    tF, tB = T / segF, T / segB
-                    by, bz = tF * dyF + tB * dyB, tF * dzF + tB * dzB
-                    # Pull direction in {B}; slip when it leaves the edge's cone.
-                    ang = atan2(-s * by + c * bz, c * by + s * bz)
-                    st.pull_angle_B_deg[i] = math.degrees(ang)
-                    if abs(remainder(ang - mid, tau_rad)) > half:
-                        attached[i] = False
-                        tension[i] = 0.0
-                        self.events.append((t, f"cable {i + 1} slipped off its edge "
-                                                f"(pull {math.degrees(ang):.1f} deg in B) and came free"))
-                        continue
-                    pulls[front] = (0.0 - tF * dyF, 0.0 - tF * dzF)  # 0.0 - x, not -x: keeps the zeros' signs
-                    pulls[back] = (0.0 - tB * dyB, 0.0 - tB * dzB)
-                    Fy += by
-                    Fz += bz
-                    tau += ry * bz - rz * by
-                gz, gt = (0.0, 0.0) if z - reach > ground else self._ground_on_box(y, z, c, s, vz, om)
-                box_ay, box_az, box_alpha = Fy / box_mass, (Fz + gz) / box_mass, (tau + gt) / box_inertia
-                if finish:  # box: half kick; ground friction as a velocity impulse capped by mu N dt
-                    vy += half_dt * box_ay
-                    vz += half_dt * box_az
-                    om += half_dt * box_alpha
-                    if gz > 0.0:
-                        vy = _toward_zero(vy, mu * gz * dt / box_mass)
-            for j, ob, oc, mass, inertia, gear_h, lag in per_vehicle:
-                py, pz, phi, wy, wz, w, F, Q = vehicles[j]
-                if forces:
-                    # Thrust along b3 = [-sin phi, cos phi], cable pull, gravity, landing gear.
-                    fy, fz = pulls[j]
-                    ay = (fy - sin(phi) * F) / mass
-                    az = (fz + cos(phi) * F) / mass - g
-                    alpha = Q / inertia
-                    gear = pz - gear_h - ground
-                    if gear < 0.0:  # on the ground: penalty normal force, roll damped
-                        normal = -kg * gear - cg * wz
-                        az += (normal if normal > 0.0 else 0.0) / mass
-                        alpha -= 50.0 * w
-                    if not start:  # kept for the first half kick of the next call
-                        vehicle_acc[j] = (ay, az, alpha)
-                    if finish:
-                        wy += half_dt * ay
-                        wz += half_dt * az
-                        w += half_dt * alpha
-                        if gear < 0.0:  # Coulomb friction as a capped velocity impulse: exact stiction
-                            normal = -kg * gear - cg * wz
-                            wy = _toward_zero(wy, mu * (normal if normal > 0.0 else 0.0) * dt / mass)
-                else:
-                    ay, az, alpha = vehicle_acc[j]
-                if start:
-                    if k % oc[0] == 0:
-                        _onboard_update(ob, oc, phi, w)
-                    wy += half_dt * ay
-                    wz += half_dt * az
-                    w += half_dt * alpha
-                    py += dt * wy
-                    pz += dt * wz
-                    phi += dt * w
-                    F += lag * (ob.force_cmd_N - F)
-                    Q += lag * (ob.torque_cmd_Nm - Q)
-                    vehicles[j] = (py, pz, phi, wy, wz, w, F, Q)
-                elif finish:
-                    vehicles[j] = (py, pz, phi, wy, wz, w, F, Q)
-            if start:
-                vy += half_dt * box_ay
-                vz += half_dt * box_az
-                om += half_dt * box_alpha
-                y += dt * vy
-                z += dt * vz
-                th += dt * om
-                t += dt
-                k += 1
-        st.box[:] = (y, z, th, vy, vz, om)
-        for v, new in zip(st.vehicles, vehicles):
-            v[:] = new
-        st.t_s, self._k = t, k
-        self._acc = (box_ay, box_az, box_alpha), vehicle_acc
-
-    def _ground_on_box(self, y, z, c, s, vz, om) -> tuple[float, float]:
-        """Penalty contact of the box's four cross-section corners with the ground: (force, torque)."""
-        p = self.params
-        Fz = tau = 0.0
-        for by, bz in self._corners_B:
-            ry, rz = c * by - s * bz, s * by + c * bz
-            pen = z + rz - p.ground_z_m
-            if pen >= 0.0:
-                continue
-            n = max(0.0, -p.ground_stiffness_Npm * pen - p.ground_damping_Nspm * (vz + om * ry))
-            Fz += n
-            tau += ry * n
-        return Fz, tau
-
-
-def _onboard_update(ob: Onboard, consts: tuple, phi_rad: float, omega_radps: float) -> None:
-    """PX4-style: attitude P -> rate setpoint (clamped) -> rate PI -> torque; thrust -> newtons.
-
-    Each clamp is max(-limit, min(limit, x)) spelled as two conditional expressions (same result,
-    NaN included, without two builtin calls): this runs 2000 times per simulated second.
-    """
-    if ob.setpoint is None:
-        ob.force_cmd_N, ob.torque_cmd_Nm = 0.0, 0.0
-        return
-    _, dt, roll_p, rate_max, inertia, bandwidth, integral_gain, torque_max = consts
-    rate_sp = roll_p * math.remainder(ob.tilt_sp_rad - phi_rad, math.tau)
-    rate_sp = rate_sp if rate_sp < rate_max else rate_max
-    rate_sp = rate_sp if rate_sp > -rate_max else -rate_max
-    rate_err = rate_sp - omega_radps
-    integral = ob.rate_integral + rate_err * dt
-    integral = integral if integral < 0.3 else 0.3
-    integral = integral if integral > -0.3 else -0.3
-    ob.rate_integral = integral
-    torque = inertia * (bandwidth * rate_err + integral_gain * integral)
-    torque = torque if torque < torque_max else torque_max
-    ob.torque_cmd_Nm = torque if torque > -torque_max else -torque_max
-    ob.force_cmd_N = ob.force_sp_N * ob.thrust_scale
-
-
-_NO_PULL = (0.0, 0.0)
-_NO_PULLS = (_NO_PULL,) * 4
-
-
-def _toward_zero(v: float, dv: float) -> float:
-    return 0.0 if abs(v) <= dv else v - math.copysign(dv, v)
+    def _log_slips(self) -> None:
+        """An event for each cable the last call let slip, in the order they slipped."""
+        s = self._s
+        slipped = sorted((s.item(K.SLIP_T_S + i), i) for i in range(2) if not math.isnan(s.item(K.SLIP_T_S + i)))
+        for t, i in slipped:
+            s[K.SLIP_T_S + i] = math.nan
+            pull_deg = s.item(K.PULL_ANGLE_B_DEG + i)
+            self.events.append((t, f"cable {i + 1} slipped off its edge (pull {pull_deg:.1f} deg in B) and came free"))
 
 
 def with_vehicle_params(params: PlantParams, **changes) -> PlantParams:

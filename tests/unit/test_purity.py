@@ -16,9 +16,12 @@ PURE = [
     "gcs/mission.py",
     "gcs/failsafes.py",
     *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "gcs/control").glob("*.py")),
-    # Every plant module but the emulator's adapters, which own sockets, processes and clocks.
-    *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "sim_backend").glob("*.py") if not p.name.startswith("emulator")),
+    # Every plant module but the emulator's adapters, which own sockets, processes and clocks, and
+    # the compiler adapter (numba), an accelerator like I/O: plant_kernel.py is its pure physics.
+    *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "sim_backend").glob("*.py")
+            if not p.name.startswith("emulator") and p.name != "plant_jit.py"),
 ]
+ACCELERATORS = {"sim_backend.plant_jit"}  # adapters pure code may call: same results, pure fallback
 ALLOWED_THIRD_PARTY = {"numpy", "osqp"}
 # scipy.sparse only as osqp's matrix format, and only in the OSQP adapter.
 SCIPY_SPARSE_OK = {"gcs/control/allocation_osqp.py"}
@@ -43,7 +46,7 @@ def test_pure_module_imports(path):
     for name, _ in imports(path):
         top = name.split(".")[0]
         if top in FIRST_PARTY:
-            assert name in PURE_MODULES or name in {"gcs", "gcs.control"}, f"{path} imports adapter {name}"
+            assert name in PURE_MODULES | ACCELERATORS or name in {"gcs", "gcs.control"}, f"{path} imports adapter {name}"
         elif name == "scipy.sparse":
             assert path in SCIPY_SPARSE_OK, f"{path} imports scipy.sparse"
         elif top in sys.stdlib_module_names:

@@ -8,7 +8,6 @@ steps the plant once per iteration and checks everything every step, values buil
 """
 
 import collections
-import copy
 import dataclasses
 import math
 import random
@@ -27,9 +26,9 @@ from gcs.experiments import (
 )
 from gcs.frames import planar_angle_to_q_ned_frd
 from gcs.types import BoxState, Reference, VehicleSetpoint, VehicleState
-from sim_backend import full_sim
+from sim_backend import full_sim, plant_jit, plant_kernel
 from sim_backend.full_sim import FULL_LOG_COLUMNS, FullSimSettings, run_full
-from sim_backend.plant import Plant
+from sim_backend.plant import Plant, PlantState
 from tests.conftest import ROOT
 
 WALL_CLOCK_COLUMNS = {"alloc_solve_us"}
@@ -41,14 +40,9 @@ def config(n: int, **updates):
 
 
 def snapshot(plant: Plant):
-    """Everything the plant carries from one step to the next, as comparable values."""
-    st = plant.state
-    onboard = [
-        (o.setpoint, o.tilt_sp_rad, o.force_sp_N, o.rate_integral, o.force_cmd_N, o.torque_cmd_Nm, o.thrust_scale)
-        for o in plant.onboard
-    ]
-    return (st.t_s, st.box, st.vehicles, st.attached, st.tension_N, [repr(a) for a in st.pull_angle_B_deg],
-            onboard, plant.events, plant._acc, plant._k)
+    """Everything the plant carries from one step to the next, as comparable values: the repr of
+    each float of its state (so that -0.0 differs from 0.0, and NaN equals NaN), setpoints, events."""
+    return [repr(x) for x in plant._s.tolist()], [o.setpoint for o in plant.onboard], plant.events
 
 
 def hovering_plant(n: int) -> Plant:
@@ -100,17 +94,39 @@ def test_advancing_many_steps_per_call_equals_one_step_per_call(make, thrust, ex
 
 
 def test_numpy_scalars_in_the_initial_state_change_nothing():
-    """Plant converts its state to floats (fast); numpy float64 arithmetic gives the same bits."""
+    """Plant copies its state into float64 arrays: numpy scalars in the given state give the same bits."""
     floats = hovering_plant(2)
-    as_numpy = copy.deepcopy(floats.state)
-    as_numpy.box = [np.float64(x) for x in as_numpy.box]
-    as_numpy.vehicles = [[np.float64(x) for x in v] for v in as_numpy.vehicles]
+    as_numpy = PlantState(floats.state.t_s, [np.float64(x) for x in floats.state.box],
+                          [[np.float64(x) for x in v] for v in floats.state.vehicles])
     from_numpy = Plant(floats.params, as_numpy)
     for p in (floats, from_numpy):
         for j in range(4):
             p.set_setpoint(j, VehicleSetpoint(planar_angle_to_q_ned_frd(0.1), 0.55))
         p.advance(300)
     assert snapshot(from_numpy) == snapshot(floats)
+
+
+@pytest.mark.skipif(not plant_jit.COMPILED, reason="numba not installed (or CATENARY_PLANT_PURE=1)")
+def test_compiled_plant_equals_the_plant_in_cpython():
+    """The numba-compiled inner loop against the same loop in CPython, over a take-off from the
+    ground (box and vehicles in contact, stiction) with wild setpoints until both cables slip off."""
+    compiled, pure = landed_plant(), landed_plant()
+    pure._kernel = plant_kernel.run_on_lists
+    rnd = random.Random(1)
+    for k in range(0, 3000, 10):
+        for j in range(4):
+            sp = VehicleSetpoint(planar_angle_to_q_ned_frd(rnd.uniform(-0.6, 0.6)), rnd.uniform(0.5, 0.95))
+            compiled.set_setpoint(j, sp)
+            pure.set_setpoint(j, sp)
+        if k in INPUTS:
+            INPUTS[k](compiled)
+            INPUTS[k](pure)
+        compiled.step()
+        compiled.advance(9)
+        pure.step()
+        pure.advance(9)
+        assert snapshot(compiled) == snapshot(pure), f"after step {k + 10}"
+    assert sum("slipped off its edge" in text for _, text in pure.events) == 2
 
 
 def run_step_by_step(name, plant, controller, layer, trajectory, cones, settings, events):

@@ -1,0 +1,262 @@
+"""The full plant's innermost loop (sim_backend/plant.py): one function over two flat containers of
+floats, the state ``s`` and the constants ``c``, laid out as the offsets below say. Pure, ``math`` only.
+
+Written once for two runtimes: CPython with lists (the fallback, about as fast as the loop always
+was) and numba with float64 arrays (sim_backend/plant_jit.py compiles it, some 50x faster). So it
+holds to what both run alike: locals, lists of float tuples, ``math`` functions, no calls but to
+inner functions, and none whose result differs between the two: no ``math.hypot`` (numba's is not
+CPython's correctly rounded one), ``max(0.0, x)`` spelled out (the same, NaN included).
+"""
+
+from __future__ import annotations
+
+import math
+
+# The state: everything one step changes or reads as an input. Flags are 1.0 / 0.0, counts whole.
+BOX = 0  # y, z, theta, vy, vz, omega
+VEHICLES = 6  # per vehicle, VEHICLE_SIZE floats: y, z, phi, vy, vz, omega, force_N, torque_Nm
+VEHICLE_SIZE = 8
+T_S = 38
+STEPS = 39  # steps taken: the onboard loops' phase
+ACC = 40  # box ay, az, alpha, then per vehicle ay, az, alpha: what the next call's first half kick needs
+TENSION_N = 55  # per cable
+PULL_ANGLE_B_DEG = 57  # per cable
+ATTACHED = 59  # per cable
+SLIP_T_S = 61  # per cable: when it slipped off, for the caller's event (NaN until then)
+WIND_W_N = 63  # y, z
+BOX_MASS_KG = 65
+ONBOARD = 66  # per vehicle, ONBOARD_SIZE floats at ONBOARD + ONBOARD_SIZE * j, offsets below
+ONBOARD_SIZE = 7
+HAS_SETPOINT, TILT_SP_RAD, FORCE_SP_N, RATE_INTEGRAL, FORCE_CMD_N, TORQUE_CMD_NM, THRUST_SCALE = range(7)
+STATE_SIZE = ONBOARD + 4 * ONBOARD_SIZE
+
+# The constants: rebuilt from the parameters when one changes.
+DT_S, GRAVITY, BOX_INERTIA, GROUND_Z, GROUND_K, GROUND_C, GROUND_MU, CORNER_REACH = range(8)
+CORNERS_B = 8  # the box's four cross-section corners in {B}: (y, z) each
+CABLES = 16  # per cable, CABLE_SIZE floats: stiffness, damping, x offset squared, rest length of
+CABLE_SIZE = 8  # its two free segments, middle and half width of its edge's cone (rad), contact y, z in {B}
+VEHICLE_CONSTS = 32  # per vehicle, VEHICLE_CONSTS_SIZE floats: steps between onboard updates, their
+VEHICLE_CONSTS_SIZE = 11  # period s, MC_ROLL_P, rate max rad/s, rate P 1/s, rate I 1/s^2, torque max
+CONSTS_SIZE = VEHICLE_CONSTS + 4 * VEHICLE_CONSTS_SIZE  # N m, mass kg, inertia kg m^2, gear height m, dt / tau
+
+TAU = math.tau
+NO_PULL = (0.0, 0.0)
+
+
+def run(steps, initial, s, c):
+    """Advance ``s`` by ``steps`` steps of ``c[DT_S]`` in place (velocity Verlet: kick, drift, forces,
+    kick). ``initial`` (with no steps) only evaluates the accelerations of the state as given, which
+    the first half kick needs; it also sets the tensions. Returns how many cables slipped off.
+
+    A step is (a) onboard loops when due, half kick, drift, motor lag, then (b) forces, half kick,
+    ground friction. The loop runs (a) of the first step, then (b) of each step with (a) of the
+    next, then (b) of the last: a vehicle's (b) and next (a) touch only that vehicle, so they share
+    one pass. Meanwhile the state lives in locals and one tuple per vehicle (in CPython a local is
+    several times cheaper than a list element), written back at the end. Its inner functions only
+    spell out fixed-size tuples (numba inlines them; its list comprehensions grow lists).
+    """
+    sqrt, sin, cos, atan2, remainder, copysign = math.sqrt, math.sin, math.cos, math.atan2, math.remainder, math.copysign
+    degrees = math.degrees
+    dt = c[DT_S]
+    half_dt = 0.5 * dt
+    y, z, th, vy, vz, om = s[BOX], s[BOX + 1], s[BOX + 2], s[BOX + 3], s[BOX + 4], s[BOX + 5]
+    # Fixed-size lists and tuples, spelled out: numba builds those without growing them.
+    def vehicle(j):
+        b = VEHICLES + VEHICLE_SIZE * j
+        return s[b], s[b + 1], s[b + 2], s[b + 3], s[b + 4], s[b + 5], s[b + 6], s[b + 7]
+
+    def acc(j):
+        b = ACC + 3 + 3 * j
+        return s[b], s[b + 1], s[b + 2]
+
+    def cable(i):  # stiffness, damping, x offset squared, rest length, cone middle and half width, contact
+        b = CABLES + CABLE_SIZE * i
+        return c[b], c[b + 1], c[b + 2], c[b + 3], c[b + 4], c[b + 5], c[b + 6], c[b + 7]
+
+    def corner(q):
+        return c[CORNERS_B + 2 * q], c[CORNERS_B + 2 * q + 1]
+
+    def body(j):  # onboard state offset, steps between onboard updates, mass, inertia, gear height, motor lag
+        b = VEHICLE_CONSTS + VEHICLE_CONSTS_SIZE * j
+        return ONBOARD + ONBOARD_SIZE * j, int(c[b]), c[b + 7], c[b + 8], c[b + 9], c[b + 10]
+
+    vehicles = [vehicle(0), vehicle(1), vehicle(2), vehicle(3)]
+    vehicle_acc = [acc(0), acc(1), acc(2), acc(3)]
+    box_ay, box_az, box_alpha = s[ACC], s[ACC + 1], s[ACC + 2]
+    cables = (cable(0), cable(1))
+    corners = (corner(0), corner(1), corner(2), corner(3))
+    per_vehicle = (body(0), body(1), body(2), body(3))
+    attached = [s[ATTACHED] != 0.0, s[ATTACHED + 1] != 0.0]
+    tension = [s[TENSION_N], s[TENSION_N + 1]]
+    pull_deg = [s[PULL_ANGLE_B_DEG], s[PULL_ANGLE_B_DEG + 1]]
+    box_mass, box_inertia, g = s[BOX_MASS_KG], c[BOX_INERTIA], c[GRAVITY]
+    ground, kg, cg, mu = c[GROUND_Z], c[GROUND_K], c[GROUND_C], c[GROUND_MU]
+    wind_y, wind_z = s[WIND_W_N], s[WIND_W_N + 1]
+    reach = c[CORNER_REACH]
+    pulls = [NO_PULL, NO_PULL, NO_PULL, NO_PULL]  # cable force on each vehicle (y, z), N
+    t, k = s[T_S], int(s[STEPS])
+    slips = 0
+    for n in range(steps + 1):
+        finish = n > 0  # (b) of step n
+        start = n < steps  # (a) of step n + 1
+        forces = finish or initial
+        if forces:
+            # Cables: one tension-only spring-damper per cable on its total stretch. Robot i's cable
+            # runs from its front vehicle i to its back vehicle i + 2 (plant.VEHICLES_OF_ROBOT).
+            c_th, s_th = cos(th), sin(th)
+            Fy, Fz = wind_y, wind_z - box_mass * g
+            tau = 0.0
+            for j in range(4):
+                pulls[j] = NO_PULL
+            for i in range(2):
+                if not attached[i]:
+                    tension[i] = 0.0
+                    continue
+                k_c, c_c, dx2, rest, mid, half, py, pz = cables[i]
+                front, back = i, i + 2
+                ry, rz = c_th * py - s_th * pz, s_th * py + c_th * pz  # lever arm in {W}
+                cy, cz = y + ry, z + rz
+                cvy, cvz = vy - om * rz, vz + om * ry
+                yF, zF, _, vyF, vzF, _, _, _ = vehicles[front]
+                yB, zB, _, vyB, vzB, _, _, _ = vehicles[back]
+                dyF, dzF = yF - cy, zF - cz
+                dyB, dzB = yB - cy, zB - cz
+                segF = sqrt(dyF * dyF + dzF * dzF + dx2)
+                segB = sqrt(dyB * dyB + dzB * dzB + dx2)
+                stretch = segF + segB - rest
+                if stretch <= 0.0:
+                    tension[i] = 0.0
+                    continue
+                rate = ((dyF * (vyF - cvy) + dzF * (vzF - cvz)) / segF
+                        + (dyB * (vyB - cvy) + dzB * (vzB - cvz)) / segB)  # stretch rate, m/s
+                T = k_c * stretch + c_c * rate
+                if T <= 0.0:
+                    tension[i] = 0.0
+                    continue
+                tension[i] = T
+                tF, tB = T / segF, T / segB
+                by, bz = tF * dyF + tB * dyB, tF * dzF + tB * dzB
+                # Pull direction in {B}; slip when it leaves the edge's cone.
+                ang = atan2(-s_th * by + c_th * bz, c_th * by + s_th * bz)
+                pull_deg[i] = degrees(ang)
+                if abs(remainder(ang - mid, TAU)) > half:
+                    attached[i] = False
+                    tension[i] = 0.0
+                    s[SLIP_T_S + i] = t
+                    slips += 1
+                    continue
+                pulls[front] = (0.0 - tF * dyF, 0.0 - tF * dzF)  # 0.0 - x, not -x: keeps the zeros' signs
+                pulls[back] = (0.0 - tB * dyB, 0.0 - tB * dzB)
+                Fy += by
+                Fz += bz
+                tau += ry * bz - rz * by
+            # Ground: penalty contact of the box's four corners, unless no corner can reach it.
+            gz = gt = 0.0
+            if not z - reach > ground:
+                for ky, kz in corners:
+                    ry, rz = c_th * ky - s_th * kz, s_th * ky + c_th * kz
+                    pen = z + rz - ground
+                    if pen >= 0.0:
+                        continue
+                    normal = -kg * pen - cg * (vz + om * ry)
+                    normal = normal if normal > 0.0 else 0.0
+                    gz += normal
+                    gt += ry * normal
+            box_ay, box_az, box_alpha = Fy / box_mass, (Fz + gz) / box_mass, (tau + gt) / box_inertia
+            if finish:  # box: half kick; ground friction as a velocity impulse capped by mu N dt
+                vy += half_dt * box_ay
+                vz += half_dt * box_az
+                om += half_dt * box_alpha
+                if gz > 0.0:
+                    dv = mu * gz * dt / box_mass
+                    vy = 0.0 if abs(vy) <= dv else vy - copysign(dv, vy)
+        for j in range(4):
+            ob, every, mass, inertia, gear_h, lag = per_vehicle[j]
+            py, pz, phi, wy, wz, w, F, Q = vehicles[j]
+            if forces:
+                # Thrust along b3 = [-sin phi, cos phi], cable pull, gravity, landing gear.
+                fy, fz = pulls[j]
+                ay = (fy - sin(phi) * F) / mass
+                az = (fz + cos(phi) * F) / mass - g
+                alpha = Q / inertia
+                gear = pz - gear_h - ground
+                if gear < 0.0:  # on the ground: penalty normal force, roll damped
+                    normal = -kg * gear - cg * wz
+                    az += (normal if normal > 0.0 else 0.0) / mass
+                    alpha -= 50.0 * w
+                if not start:  # kept for the first half kick of the next call
+                    vehicle_acc[j] = (ay, az, alpha)
+                if finish:
+                    wy += half_dt * ay
+                    wz += half_dt * az
+                    w += half_dt * alpha
+                    if gear < 0.0:  # Coulomb friction as a capped velocity impulse: exact stiction
+                        normal = -kg * gear - cg * wz
+                        dv = mu * (normal if normal > 0.0 else 0.0) * dt / mass
+                        wy = 0.0 if abs(wy) <= dv else wy - copysign(dv, wy)
+            else:
+                ay, az, alpha = vehicle_acc[j]
+            if start:
+                if k % every == 0:
+                    # Onboard, PX4-style: attitude P -> rate setpoint (clamped) -> rate PI -> torque.
+                    # Each clamp is max(-limit, min(limit, x)) as two conditional expressions (the
+                    # same, NaN included, without two builtin calls).
+                    if s[ob + HAS_SETPOINT] == 0.0:
+                        s[ob + FORCE_CMD_N] = 0.0
+                        s[ob + TORQUE_CMD_NM] = 0.0
+                    else:
+                        b = VEHICLE_CONSTS + VEHICLE_CONSTS_SIZE * j
+                        period, roll_p, rate_max = c[b + 1], c[b + 2], c[b + 3]
+                        bandwidth, integral_gain, torque_max = c[b + 4], c[b + 5], c[b + 6]
+                        rate_sp = roll_p * remainder(s[ob + TILT_SP_RAD] - phi, TAU)
+                        rate_sp = rate_sp if rate_sp < rate_max else rate_max
+                        rate_sp = rate_sp if rate_sp > -rate_max else -rate_max
+                        rate_err = rate_sp - w
+                        integral = s[ob + RATE_INTEGRAL] + rate_err * period
+                        integral = integral if integral < 0.3 else 0.3
+                        integral = integral if integral > -0.3 else -0.3
+                        s[ob + RATE_INTEGRAL] = integral
+                        torque = inertia * (bandwidth * rate_err + integral_gain * integral)
+                        torque = torque if torque < torque_max else torque_max
+                        s[ob + TORQUE_CMD_NM] = torque if torque > -torque_max else -torque_max
+                        s[ob + FORCE_CMD_N] = s[ob + FORCE_SP_N] * s[ob + THRUST_SCALE]
+                wy += half_dt * ay
+                wz += half_dt * az
+                w += half_dt * alpha
+                py += dt * wy
+                pz += dt * wz
+                phi += dt * w
+                F += lag * (s[ob + FORCE_CMD_N] - F)
+                Q += lag * (s[ob + TORQUE_CMD_NM] - Q)
+                vehicles[j] = (py, pz, phi, wy, wz, w, F, Q)
+            elif finish:
+                vehicles[j] = (py, pz, phi, wy, wz, w, F, Q)
+        if start:
+            vy += half_dt * box_ay
+            vz += half_dt * box_az
+            om += half_dt * box_alpha
+            y += dt * vy
+            z += dt * vz
+            th += dt * om
+            t += dt
+            k += 1
+    s[BOX], s[BOX + 1], s[BOX + 2], s[BOX + 3], s[BOX + 4], s[BOX + 5] = y, z, th, vy, vz, om
+    for j in range(4):
+        b = VEHICLES + VEHICLE_SIZE * j
+        s[b], s[b + 1], s[b + 2], s[b + 3], s[b + 4], s[b + 5], s[b + 6], s[b + 7] = vehicles[j]
+        s[ACC + 3 + 3 * j], s[ACC + 4 + 3 * j], s[ACC + 5 + 3 * j] = vehicle_acc[j]
+    s[ACC], s[ACC + 1], s[ACC + 2] = box_ay, box_az, box_alpha
+    for i in range(2):
+        s[TENSION_N + i], s[PULL_ANGLE_B_DEG + i] = tension[i], pull_deg[i]
+        s[ATTACHED + i] = 1.0 if attached[i] else 0.0
+    s[T_S], s[STEPS] = t, k
+    return slips
+
+
+def run_on_lists(steps, initial, s, c):
+    """``run`` in CPython on lists (the fallback): float64 array elements are numpy scalars, with
+    the same bits but several times slower arithmetic. Takes and updates the arrays like ``run``."""
+    s_list = s.tolist()
+    slips = run(steps, initial, s_list, c.tolist())
+    s[:] = s_list
+    return slips
