@@ -66,11 +66,18 @@ class BoxState:
     @classmethod
     def from_floats(cls, t_s, y_m, z_m, theta_rad, vy_mps, vz_mps, omega_radps) -> "BoxState":
         """The same value as ``BoxState(t_s, (y, z), theta, (vy, vz), omega)``, built faster."""
-        arr, obj = _packed(y_m, z_m, vy_mps, vz_mps), _new(cls)
+        arr = _packed(y_m, z_m, vy_mps, vz_mps)
+        return cls.from_rows(t_s, arr[0:2], theta_rad, arr[2:4], omega_radps)
+
+    @classmethod
+    def from_rows(cls, t_s, p_W_m, theta_rad, v_W_mps, omega_radps) -> "BoxState":
+        """The value holding these arrays as they are: read-only float64 (2,), e.g. rows of one frozen
+        array shared by several values (the plant builds all its measurements of a step so)."""
+        obj = _new(cls)
         _set(obj, "t_s", t_s)
-        _set(obj, "p_W_m", arr[0:2])
+        _set(obj, "p_W_m", p_W_m)
         _set(obj, "theta_rad", theta_rad)
-        _set(obj, "v_W_mps", arr[2:4])
+        _set(obj, "v_W_mps", v_W_mps)
         _set(obj, "omega_radps", omega_radps)
         return obj
 
@@ -205,10 +212,16 @@ class VehicleState:
     @classmethod
     def from_floats(cls, t_s, y_m, z_m, vy_mps, vz_mps, phi_rad, omega_radps) -> "VehicleState":
         """The same value as ``VehicleState(t_s, (y, z), (vy, vz), phi, omega)``, built faster."""
-        arr, obj = _packed(y_m, z_m, vy_mps, vz_mps), _new(cls)
+        arr = _packed(y_m, z_m, vy_mps, vz_mps)
+        return cls.from_rows(t_s, arr[0:2], arr[2:4], phi_rad, omega_radps)
+
+    @classmethod
+    def from_rows(cls, t_s, p_W_m, v_W_mps, phi_rad, omega_radps) -> "VehicleState":
+        """The value holding these arrays as they are: read-only float64 (2,) (see ``BoxState.from_rows``)."""
+        obj = _new(cls)
         _set(obj, "t_s", t_s)
-        _set(obj, "p_W_m", arr[0:2])
-        _set(obj, "v_W_mps", arr[2:4])
+        _set(obj, "p_W_m", p_W_m)
+        _set(obj, "v_W_mps", v_W_mps)
         _set(obj, "phi_rad", phi_rad)
         _set(obj, "omega_radps", omega_radps)
         return obj

@@ -111,19 +111,19 @@ class LiveState:
     """``Plant.state``: PlantState's fields, read from the plant's state array whenever asked (so it
     follows the plant as it steps). Read-only: each read gives new lists of Python floats."""
 
-    __slots__ = ("_contacts", "_s", "_vehicles")
+    __slots__ = ("_contacts", "_m", "_vehicles")
 
     def __init__(self, s: np.ndarray, contacts: list[tuple[float, float]]):
-        self._s, self._contacts = s, contacts
+        self._m, self._contacts = memoryview(s), contacts
         self._vehicles = s[K.VEHICLES:K.VEHICLES + 4 * K.VEHICLE_SIZE].reshape(4, K.VEHICLE_SIZE)
 
     @property
     def t_s(self) -> float:
-        return self._s.item(K.T_S)
+        return self._m[K.T_S]
 
     @property
     def box(self) -> list[float]:
-        return self._s[K.BOX:K.BOX + 6].tolist()
+        return self._m[K.BOX:K.BOX + 6].tolist()
 
     @property
     def vehicles(self) -> list[list[float]]:
@@ -131,7 +131,7 @@ class LiveState:
 
     @property
     def attached(self) -> list[bool]:
-        return [a != 0.0 for a in self._s[K.ATTACHED:K.ATTACHED + 2].tolist()]
+        return [a != 0.0 for a in self._m[K.ATTACHED:K.ATTACHED + 2].tolist()]
 
     @property
     def contact_p_B_m(self) -> list[tuple[float, float]]:
@@ -139,24 +139,31 @@ class LiveState:
 
     @property
     def tension_N(self) -> list[float]:
-        return self._s[K.TENSION_N:K.TENSION_N + 2].tolist()
+        return self._m[K.TENSION_N:K.TENSION_N + 2].tolist()
 
     @property
     def pull_angle_B_deg(self) -> list[float]:
-        return self._s[K.PULL_ANGLE_B_DEG:K.PULL_ANGLE_B_DEG + 2].tolist()
+        return self._m[K.PULL_ANGLE_B_DEG:K.PULL_ANGLE_B_DEG + 2].tolist()
+
+
+# Where the arrays of the measured values sit in the state: box position and velocity, then each vehicle's.
+_MEASURED_ROWS = np.array(
+    [[K.BOX, K.BOX + 1], [K.BOX + 3, K.BOX + 4]]
+    + [[b + o, b + o + 1] for b in range(K.VEHICLES, K.VEHICLES + 4 * K.VEHICLE_SIZE, K.VEHICLE_SIZE) for o in (0, 3)]
+)
 
 
 def _onboard_field(offset: int, doc: str) -> property:
-    return property(lambda ob: ob._s.item(ob._at + offset), lambda ob, v: ob._s.__setitem__(ob._at + offset, v), doc=doc)
+    return property(lambda ob: ob._m[ob._at + offset], lambda ob, v: ob._m.__setitem__(ob._at + offset, v), doc=doc)
 
 
 class Onboard:
     """Per-vehicle onboard controller state and its held outputs (in the plant's state array)."""
 
-    __slots__ = ("_at", "_s", "_setpoint")
+    __slots__ = ("_at", "_m", "_setpoint")
 
     def __init__(self, s: np.ndarray, vehicle: int):
-        self._s, self._at, self._setpoint = s, K.ONBOARD + K.ONBOARD_SIZE * vehicle, None
+        self._m, self._at, self._setpoint = memoryview(s), K.ONBOARD + K.ONBOARD_SIZE * vehicle, None
 
     @property
     def setpoint(self) -> VehicleSetpoint | None:
@@ -165,7 +172,7 @@ class Onboard:
     @setpoint.setter
     def setpoint(self, sp: VehicleSetpoint | None) -> None:
         self._setpoint = sp
-        self._s[self._at + K.HAS_SETPOINT] = 0.0 if sp is None else 1.0
+        self._m[self._at + K.HAS_SETPOINT] = 0.0 if sp is None else 1.0
 
     tilt_sp_rad = _onboard_field(K.TILT_SP_RAD, "decoded from the setpoint once, when it arrives")
     force_sp_N = _onboard_field(K.FORCE_SP_N, "the setpoint's thrust in newtons")
@@ -187,6 +194,9 @@ class Plant:
         self.params, self.dt_s = params, dt_s
         self._kernel = run_kernel  # run(steps, initial, state, constants) -> slips
         self._s = s = np.zeros(K.STATE_SIZE)
+        # The same floats through a memoryview, for Python: its items are Python floats, and reading
+        # or writing one costs a fraction of what an ndarray's does.
+        self._m = memoryview(s)
         self._c = np.zeros(K.CONSTS_SIZE)
         s[K.T_S] = state.t_s
         s[K.BOX:K.BOX + 6] = state.box
@@ -199,6 +209,7 @@ class Plant:
         self.state = LiveState(s, contacts)
         self.thrust = [ThrustModel(v.mass_kg, v.thr_hover, params.gravity_mps2) for v in params.vehicles]
         self.onboard = [Onboard(s, j) for j in range(4)]
+        self._measured_at = -1.0  # the step of _measured
         self.events: list[tuple[float, str]] = []
         self.external_force_W_N = (0.0, 0.0)  # wind on the box
         self.mass_kg = params.box_mass_kg
@@ -227,15 +238,15 @@ class Plant:
 
     @property
     def mass_kg(self) -> float:
-        return self._s.item(K.BOX_MASS_KG)
+        return self._m[K.BOX_MASS_KG]
 
     @mass_kg.setter
     def mass_kg(self, mass_kg: float) -> None:
-        self._s[K.BOX_MASS_KG] = mass_kg
+        self._m[K.BOX_MASS_KG] = mass_kg
 
     @property
     def external_force_W_N(self) -> tuple[float, float]:
-        return tuple(self._s[K.WIND_W_N:K.WIND_W_N + 2].tolist())
+        return tuple(self._m[K.WIND_W_N:K.WIND_W_N + 2].tolist())
 
     @external_force_W_N.setter
     def external_force_W_N(self, force_W_N: tuple[float, float]) -> None:
@@ -243,10 +254,11 @@ class Plant:
 
     # -- inputs ------------------------------------------------------------------------------
     def set_setpoint(self, vehicle: int, setpoint: VehicleSetpoint) -> None:
-        ob = self.onboard[vehicle]
-        ob.setpoint = setpoint
-        ob.tilt_sp_rad = q_ned_frd_to_planar_angle(setpoint.q_NED_FRD)
-        ob.force_sp_N = self.thrust[vehicle].to_newtons(setpoint.thrust_norm)
+        self.onboard[vehicle]._setpoint = setpoint  # and its fields, straight into the state (4 per tick)
+        m, b = self._m, K.ONBOARD + K.ONBOARD_SIZE * vehicle
+        m[b + K.HAS_SETPOINT] = 1.0
+        m[b + K.TILT_SP_RAD] = q_ned_frd_to_planar_angle(setpoint.q_NED_FRD)
+        m[b + K.FORCE_SP_N] = self.thrust[vehicle].to_newtons(setpoint.thrust_norm)
 
     def clear_setpoint(self, vehicle: int) -> None:
         """Motors off (disarmed)."""
@@ -274,13 +286,25 @@ class Plant:
 
     # -- outputs -----------------------------------------------------------------------------
     def box_state(self) -> BoxState:
-        t, (y, z, theta, vy, vz, omega) = self._s.item(K.T_S), self._s[K.BOX:K.BOX + 6].tolist()
-        return BoxState.from_floats(t, y, z, theta, vy, vz, omega)
+        return (self._measured if self._m[K.STEPS] == self._measured_at else self._measure())[0]
 
     def vehicle_state(self, j: int) -> VehicleState:
-        b = K.VEHICLES + K.VEHICLE_SIZE * j
-        t, (y, z, phi, vy, vz, omega) = self._s.item(K.T_S), self._s[b:b + 6].tolist()
-        return VehicleState.from_floats(t, y, z, vy, vz, phi, omega)
+        return (self._measured if self._m[K.STEPS] == self._measured_at else self._measure())[1 + j]
+
+    def _measure(self) -> tuple:
+        """The box's and vehicles' states at this step, built at its first measurement (immutable: shared
+        by every later one): their arrays are rows of one read-only copy of the state."""
+        frozen = self._s[_MEASURED_ROWS]
+        frozen.setflags(write=False)
+        rows, f = list(frozen), self._m[:K.T_S + 1].tolist()
+        t, phi = f[K.T_S], K.VEHICLES + 2  # phi, then omega 3 floats on
+        self._measured = (
+            BoxState.from_rows(t, rows[0], f[K.BOX + 2], rows[1], f[K.BOX + 5]),
+            *(VehicleState.from_rows(t, rows[2 + 2 * j], rows[3 + 2 * j], f[phi + K.VEHICLE_SIZE * j],
+                                     f[phi + 3 + K.VEHICLE_SIZE * j]) for j in range(4)),
+        )
+        self._measured_at = self._m[K.STEPS]
+        return self._measured
 
     # -- dynamics ----------------------------------------------------------------------------
     def _refresh_constants(self) -> None:
@@ -308,11 +332,10 @@ class Plant:
 
     def _log_slips(self) -> None:
         """An event for each cable the last call let slip, in the order they slipped."""
-        s = self._s
-        slipped = sorted((s.item(K.SLIP_T_S + i), i) for i in range(2) if not math.isnan(s.item(K.SLIP_T_S + i)))
-        for t, i in slipped:
-            s[K.SLIP_T_S + i] = math.nan
-            pull_deg = s.item(K.PULL_ANGLE_B_DEG + i)
+        m = self._m
+        for t, i in sorted((m[K.SLIP_T_S + i], i) for i in range(2) if not math.isnan(m[K.SLIP_T_S + i])):
+            m[K.SLIP_T_S + i] = math.nan
+            pull_deg = m[K.PULL_ANGLE_B_DEG + i]
             self.events.append((t, f"cable {i + 1} slipped off its edge (pull {pull_deg:.1f} deg in B) and came free"))
 
 
