@@ -41,13 +41,19 @@ def measure(experiment: int, duration_s: float, plant_steps: int) -> dict:
     from sim_backend.plant import Plant
 
     cfg = load_config(Path.cwd() / f"configs/full_exp{experiment}.toml")
+    params = plant_params_of(cfg)
+    layer = build_layer(cfg, cfg.runs[0], build_controller(cfg, cfg.runs[0]), params)
+    state = initial_plant_state(cfg, params, layer, trajectory_of(cfg))
+    # The process's first plant, timed apart: it loads the compiled inner loop (numba's cache), once
+    # per process, like an import.
+    t0 = time.perf_counter()
+    plant = Plant(params, state, 1e-3)
+    plant_start_s = time.perf_counter() - t0
+
     t0 = time.perf_counter()
     results = run_full_experiment(cfg, duration_s=duration_s)
     closed_loop_wall_s = time.perf_counter() - t0
 
-    params = plant_params_of(cfg)
-    layer = build_layer(cfg, cfg.runs[0], build_controller(cfg, cfg.runs[0]), params)
-    plant = Plant(params, initial_plant_state(cfg, params, layer, trajectory_of(cfg)), 1e-3)
     for j in range(4):  # hover-like setpoints, no GCS
         plant.set_setpoint(j, VehicleSetpoint(planar_angle_to_q_ned_frd(plant.state.vehicles[j][2]), 0.5))
     t0 = time.perf_counter()
@@ -62,6 +68,7 @@ def measure(experiment: int, duration_s: float, plant_steps: int) -> dict:
         advance_us = (time.perf_counter() - t0) / (plant_steps // 10 * 10) * 1e6
     return {
         "closed_loop_real_time_factor": duration_s * len(results) / closed_loop_wall_s,
+        "plant_start_s": plant_start_s,
         "plant_step_us": step_us,
         "plant_only_real_time_factor": 1e6 * plant.dt_s / step_us,
         "plant_advance_us": advance_us,
@@ -82,8 +89,9 @@ def measure_in(tree: Path, experiment: int, duration_s: float, plant_steps: int)
 
 def summarise(samples: list[dict]) -> dict:
     out = {}
-    for key in ("closed_loop_real_time_factor", "plant_step_us", "plant_only_real_time_factor", "plant_advance_us"):
-        values = [s[key] for s in samples if s[key] is not None]
+    for key in ("closed_loop_real_time_factor", "plant_step_us", "plant_only_real_time_factor", "plant_advance_us",
+                "plant_start_s"):
+        values = [s[key] for s in samples if s.get(key) is not None]
         if not values:
             continue
         out[key] = {"median": statistics.median(values), "min": min(values), "max": max(values), "samples": values}
@@ -161,7 +169,8 @@ def main() -> None:
         c, p = f["closed_loop_real_time_factor"], f["plant_only_real_time_factor"]
         adv = f", {f['plant_advance_us']['median']:.1f} us in advance(10)" if "plant_advance_us" in f else ""
         print(f"  {name:>10}: closed loop {c['median']:.1f}x ({c['min']:.1f}..{c['max']:.1f}); plant alone "
-              f"{p['median']:.0f}x ({f['plant_step_us']['median']:.1f} us per step(){adv})")
+              f"{p['median']:.0f}x ({f['plant_step_us']['median']:.1f} us per step(){adv}); "
+              f"first plant of the process {f['plant_start_s']['median'] * 1e3:.0f} ms")
     if args.baseline:
         s = report["speedup_over_baseline"]
         print(f"  speed-up over {args.baseline}: closed loop {s['closed_loop_real_time_factor']:.2f}x, "

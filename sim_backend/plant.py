@@ -96,7 +96,7 @@ class PlantParams:
 
 @dataclass
 class PlantState:
-    """The plant's state as given to ``Plant`` (which copies it) and as ``Plant.state`` reads it."""
+    """The plant's state as given to ``Plant``, which copies it; ``Plant.state`` reads the same fields."""
 
     t_s: float
     box: list[float]  # y, z, theta, vy, vz, omega
@@ -254,7 +254,8 @@ class Plant:
 
     # -- inputs ------------------------------------------------------------------------------
     def set_setpoint(self, vehicle: int, setpoint: VehicleSetpoint) -> None:
-        self.onboard[vehicle]._setpoint = setpoint  # and its fields, straight into the state (4 per tick)
+        # What Onboard's setters do, written directly: four calls per control tick.
+        self.onboard[vehicle]._setpoint = setpoint
         m, b = self._m, K.ONBOARD + K.ONBOARD_SIZE * vehicle
         m[b + K.HAS_SETPOINT] = 1.0
         m[b + K.TILT_SP_RAD] = q_ned_frd_to_planar_angle(setpoint.q_NED_FRD)
@@ -297,7 +298,7 @@ class Plant:
         frozen = self._s[_MEASURED_ROWS]
         frozen.setflags(write=False)
         rows, f = list(frozen), self._m[:K.T_S + 1].tolist()
-        t, phi = f[K.T_S], K.VEHICLES + 2  # phi, then omega 3 floats on
+        t, phi = f[K.T_S], K.VEHICLES + 2  # where vehicle 0's phi is; its omega is 3 floats on
         self._measured = (
             BoxState.from_rows(t, rows[0], f[K.BOX + 2], rows[1], f[K.BOX + 5]),
             *(VehicleState.from_rows(t, rows[2 + 2 * j], rows[3 + 2 * j], f[phi + K.VEHICLE_SIZE * j],

@@ -5,8 +5,9 @@ Compiled, it gives the same bits as in CPython: fastmath stays off (no reassocia
 multiply-add), and every ``math`` function it calls is the C library's, as CPython's are, or
 exact (sqrt, copysign). numba has no ``math.remainder``: it gets libm's ``remainder`` (exact in
 IEEE 754, as CPython's own implementation is). The machine code is cached next to the source
-(numba falls back to a user cache directory when that is not writable), so that only the first
-process compiles (a few seconds) and later ones, such as each emulator, load it.
+(numba falls back to a user cache directory when that is not writable, and to no cache when
+neither is), so that only the first process compiles (4-6 s) and later ones, such as each
+emulator, load it (about 0.5 s, at the first Plant).
 
 ``CATENARY_PLANT_PURE=1`` in the environment skips numba: the fallback, e.g. to compare the two.
 """
@@ -50,7 +51,11 @@ def _compile():
         if isinstance(x, types.Float) and isinstance(y, types.Float):
             return lambda x, y: libm_remainder(x, y)
 
-    return numba.njit(cache=True)(plant_kernel.run)
+    try:
+        return numba.njit(cache=True)(plant_kernel.run)
+    except RuntimeError as exc:  # nowhere writable to cache: compile in each process (seconds)
+        log.warning("plant loop not cached: %s", exc)
+        return numba.njit(plant_kernel.run)
 
 
 def _select():
