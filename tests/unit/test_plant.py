@@ -8,7 +8,7 @@ import pytest
 
 from gcs.frames import planar_angle_to_q_ned_frd, q_ned_frd_to_planar_angle, thrust_axis
 from gcs.thrust import ThrustModel
-from gcs.types import VehicleSetpoint
+from gcs.types import BoxState, VehicleSetpoint, VehicleState
 from sim_backend.plant import CableParams, ContactParams, Plant, PlantParams, PlantState, VehicleParams
 
 CONTACTS = (ContactParams((0.5, -0.75), (90.0, 180.0)), ContactParams((-0.5, -0.75), (0.0, 90.0)))
@@ -163,3 +163,22 @@ def test_thrust_model_round_trip_and_saturation():
     assert tm.to_newtons(0.5) == pytest.approx(0.5 * 9.81)
     assert tm.to_norm(tm.to_newtons(0.37)) == pytest.approx(0.37)
     assert tm.to_norm(100.0) == 1.0 and tm.to_newtons(2.0) == pytest.approx(tm.max_force_N)
+
+
+def test_measured_states_are_the_state_then_and_stay_so():
+    """box_state / vehicle_state give the plant's state at that step as the constructors would, and
+    keep it (read-only) while the plant steps on."""
+    plant = hover_plant()
+    before = [plant.box_state(), *(plant.vehicle_state(j) for j in range(4))]
+    st = plant.state
+    y, z, th, vy, vz, om = st.box
+    expected = [BoxState(st.t_s, (y, z), th, (vy, vz), om)]
+    expected += [VehicleState(st.t_s, (v[0], v[1]), (v[3], v[4]), v[2], v[5]) for v in st.vehicles]
+    for _ in range(10):
+        plant.step()
+    after = plant.vehicle_state(0)
+    assert after.t_s > before[1].t_s and after.p_W_m.tolist() != before[1].p_W_m.tolist()
+    for got, want in zip(before, expected):
+        for name in ("t_s", "p_W_m", "v_W_mps", "theta_rad" if isinstance(want, BoxState) else "phi_rad", "omega_radps"):
+            a, b = getattr(got, name), getattr(want, name)
+            assert (a.tolist() == b.tolist() and not a.flags.writeable) if isinstance(b, np.ndarray) else a == b, name

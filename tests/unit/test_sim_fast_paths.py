@@ -1,9 +1,10 @@
 """The simulation's fast paths give exactly what the plain ones give, bit for bit.
 
 Each test runs a fast path beside a slow but obvious one: the plant advanced many steps per call
-against one step per call, the closed loop stepped between control events against a loop that
-steps the plant once per iteration and checks everything every step, values built by
-``from_floats`` against their constructors, the nominal path's tensions against a full allocation.
+against one step per call, the plant's compiled inner loop against the same loop in CPython, the
+closed loop stepped between control events against a loop that steps the plant once per iteration
+and checks everything every step, values built by ``from_floats`` against their constructors, the
+nominal path's tensions against a full allocation.
 (bench/compare_full.py compares whole `simulate --plant full` runs against another revision.)
 """
 
@@ -96,8 +97,9 @@ def test_advancing_many_steps_per_call_equals_one_step_per_call(make, thrust, ex
 def test_numpy_scalars_in_the_initial_state_change_nothing():
     """Plant copies its state into float64 arrays: numpy scalars in the given state give the same bits."""
     floats = hovering_plant(2)
-    as_numpy = PlantState(floats.state.t_s, [np.float64(x) for x in floats.state.box],
-                          [[np.float64(x) for x in v] for v in floats.state.vehicles])
+    st = floats.state
+    as_numpy = PlantState(st.t_s, [np.float64(x) for x in st.box], [[np.float64(x) for x in v] for v in st.vehicles],
+                          contact_p_B_m=st.contact_p_B_m)
     from_numpy = Plant(floats.params, as_numpy)
     for p in (floats, from_numpy):
         for j in range(4):
