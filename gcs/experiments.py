@@ -150,18 +150,18 @@ def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController
     if isinstance(law, SlotineLiAdaptive):
         A = ADAPTIVE_MAP
 
-        def nominal(ref):
+        def nominal(ref):  # ref: the reference's floats (gcs.trajectory.REFERENCE_FLOATS)
             est = law.estimates
-            ay, az = ref.a_W_mps2.tolist()
-            v1, v2 = world_to_body_yz(ref.theta_rad, est.mass_kg * ay, est.mass_kg * (az + g))
-            return v1, v2, est.beta1_kgm * ref.alpha_radps2 + est.beta2 * v1
+            _, _, _, _, ay, az, theta, _, alpha = ref
+            v1, v2 = world_to_body_yz(theta, est.mass_kg * ay, est.mass_kg * (az + g))
+            return v1, v2, est.beta1_kgm * alpha + est.beta2 * v1
     else:
         A = wrench_matrix(np.array(model.p1_B_m), np.array(model.p2_B_m))
 
         def nominal(ref):
-            ay, az = ref.a_W_mps2.tolist()
-            f_B = world_to_body_yz(ref.theta_rad, model.mass_kg * ay, model.mass_kg * (az + g))
-            return (*f_B, model.inertia_kgm2 * ref.alpha_radps2)
+            _, _, _, _, ay, az, theta, _, alpha = ref
+            f_B = world_to_body_yz(theta, model.mass_kg * ay, model.mass_kg * (az + g))
+            return (*f_B, model.inertia_kgm2 * alpha)
 
     nominal_settings = dataclasses.replace(allocation_settings(cfg), mu=0.0)
     nominal_allocator = (
@@ -183,7 +183,7 @@ def initial_plant_state(cfg: ExperimentConfig, params: PlantParams, layer: Caten
     ref = traj.at(0.0)
     refs = layer.references(traj, 0.0)
     layer.nominal_allocator.reset()
-    T = layer.nominal_allocator.allocate(layer.nominal_request(ref)).tensions.T_B_N
+    T = layer.nominal_allocator.allocate(layer.nominal_request(traj.floats(0.0))).tensions.T_B_N
     c, s = math.cos(ref.theta_rad), math.sin(ref.theta_rad)
     g = cfg.box.gravity_mps2
     vehicles = []

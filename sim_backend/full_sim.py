@@ -9,6 +9,7 @@ vehicles at t_k + d. One row per control tick is logged; ``FULL_LOG_COLUMNS`` do
 from __future__ import annotations
 
 import collections
+import functools
 import math
 import operator
 from dataclasses import dataclass
@@ -17,7 +18,7 @@ from typing import Callable
 import numpy as np
 
 from gcs.control.box_controller import BoxCommand, BoxController
-from gcs.control.geometry import cone_violation_rad, signed_tension_N
+from gcs.control.geometry import cone_axis, cone_violation_rad
 from gcs.control.vehicles import CatenaryLayer, VehicleRefs
 from gcs.trajectory import Trajectory
 from gcs.types import Cone, Reference
@@ -159,20 +160,28 @@ def _next_stop(k, every, delay, n_steps, progress_every, setpoints, pending, t_s
 
 
 class _RecentReferences:
-    """``trajectory.at`` remembering its last results: at each tick the control, the vehicle
-    layer's nominal path and the previous tick's logged row all evaluate the reference at the
-    same measurement time."""
+    """The trajectory remembering its last results: at each tick the control, the vehicle layer's
+    nominal path and the next tick's logged row all evaluate the reference at the same times."""
 
     def __init__(self, trajectory: Trajectory, size: int = 4):
         self._trajectory, self._size = trajectory, size
-        self._recent: dict[float, Reference] = {}
+        self._floats: dict[float, tuple[float, ...]] = {}
+        self._refs: dict[float, Reference] = {}
+
+    def floats(self, t_s: float) -> tuple[float, ...]:
+        out = self._floats.get(t_s)
+        if out is None:
+            out = self._floats[t_s] = self._trajectory.floats(t_s)
+            if len(self._floats) > self._size:
+                del self._floats[next(iter(self._floats))]  # the oldest
+        return out
 
     def at(self, t_s: float) -> Reference:
-        ref = self._recent.get(t_s)
+        ref = self._refs.get(t_s)
         if ref is None:
-            if len(self._recent) >= self._size:
-                del self._recent[next(iter(self._recent))]  # the oldest
-            ref = self._recent[t_s] = self._trajectory.at(t_s)
+            ref = self._refs[t_s] = Reference.from_floats(t_s, *self.floats(t_s))
+            if len(self._refs) > self._size:
+                del self._refs[next(iter(self._refs))]
         return ref
 
 
@@ -202,16 +211,16 @@ def _row(plant: Plant, ref: Reference, cmd: BoxCommand, refs: VehicleRefs | None
         "beta2_true": p1[1] / p1[0],
     }
     for i, names in enumerate(_CABLE_COLUMNS):
-        ang = st.pull_angle_B_deg[i]
-        pull = 0.0
-        if st.attached[i] and st.tension_N[i] > 0.0 and math.isfinite(ang):
-            # Both segments of a cable pull along nearly the same planar direction.
-            pull = _robot_pull_N(plant, i)
         tension, angle, violation, cable, attached, contact_y, contact_z = names
+        ang = st.pull_angle_B_deg[i]
+        pull = _robot_pull_N(plant, i) if st.attached[i] and st.tension_N[i] > 0.0 and math.isfinite(ang) else 0.0
         if pull > 0:
+            # Both segments of a cable pull along nearly the same planar direction, at ``ang`` in {B}.
             a = math.radians(ang)
             u = (math.cos(a) * pull, math.sin(a) * pull)
-            row[tension] = signed_tension_N(np.array(u), cones[i])  # its sign comes from numpy's dot
+            axis_y, axis_z = _cone_axis(cones[i])
+            magnitude = math.hypot(u[0], u[1])  # as the box-level log computes it from the pull's components
+            row[tension] = magnitude if axis_y * u[0] + axis_z * u[1] >= 0.0 else -magnitude  # negative: a push
             row[angle] = ang
             row[violation] = math.degrees(cone_violation_rad(u, cones[i]))
         else:
@@ -228,6 +237,11 @@ def _row(plant: Plant, ref: Reference, cmd: BoxCommand, refs: VehicleRefs | None
         row[thrust] = ob.setpoint.thrust_norm if ob.setpoint else math.nan
         row[ref_y_], row[ref_z_] = P[j] if P is not None else (math.nan, math.nan)
     return row
+
+
+@functools.lru_cache(maxsize=8)
+def _cone_axis(cone: Cone) -> tuple[float, float]:
+    return tuple(cone_axis(cone).tolist())
 
 
 # Column names of each cable's and each vehicle's values, in the order ``_row`` fills them.

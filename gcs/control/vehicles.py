@@ -28,7 +28,7 @@ from gcs.control.allocation import Allocator
 from gcs.frames import planar_angle_to_q_ned_frd
 from gcs.thrust import ThrustModel
 from gcs.trajectory import Trajectory
-from gcs.types import BoxState, Reference, Tensions, VehicleSetpoint, VehicleState
+from gcs.types import BoxState, Tensions, VehicleSetpoint, VehicleState
 
 ROBOT_OF_VEHICLE = (0, 1, 0, 1)
 
@@ -68,15 +68,16 @@ class CatenaryLayer:
         self,
         thrust: Sequence[ThrustModel],
         geometry: LayerGeometry,
-        nominal_request: Callable[[Reference], Sequence[float]],
+        nominal_request: Callable[[tuple[float, ...]], Sequence[float]],
         nominal_allocator: Allocator,
         gains: LayerGains = LayerGains(),
         gravity_mps2: float = 9.81,
     ):
         self.thrust, self.geometry, self.gains, self.g = list(thrust), geometry, gains, gravity_mps2
         self.nominal_request, self.nominal_allocator = nominal_request, nominal_allocator
-        self.contacts_B_m = [np.array(p, dtype=float) for p in geometry.contacts_B_m]
-        self._contacts_f = [tuple(map(float, p)) for p in self.contacts_B_m]
+        self._vehicle_mass_force = [(t.mass_kg, t.max_force_N) for t in self.thrust]
+        # Contact estimates in {B}, m: (y, z) float pairs, the nominal ones until the estimator moves them.
+        self.contacts_B_m = [(float(y), float(z)) for y, z in geometry.contacts_B_m]
         # Per robot: unstretched segment length (m), stiffness (N/m), x offset squared (m^2).
         self._segments = [
             (math.hypot(L, dx), k, dx * dx)
@@ -92,18 +93,18 @@ class CatenaryLayer:
     def nominal_positions(self, traj: Trajectory, t_s: float) -> list[float]:
         """Reference positions [y1, z1, y2, z2] of robot 1's and robot 2's vehicles at t (both
         vehicles of a robot share one planar position), from the reference alone."""
-        ref = traj.at(t_s)
+        ref = traj.floats(t_s)
         self.nominal_allocator.reset()  # memoryless: no smoothing state along the reference path
         T = self.nominal_allocator.tensions(self.nominal_request(ref))
-        c, s = math.cos(ref.theta_rad), math.sin(ref.theta_rad)
-        ry, rz = ref.p_W_m.tolist()
+        ry, rz, theta = ref[0], ref[1], ref[6]
+        c, s = math.cos(theta), math.sin(theta)
         out = []
         for i in range(2):
             ty, tz = T[2 * i], T[2 * i + 1]
             py_, pz_ = c * ty - s * tz, s * ty + c * tz
             mag = math.hypot(py_, pz_)
             ey, ez = (py_ / mag, pz_ / mag) if mag > 1e-9 else (0.0, 1.0)
-            cy, cz = self._contacts_f[i]
+            cy, cz = self.contacts_B_m[i]
             # Each cable's tension is half the robot's pull on the box (two segments pull on it).
             L = self.planar_length_m(i, 0.5 * mag)
             out += (ry + c * cy - s * cz + L * ey, rz + s * cy + c * cz + L * ez)
@@ -129,7 +130,7 @@ class CatenaryLayer:
         by, bz = box.p_W_m.tolist()
         rate = 0.5 * gain * dt_s
         for i in range(2):
-            py, pz = self._contacts_f[i]
+            py, pz = self.contacts_B_m[i]
             step_y = step_z = 0.0
             for j in (i, i + 2):
                 vy, vz = vehicles[j].p_W_m.tolist()
@@ -140,8 +141,7 @@ class CatenaryLayer:
                     uy, uz = dy / dist, dz / dist
                     step_y += residual * (c * uy + s * uz)
                     step_z += residual * (-s * uy + c * uz)
-            self._contacts_f[i] = (py + rate * step_y, pz + rate * step_z)
-            self.contacts_B_m[i] = np.array(self._contacts_f[i])
+            self.contacts_B_m[i] = (py + rate * step_y, pz + rate * step_z)
 
     def setpoints(
         self,
@@ -160,7 +160,7 @@ class CatenaryLayer:
         pulls = [(c * T[0] - s * T[1], s * T[0] + c * T[1]), (c * T[2] - s * T[3], s * T[2] + c * T[3])]
         out = []
         for j, veh in enumerate(vehicles):
-            m = self.thrust[j].mass_kg
+            m, max_force = self._vehicle_mass_force[j]
             (y, z), (vy, vz) = veh.p_W_m.tolist(), veh.v_W_mps.tolist()
             ay = A[2 * j] + kp * (P[2 * j] - y) + kv * (V[2 * j] - vy)
             az = A[2 * j + 1] + kp * (P[2 * j + 1] - z) + kv * (V[2 * j + 1] - vz)
@@ -169,10 +169,13 @@ class CatenaryLayer:
             Fz = m * (az + g) + 0.5 * pull[1]
             phi_d = max(-tilt_max, min(tilt_max, math.atan2(-Fy, Fz)))
             force = -math.sin(veh.phi_rad) * Fy + math.cos(veh.phi_rad) * Fz  # F . b3
-            out.append(VehicleSetpoint(planar_angle_to_q_ned_frd(phi_d), self.thrust[j].to_norm(force)))
+            thrust = min(max(force / max_force, 0.0), 1.0)  # ThrustModel.to_norm, inlined (every tick, 4x)
+            out.append(VehicleSetpoint(planar_angle_to_q_ned_frd(phi_d), thrust))
         return out, _vehicle_refs(P, V, A)
 
 
 def _vehicle_refs(p: list[float], v: list[float], a: list[float]) -> VehicleRefs:
-    """VehicleRefs from flat [y1, z1, ..., y4, z4] lists."""
-    return VehicleRefs(np.array(p).reshape(4, 2), np.array(v).reshape(4, 2), np.array(a).reshape(4, 2))
+    """VehicleRefs from flat [y1, z1, ..., y4, z4] lists (one array, three read-only views)."""
+    arr = np.array((p, v, a)).reshape(3, 4, 2)
+    arr.setflags(write=False)
+    return VehicleRefs(arr[0], arr[1], arr[2])
