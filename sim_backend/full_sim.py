@@ -3,7 +3,10 @@ and a transport delay on measurements and on setpoints. Pure: time is simulated.
 
 At control tick t_k the GCS sees the plant as it was at t_k - d (box pose and vehicle states
 stamped with that time), evaluates the references at that timestamp, and its setpoints reach the
-vehicles at t_k + d. One row per control tick is logged; ``FULL_LOG_COLUMNS`` documents them.
+vehicles at t_k + d. Before t = 0 the box hovered at its initial state with the GCS streaming: the
+ticks before the first delayed measurement arrives see the initial state, and the vehicles hold the
+first tick's setpoints from the start. One row per control tick is logged; ``FULL_LOG_COLUMNS``
+documents them.
 """
 
 from __future__ import annotations
@@ -91,30 +94,35 @@ def run_full(
     every, delay, n_steps = settings.steps()
     ctrl_dt = every / settings.physics_rate_hz
     pending = sorted(events, key=lambda e: e.t_s)
-    measurements: collections.deque = collections.deque()
+    measurements: collections.deque = collections.deque()  # (step it reaches the GCS, box, vehicles)
+    latest = (plant.box_state(), [plant.vehicle_state(j) for j in range(4)])  # the pre-history
     setpoints: collections.deque = collections.deque()
     rows: list[dict] = []
     trajectory = _RecentReferences(trajectory)
-    cmd = refs = None
     progress_every = max(1, n_steps // 100)
     k = 0
     while True:
         t = plant.state.t_s
         while pending and pending[0].t_s <= t + 1e-9:
             pending.pop(0).apply(plant)
-        if (k + delay) % every == 0:  # the measurement the GCS will use at the next tick
-            measurements.append((plant.box_state(), [plant.vehicle_state(j) for j in range(4)]))
-        if k % every == 0 and measurements:
-            box_m, veh_m = measurements.popleft()
+        if (k + delay) % every == 0:  # a measurement that reaches the GCS at a tick, d later
+            measurements.append((k + delay, plant.box_state(), [plant.vehicle_state(j) for j in range(4)]))
+        if k % every == 0:
+            while measurements and measurements[0][0] <= k:
+                latest = measurements.popleft()[1:]
+            box_m, veh_m = latest
             ref = trajectory.at(box_m.t_s)
             cmd = controller.tick(box_m, ref, ctrl_dt)
             layer.update_contacts(box_m, veh_m, ctrl_dt)
             sps, refs = layer.setpoints(trajectory, box_m.t_s, cmd.allocation.tensions, box_m, veh_m)
             setpoints.append((k + delay, sps))
+            if k == 0:  # the pre-history: these setpoints were streamed before t = 0 too
+                for j, sp in enumerate(sps):
+                    plant.set_setpoint(j, sp)
         while setpoints and setpoints[0][0] <= k:
             for j, sp in enumerate(setpoints.popleft()[1]):
                 plant.set_setpoint(j, sp)
-        if k % every == 0 and cmd is not None:
+        if k % every == 0:
             rows.append(_row(plant, trajectory.at(t), cmd, refs, layer, cones))
         if k == n_steps:
             break

@@ -120,23 +120,28 @@ def run_step_by_step(name, plant, controller, layer, trajectory, cones, settings
     ctrl_dt = every / settings.physics_rate_hz
     pending = sorted(events, key=lambda e: e.t_s)
     measurements, setpoints, rows = collections.deque(), collections.deque(), []
-    cmd = refs = None
+    latest = (plant.box_state(), [plant.vehicle_state(j) for j in range(4)])
     for k in range(n_steps + 1):
         t = plant.state.t_s
         while pending and pending[0].t_s <= t + 1e-9:
             pending.pop(0).apply(plant)
         if (k + delay) % every == 0:
-            measurements.append((plant.box_state(), [plant.vehicle_state(j) for j in range(4)]))
-        if k % every == 0 and measurements:
-            box_m, veh_m = measurements.popleft()
+            measurements.append((k + delay, plant.box_state(), [plant.vehicle_state(j) for j in range(4)]))
+        if k % every == 0:
+            while measurements and measurements[0][0] <= k:
+                latest = measurements.popleft()[1:]
+            box_m, veh_m = latest
             cmd = controller.tick(box_m, trajectory.at(box_m.t_s), ctrl_dt)
             layer.update_contacts(box_m, veh_m, ctrl_dt)
             sps, refs = layer.setpoints(trajectory, box_m.t_s, cmd.allocation.tensions, box_m, veh_m)
             setpoints.append((k + delay, sps))
+            if k == 0:
+                for j, sp in enumerate(sps):
+                    plant.set_setpoint(j, sp)
         while setpoints and setpoints[0][0] <= k:
             for j, sp in enumerate(setpoints.popleft()[1]):
                 plant.set_setpoint(j, sp)
-        if k % every == 0 and cmd is not None:
+        if k % every == 0:
             rows.append(full_sim._row(plant, trajectory.at(t), cmd, refs, layer, cones))
         if k == n_steps:
             break
