@@ -79,7 +79,7 @@ def compare_experiment(base: Path, new: Path) -> dict:
     columns: dict[str, float] = {}
     for run in sb["runs"]:
         cb, cn = read_csv(base / f"{run['name']}.csv"), read_csv(new / f"{run['name']}.csv")
-        if list(cb) != list(cn) or len(cb["t_s"]) != len(cn["t_s"]):
+        if set(cb) != set(cn) or len(cb["t_s"]) != len(cn["t_s"]):  # the same columns, in any order
             diffs.append(f"{run['name']}.csv: different columns or lengths")
             continue
         for name in cb:

@@ -14,7 +14,6 @@ from __future__ import annotations
 import collections
 import functools
 import math
-import operator
 from dataclasses import dataclass
 from typing import Callable
 
@@ -30,16 +29,15 @@ from sim_backend.plant import Plant
 
 FULL_LOG_COLUMNS: dict[str, str] = {
     **{k: v for k, v in LOG_COLUMNS.items() if not k.startswith(("tension", "angle", "cone_violation"))},
-    "tension1_N": "robot 1's actual pull on the box (both segments), N; negative would be a push",
-    "tension2_N": "robot 2's actual pull on the box, N",
-    "angle1_deg": "direction of robot 1's actual pull in {B}, deg",
-    "angle2_deg": "direction of robot 2's actual pull in {B}, deg",
-    "cone_violation1_deg": "how far robot 1's actual pull is outside its allocation cone, deg",
-    "cone_violation2_deg": "how far robot 2's actual pull is outside its allocation cone, deg",
-    "cable1_N": "tension in cable 1 (one value along the whole cable), N",
-    "cable2_N": "tension in cable 2, N",
-    "attached1": "1 while cable 1 holds on its edge, 0 after it came free",
-    "attached2": "1 while cable 2 holds on its edge",
+    **{k.format(n=n): v.format(n=n) for n in (1, 2) for k, v in (
+        ("tension{n}_N", "robot {n}'s actual pull on the box (both segments), N; negative would be a push"),
+        ("angle{n}_deg", "direction of robot {n}'s actual pull in {{B}}, deg"),
+        ("cone_violation{n}_deg", "how far robot {n}'s actual pull is outside its allocation cone, deg"),
+        ("cable{n}_N", "tension in cable {n} (one value along the whole cable), N"),
+        ("attached{n}", "1 while cable {n} holds on its edge, 0 after it came free"),
+        ("contact{n}_y_B_m", "GCS estimate of contact {n} in {{B}}, y, m"),
+        ("contact{n}_z_B_m", "GCS estimate of contact {n} in {{B}}, z, m"),
+    )},
     **{f"v{j}_{q}": d.format(j=j) for j in range(1, 5) for q, d in (
         ("y_m", "vehicle {j} position y, m"),
         ("z_m", "vehicle {j} position z, m"),
@@ -49,10 +47,6 @@ FULL_LOG_COLUMNS: dict[str, str] = {
         ("ref_y_m", "vehicle {j} reference position y, m"),
         ("ref_z_m", "vehicle {j} reference position z, m"),
     )},
-    "contact1_y_B_m": "GCS estimate of contact 1 in {B}, y, m",
-    "contact1_z_B_m": "GCS estimate of contact 1 in {B}, z, m",
-    "contact2_y_B_m": "GCS estimate of contact 2 in {B}, y, m",
-    "contact2_z_B_m": "GCS estimate of contact 2 in {B}, z, m",
 }
 
 
@@ -141,8 +135,7 @@ def run_full(
         k = stop
     if on_progress is not None:
         on_progress(1.0)
-    take = operator.itemgetter(*FULL_LOG_COLUMNS)
-    values = list(zip(*map(take, rows))) if rows else [()] * len(FULL_LOG_COLUMNS)
+    values = list(zip(*rows)) if rows else [()] * len(FULL_LOG_COLUMNS)
     columns = {
         key: np.array(v, dtype=object if key in ("alloc_status", "alloc_active") else float)
         for key, v in zip(FULL_LOG_COLUMNS, values)
@@ -193,33 +186,23 @@ class _RecentReferences:
         return ref
 
 
-def _row(plant: Plant, ref: Reference, cmd: BoxCommand, refs: VehicleRefs | None, layer: CatenaryLayer, cones) -> dict:
-    """One logged row (``FULL_LOG_COLUMNS``) at the plant's current state."""
+def _row(plant: Plant, ref: Reference, cmd: BoxCommand, refs: VehicleRefs, layer: CatenaryLayer, cones) -> tuple:
+    """One logged row at the plant's current state: its values in ``FULL_LOG_COLUMNS`` order (a tuple,
+    not a dict: thousands are kept, one per tick)."""
     st = plant.state
     y, z, th, vy, vz, om = st.box
-    T = cmd.allocation.tensions.T_B_N.ravel().tolist()
-    est = cmd.estimates
-    p1 = plant.params.contacts[0].p_B_m
     ref_y, ref_z = ref.p_W_m.tolist()
-    req = cmd.request.tolist()
-    row = {
-        "t_s": st.t_s, "y_m": y, "z_m": z, "theta_rad": th, "vy_mps": vy, "vz_mps": vz, "omega_radps": om,
-        "ref_y_m": ref_y, "ref_z_m": ref_z, "ref_theta_rad": ref.theta_rad,
-        "pos_err_m": math.hypot(y - ref_y, z - ref_z),
-        "theta_err_deg": math.degrees(th - ref.theta_rad),
-        "req_0": req[0], "req_1": req[1], "req_2": req[2],
-        "T1y_B_N": T[0], "T1z_B_N": T[1], "T2y_B_N": T[2], "T2z_B_N": T[3],
-        "alloc_status": cmd.allocation.status.value, "alloc_residual": cmd.allocation.residual_N,
-        "alloc_solve_us": cmd.allocation.solve_time_s * 1e6, "alloc_active": "+".join(cmd.allocation.active),
-        "mass_hat_kg": est.mass_kg if est else math.nan,
-        "beta1_hat_kgm": est.beta1_kgm if est else math.nan,
-        "beta2_hat": est.beta2 if est else math.nan,
-        "mass_true_kg": plant.mass_kg,
-        "beta1_true_kgm": plant.params.box_inertia_kgm2 / p1[0],
-        "beta2_true": p1[1] / p1[0],
-    }
-    for i, names in enumerate(_CABLE_COLUMNS):
-        tension, angle, violation, cable, attached, contact_y, contact_z = names
+    alloc, est = cmd.allocation, cmd.estimates
+    p1 = plant.params.contacts[0].p_B_m
+    row = [
+        st.t_s, y, z, th, vy, vz, om, ref_y, ref_z, ref.theta_rad,
+        math.hypot(y - ref_y, z - ref_z), math.degrees(th - ref.theta_rad),
+        *cmd.request.tolist(), *alloc.tensions.T_B_N.ravel().tolist(),
+        alloc.status.value, alloc.residual_N, alloc.solve_time_s * 1e6, "+".join(alloc.active),
+        *((est.mass_kg, est.beta1_kgm, est.beta2) if est else (math.nan,) * 3),
+        plant.mass_kg, plant.params.box_inertia_kgm2 / p1[0], p1[1] / p1[0],
+    ]
+    for i in (0, 1):  # tension, angle, violation, cable tension, attached, contact estimate y, z
         ang = st.pull_angle_B_deg[i]
         pull = _robot_pull_N(plant, i) if st.attached[i] and st.tension_N[i] > 0.0 and math.isfinite(ang) else 0.0
         if pull > 0:
@@ -228,40 +211,23 @@ def _row(plant: Plant, ref: Reference, cmd: BoxCommand, refs: VehicleRefs | None
             u = (math.cos(a) * pull, math.sin(a) * pull)
             axis_y, axis_z = _cone_axis(cones[i])
             magnitude = math.hypot(u[0], u[1])  # as the box-level log computes it from the pull's components
-            row[tension] = magnitude if axis_y * u[0] + axis_z * u[1] >= 0.0 else -magnitude  # negative: a push
-            row[angle] = ang
-            row[violation] = math.degrees(cone_violation_rad(u, cones[i]))
+            row += (magnitude if axis_y * u[0] + axis_z * u[1] >= 0.0 else -magnitude,  # negative: a push
+                    ang, math.degrees(cone_violation_rad(u, cones[i])))
         else:
-            row[tension], row[angle], row[violation] = 0.0, math.nan, 0.0
-        row[cable] = st.tension_N[i]
-        row[attached] = 1.0 if st.attached[i] else 0.0
-        row[contact_y], row[contact_z] = layer.contacts_B_m[i]
-    P = refs.p_W_m.tolist() if refs is not None else None
-    for j, names in enumerate(_VEHICLE_COLUMNS):
-        v, ob = st.vehicles[j], plant.onboard[j]
-        y_, z_, phi, phi_sp, thrust, ref_y_, ref_z_ = names
-        row[y_], row[z_], row[phi] = v[0], v[1], math.degrees(v[2])
-        row[phi_sp] = math.degrees(ob.tilt_sp_rad) if ob.setpoint else math.nan  # decoded onboard from the quaternion
-        row[thrust] = ob.setpoint.thrust_norm if ob.setpoint else math.nan
-        row[ref_y_], row[ref_z_] = P[j] if P is not None else (math.nan, math.nan)
-    return row
+            row += (0.0, math.nan, 0.0)
+        row += (st.tension_N[i], 1.0 if st.attached[i] else 0.0, *layer.contacts_B_m[i])
+    P = refs.p_W_m.tolist()
+    for j in range(4):  # position, tilt, tilt setpoint and thrust as applied onboard, reference position
+        v, sp = st.vehicles[j], plant.onboard[j].setpoint
+        row += (v[0], v[1], math.degrees(v[2]),
+                math.degrees(plant.onboard[j].tilt_sp_rad) if sp else math.nan,  # decoded onboard from the quaternion
+                sp.thrust_norm if sp else math.nan, *P[j])
+    return tuple(row)
 
 
 @functools.lru_cache(maxsize=8)
 def _cone_axis(cone: Cone) -> tuple[float, float]:
     return tuple(cone_axis(cone).tolist())
-
-
-# Column names of each cable's and each vehicle's values, in the order ``_row`` fills them.
-_CABLE_COLUMNS = tuple(
-    (f"tension{n}_N", f"angle{n}_deg", f"cone_violation{n}_deg", f"cable{n}_N", f"attached{n}",
-     f"contact{n}_y_B_m", f"contact{n}_z_B_m")
-    for n in (1, 2)
-)
-_VEHICLE_COLUMNS = tuple(
-    tuple(f"v{n}_{q}" for q in ("y_m", "z_m", "phi_deg", "phi_sp_deg", "thrust_norm", "ref_y_m", "ref_z_m"))
-    for n in range(1, 5)
-)
 
 
 def _robot_pull_N(plant: Plant, i: int) -> float:

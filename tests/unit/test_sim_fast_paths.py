@@ -146,7 +146,7 @@ def run_step_by_step(name, plant, controller, layer, trajectory, cones, settings
         if k == n_steps:
             break
         plant.step()
-    return {key: [row[key] for row in rows] for key in FULL_LOG_COLUMNS}, plant.events
+    return dict(zip(FULL_LOG_COLUMNS, zip(*rows))), plant.events
 
 
 @pytest.mark.parametrize("n, event_t_s", [(3, None), (4, 0.2335)])
