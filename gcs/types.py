@@ -9,6 +9,7 @@ Numpy fields are copied and made read-only, so a value cannot change after it is
 from __future__ import annotations
 
 import enum
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,11 +38,16 @@ def _freeze(obj, name: str, shape: tuple[int, ...]) -> None:
 def _packed(*values: float) -> np.ndarray:
     """One read-only float64 array holding several fields' values (for the ``from_floats`` builders).
 
-    Views of it are read-only too; one array instead of one per field halves the cost.
+    Views of it are read-only too; one array instead of one per field halves the cost. Built over the
+    packed bytes (immutable, so the array is read-only as made): faster than np.array + setflags.
     """
-    arr = np.array(values, dtype=float)
-    arr.setflags(write=False)
-    return arr
+    pack = _PACKERS.get(len(values))
+    if pack is None:
+        pack = _PACKERS[len(values)] = struct.Struct(f"={len(values)}d").pack
+    return np.frombuffer(pack(*values), dtype=np.float64)
+
+
+_PACKERS: dict = {}
 
 
 # The ``from_floats`` builders set the fields of a value whose inputs are known valid (floats),
@@ -136,8 +142,7 @@ class Tensions:
     @classmethod
     def from_vector(cls, T: np.ndarray) -> "Tensions":
         """From the stacked [T1y, T1z, T2y, T2z] used by the allocation matrices."""
-        arr = np.array(T, dtype=float).reshape(2, 2)
-        arr.setflags(write=False)
+        arr = _packed(*map(float, T)).reshape(2, 2)
         # Built without __init__: the array is fresh, shaped and read-only (hot path, every tick).
         obj = object.__new__(cls)
         object.__setattr__(obj, "T_B_N", arr)
