@@ -41,9 +41,25 @@ def measure(experiment: int, duration_s: float, plant_steps: int) -> dict:
     from sim_backend.plant import Plant
 
     cfg = load_config(Path.cwd() / f"configs/full_exp{experiment}.toml")
-    t0 = time.perf_counter()
-    results = run_full_experiment(cfg, duration_s=duration_s)
-    closed_loop_wall_s = time.perf_counter() - t0
+    in_plant_s = [0.0]  # wall time spent inside the plant's step/advance during the closed loop
+    originals = {name: getattr(Plant, name) for name in ("step", "advance")}
+
+    def timed(method):
+        def run(self, *args):
+            t = time.perf_counter()
+            method(self, *args)
+            in_plant_s[0] += time.perf_counter() - t
+        return run
+
+    for name, method in originals.items():
+        setattr(Plant, name, timed(method))
+    try:
+        t0 = time.perf_counter()
+        results = run_full_experiment(cfg, duration_s=duration_s)
+        closed_loop_wall_s = time.perf_counter() - t0
+    finally:
+        for name, method in originals.items():
+            setattr(Plant, name, method)
 
     params = plant_params_of(cfg)
     layer = build_layer(cfg, cfg.runs[0], build_controller(cfg, cfg.runs[0]), params)
@@ -62,6 +78,9 @@ def measure(experiment: int, duration_s: float, plant_steps: int) -> dict:
         advance_us = (time.perf_counter() - t0) / (plant_steps // 10 * 10) * 1e6
     return {
         "closed_loop_real_time_factor": duration_s * len(results) / closed_loop_wall_s,
+        # The plant's own share of the closed loop (the rest is the GCS core and the logging).
+        "plant_in_loop_real_time_factor": duration_s * len(results) / in_plant_s[0],
+        "gcs_us_per_tick": (closed_loop_wall_s - in_plant_s[0]) / (duration_s * len(results) * cfg.gcs.control_rate_hz) * 1e6,
         "plant_step_us": step_us,
         "plant_only_real_time_factor": 1e6 * plant.dt_s / step_us,
         "plant_advance_us": advance_us,
@@ -82,8 +101,9 @@ def measure_in(tree: Path, experiment: int, duration_s: float, plant_steps: int)
 
 def summarise(samples: list[dict]) -> dict:
     out = {}
-    for key in ("closed_loop_real_time_factor", "plant_step_us", "plant_only_real_time_factor", "plant_advance_us"):
-        values = [s[key] for s in samples if s[key] is not None]
+    for key in ("closed_loop_real_time_factor", "plant_in_loop_real_time_factor", "gcs_us_per_tick", "plant_step_us",
+                "plant_only_real_time_factor", "plant_advance_us"):
+        values = [s[key] for s in samples if s.get(key) is not None]
         if not values:
             continue
         out[key] = {"median": statistics.median(values), "min": min(values), "max": max(values), "samples": values}
@@ -160,7 +180,9 @@ def main() -> None:
     for name, f in figures.items():
         c, p = f["closed_loop_real_time_factor"], f["plant_only_real_time_factor"]
         adv = f", {f['plant_advance_us']['median']:.1f} us in advance(10)" if "plant_advance_us" in f else ""
-        print(f"  {name:>10}: closed loop {c['median']:.1f}x ({c['min']:.1f}..{c['max']:.1f}); plant alone "
+        inside = (f"; inside it the plant {f['plant_in_loop_real_time_factor']['median']:.0f}x, the GCS and logging "
+                  f"{f['gcs_us_per_tick']['median']:.0f} us per tick" if "gcs_us_per_tick" in f else "")
+        print(f"  {name:>10}: closed loop {c['median']:.1f}x ({c['min']:.1f}..{c['max']:.1f}){inside}; plant alone "
               f"{p['median']:.0f}x ({f['plant_step_us']['median']:.1f} us per step(){adv})")
     if args.baseline:
         s = report["speedup_over_baseline"]
