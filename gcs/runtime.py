@@ -462,7 +462,8 @@ class Runtime:
         angles = cable_angles_B_rad(box, vehicles, self.layer.contacts_B_m)
         tensioned = self._lifted and step.tension_scale >= 0.999 and step.phase in (
             Phase.LIFT, Phase.TRANSFER, Phase.TRACK, Phase.RETURN)
-        errors = [None if j in self.lost else float(np.hypot(*(v.p_W_m - refs.p_W_m[j]))) for j, v in enumerate(vehicles)]
+        ref_p = refs.p_W_m
+        errors = [None if j in self.lost else float(np.hypot(*(v.p_W_m - ref_p[j]))) for j, v in enumerate(vehicles)]
         if tensioned and (off := self.monitor.deviating(errors)):
             self._lose(off[0], off[1], t, flying=True)
         if self.descent is None and step.phase is not Phase.LAND:

@@ -216,12 +216,12 @@ def _row(plant: Plant, ref: Reference, cmd: BoxCommand, refs: VehicleRefs, layer
         else:
             row += (0.0, math.nan, 0.0)
         row += (st.tension_N[i], 1.0 if st.attached[i] else 0.0, *layer.contacts_B_m[i])
-    P = refs.p_W_m.tolist()
+    P = refs.p_flat_W_m
     for j in range(4):  # position, tilt, tilt setpoint and thrust as applied onboard, reference position
         v, sp = st.vehicles[j], plant.onboard[j].setpoint
         row += (v[0], v[1], math.degrees(v[2]),
                 math.degrees(plant.onboard[j].tilt_sp_rad) if sp else math.nan,  # decoded onboard from the quaternion
-                sp.thrust_norm if sp else math.nan, *P[j])
+                sp.thrust_norm if sp else math.nan, P[2 * j], P[2 * j + 1])
     return tuple(row)
 
 

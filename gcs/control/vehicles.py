@@ -52,13 +52,27 @@ class LayerGeometry:
     contacts_B_m: tuple[tuple[float, float], tuple[float, float]]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class VehicleRefs:
-    """Reference positions, velocities and accelerations of the four vehicles, (4, 2) arrays."""
+    """Reference positions, velocities and accelerations of the four vehicles, kept as the flat
+    lists [y1, z1, ..., y4, z4] the layer computes (m, m/s, m/s^2; nobody may change them); the
+    (4, 2) array properties are built when asked (the simulation's log reads the lists)."""
 
-    p_W_m: np.ndarray
-    v_W_mps: np.ndarray
-    a_W_mps2: np.ndarray
+    p_flat_W_m: list[float]
+    v_flat_W_mps: list[float]
+    a_flat_W_mps2: list[float]
+
+    @property
+    def p_W_m(self) -> np.ndarray:
+        return np.array(self.p_flat_W_m).reshape(4, 2)
+
+    @property
+    def v_W_mps(self) -> np.ndarray:
+        return np.array(self.v_flat_W_mps).reshape(4, 2)
+
+    @property
+    def a_W_mps2(self) -> np.ndarray:
+        return np.array(self.a_flat_W_mps2).reshape(4, 2)
 
 
 class CatenaryLayer:
@@ -111,7 +125,7 @@ class CatenaryLayer:
         return out
 
     def references(self, traj: Trajectory, t_s: float) -> VehicleRefs:
-        return _vehicle_refs(*self._reference_lists(traj, t_s))
+        return VehicleRefs(*self._reference_lists(traj, t_s))
 
     def _reference_lists(self, traj: Trajectory, t_s: float) -> tuple[list[float], list[float], list[float]]:
         """Reference positions, velocities, accelerations as flat lists [y1, z1, ..., y4, z4]."""
@@ -171,11 +185,4 @@ class CatenaryLayer:
             force = -math.sin(veh.phi_rad) * Fy + math.cos(veh.phi_rad) * Fz  # F . b3
             thrust = min(max(force / max_force, 0.0), 1.0)  # ThrustModel.to_norm, inlined (every tick, 4x)
             out.append(VehicleSetpoint(planar_angle_to_q_ned_frd(phi_d), thrust))
-        return out, _vehicle_refs(P, V, A)
-
-
-def _vehicle_refs(p: list[float], v: list[float], a: list[float]) -> VehicleRefs:
-    """VehicleRefs from flat [y1, z1, ..., y4, z4] lists (one array, three read-only views)."""
-    arr = np.array((p, v, a)).reshape(3, 4, 2)
-    arr.setflags(write=False)
-    return VehicleRefs(arr[0], arr[1], arr[2])
+        return out, VehicleRefs(P, V, A)
