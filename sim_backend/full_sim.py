@@ -190,12 +190,15 @@ def _row(plant: Plant, ref: Reference, cmd: BoxCommand, refs: VehicleRefs, layer
     """One logged row at the plant's current state: its values in ``FULL_LOG_COLUMNS`` order (a tuple,
     not a dict: thousands are kept, one per tick)."""
     st = plant.state
-    y, z, th, vy, vz, om = st.box
+    # Each of the state's fields read once: a read may build a fresh list (the plant keeps an array).
+    t, box, vehicles = st.t_s, st.box, st.vehicles
+    attached, tension, angle, contacts = st.attached, st.tension_N, st.pull_angle_B_deg, st.contact_p_B_m
+    y, z, th, vy, vz, om = box
     ref_y, ref_z = ref.p_W_m.tolist()
     alloc, est = cmd.allocation, cmd.estimates
     p1 = plant.params.contacts[0].p_B_m
     row = [
-        st.t_s, y, z, th, vy, vz, om, ref_y, ref_z, ref.theta_rad,
+        t, y, z, th, vy, vz, om, ref_y, ref_z, ref.theta_rad,
         math.hypot(y - ref_y, z - ref_z), math.degrees(th - ref.theta_rad),
         *cmd.request.tolist(), *alloc.tensions.T_B_N.ravel().tolist(),
         alloc.status.value, alloc.residual_N, alloc.solve_time_s * 1e6, "+".join(alloc.active),
@@ -203,8 +206,10 @@ def _row(plant: Plant, ref: Reference, cmd: BoxCommand, refs: VehicleRefs, layer
         plant.mass_kg, plant.params.box_inertia_kgm2 / p1[0], p1[1] / p1[0],
     ]
     for i in (0, 1):  # tension, angle, violation, cable tension, attached, contact estimate y, z
-        ang = st.pull_angle_B_deg[i]
-        pull = _robot_pull_N(plant, i) if st.attached[i] and st.tension_N[i] > 0.0 and math.isfinite(ang) else 0.0
+        ang = angle[i]
+        pull = 0.0
+        if attached[i] and tension[i] > 0.0 and math.isfinite(ang):
+            pull = _robot_pull_N(box, vehicles, contacts[i], plant.params.cables[i].x_offset_m, tension[i], i)
         if pull > 0:
             # Both segments of a cable pull along nearly the same planar direction, at ``ang`` in {B}.
             a = math.radians(ang)
@@ -215,12 +220,13 @@ def _row(plant: Plant, ref: Reference, cmd: BoxCommand, refs: VehicleRefs, layer
                     ang, math.degrees(cone_violation_rad(u, cones[i])))
         else:
             row += (0.0, math.nan, 0.0)
-        row += (st.tension_N[i], 1.0 if st.attached[i] else 0.0, *layer.contacts_B_m[i])
+        row += (tension[i], 1.0 if attached[i] else 0.0, *layer.contacts_B_m[i])
     P = refs.p_flat_W_m
     for j in range(4):  # position, tilt, tilt setpoint and thrust as applied onboard, reference position
-        v, sp = st.vehicles[j], plant.onboard[j].setpoint
+        v, ob = vehicles[j], plant.onboard[j]
+        sp = ob.setpoint
         row += (v[0], v[1], math.degrees(v[2]),
-                math.degrees(plant.onboard[j].tilt_sp_rad) if sp else math.nan,  # decoded onboard from the quaternion
+                math.degrees(ob.tilt_sp_rad) if sp else math.nan,  # decoded onboard from the quaternion
                 sp.thrust_norm if sp else math.nan, P[2 * j], P[2 * j + 1])
     return tuple(row)
 
@@ -230,18 +236,17 @@ def _cone_axis(cone: Cone) -> tuple[float, float]:
     return tuple(cone_axis(cone).tolist())
 
 
-def _robot_pull_N(plant: Plant, i: int) -> float:
+def _robot_pull_N(box, vehicles, contact_B_m, x_offset_m: float, tension_N: float, i: int) -> float:
     """Magnitude of robot i's pull on the box: tension times the sum of its two segment directions."""
-    st, p = plant.state, plant.params
-    y, z, th = st.box[0], st.box[1], st.box[2]
+    y, z, th = box[0], box[1], box[2]
     c, s = math.cos(th), math.sin(th)
-    py, pz = st.contact_p_B_m[i]
+    py, pz = contact_B_m
     cy, cz = y + c * py - s * pz, z + s * py + c * pz
-    dx = p.cables[i].x_offset_m
+    dx = x_offset_m
     sy = sz = 0.0
     for j in (i, i + 2):
-        vy_, vz_ = st.vehicles[j][0] - cy, st.vehicles[j][1] - cz
+        vy_, vz_ = vehicles[j][0] - cy, vehicles[j][1] - cz
         seg = math.sqrt(vy_ * vy_ + vz_ * vz_ + dx * dx)
         sy += vy_ / seg
         sz += vz_ / seg
-    return st.tension_N[i] * math.hypot(sy, sz)
+    return tension_N * math.hypot(sy, sz)
