@@ -80,12 +80,22 @@ class BoxState:
         """The value holding these arrays as they are: read-only float64 (2,), e.g. rows of one frozen
         array shared by several values (the plant builds all its measurements of a step so)."""
         obj = _new(cls)
-        _set(obj, "t_s", t_s)
-        _set(obj, "p_W_m", p_W_m)
-        _set(obj, "theta_rad", theta_rad)
-        _set(obj, "v_W_mps", v_W_mps)
-        _set(obj, "omega_radps", omega_radps)
+        set_t, set_p, set_theta, set_v, set_omega = _BOX_STATE_SETTERS
+        set_t(obj, t_s)
+        set_p(obj, p_W_m)
+        set_theta(obj, theta_rad)
+        set_v(obj, v_W_mps)
+        set_omega(obj, omega_radps)
         return obj
+
+
+def _slot_setters(cls, *names):
+    """The slots' own setters (their member descriptors' ``__set__``), for ``from_rows``: cheaper than
+    ``object.__setattr__``, which looks each name up on the class first."""
+    return tuple(cls.__dict__[name].__set__ for name in names)
+
+
+_BOX_STATE_SETTERS = _slot_setters(BoxState, "t_s", "p_W_m", "theta_rad", "v_W_mps", "omega_radps")
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -224,12 +234,16 @@ class VehicleState:
     def from_rows(cls, t_s, p_W_m, v_W_mps, phi_rad, omega_radps) -> "VehicleState":
         """The value holding these arrays as they are: read-only float64 (2,) (see ``BoxState.from_rows``)."""
         obj = _new(cls)
-        _set(obj, "t_s", t_s)
-        _set(obj, "p_W_m", p_W_m)
-        _set(obj, "v_W_mps", v_W_mps)
-        _set(obj, "phi_rad", phi_rad)
-        _set(obj, "omega_radps", omega_radps)
+        set_t, set_p, set_v, set_phi, set_omega = _VEHICLE_STATE_SETTERS
+        set_t(obj, t_s)
+        set_p(obj, p_W_m)
+        set_v(obj, v_W_mps)
+        set_phi(obj, phi_rad)
+        set_omega(obj, omega_radps)
         return obj
+
+
+_VEHICLE_STATE_SETTERS = _slot_setters(VehicleState, "t_s", "p_W_m", "v_W_mps", "phi_rad", "omega_radps")
 
 
 @dataclass(frozen=True, slots=True)
