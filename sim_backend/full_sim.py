@@ -6,48 +6,23 @@ stamped with that time), evaluates the references at that timestamp, and its set
 vehicles at t_k + d. Before t = 0 the box hovered at its initial state with the GCS streaming: the
 ticks before the first delayed measurement arrives see the initial state, and the vehicles hold the
 first tick's setpoints from the start. One row per control tick is logged; ``FULL_LOG_COLUMNS``
-documents them.
+documents them (sim_backend/full_log.py).
 """
 
 from __future__ import annotations
 
 import collections
-import functools
 import math
 from dataclasses import dataclass
 from typing import Callable
 
-import numpy as np
-
-from gcs.control.box_controller import BoxCommand, BoxController
-from gcs.control.geometry import cone_axis, cone_violation_rad
-from gcs.control.vehicles import CatenaryLayer, VehicleRefs
+from gcs.control.box_controller import BoxController
+from gcs.control.vehicles import CatenaryLayer
 from gcs.trajectory import Trajectory
 from gcs.types import Cone, Reference
-from sim_backend.box_sim import LOG_COLUMNS, RunLog
+from sim_backend.box_sim import RunLog
+from sim_backend.full_log import FullLog
 from sim_backend.plant import Plant
-
-FULL_LOG_COLUMNS: dict[str, str] = {
-    **{k: v for k, v in LOG_COLUMNS.items() if not k.startswith(("tension", "angle", "cone_violation"))},
-    **{k.format(n=n): v.format(n=n) for n in (1, 2) for k, v in (
-        ("tension{n}_N", "robot {n}'s actual pull on the box (both segments), N; negative would be a push"),
-        ("angle{n}_deg", "direction of robot {n}'s actual pull in {{B}}, deg"),
-        ("cone_violation{n}_deg", "how far robot {n}'s actual pull is outside its allocation cone, deg"),
-        ("cable{n}_N", "tension in cable {n} (one value along the whole cable), N"),
-        ("attached{n}", "1 while cable {n} holds on its edge, 0 after it came free"),
-        ("contact{n}_y_B_m", "GCS estimate of contact {n} in {{B}}, y, m"),
-        ("contact{n}_z_B_m", "GCS estimate of contact {n} in {{B}}, z, m"),
-    )},
-    **{f"v{j}_{q}": d.format(j=j) for j in range(1, 5) for q, d in (
-        ("y_m", "vehicle {j} position y, m"),
-        ("z_m", "vehicle {j} position z, m"),
-        ("phi_deg", "vehicle {j} planar tilt, deg"),
-        ("phi_sp_deg", "vehicle {j} tilt setpoint as applied onboard, deg"),
-        ("thrust_norm", "vehicle {j} normalized thrust setpoint as applied onboard, 0..1"),
-        ("ref_y_m", "vehicle {j} reference position y, m"),
-        ("ref_z_m", "vehicle {j} reference position z, m"),
-    )},
-}
 
 
 @dataclass(frozen=True)
@@ -91,7 +66,7 @@ def run_full(
     measurements: collections.deque = collections.deque()  # (step it reaches the GCS, box, vehicles)
     latest = (plant.box_state(), [plant.vehicle_state(j) for j in range(4)])  # the pre-history
     setpoints: collections.deque = collections.deque()
-    rows: list[dict] = []
+    log = FullLog(plant, layer, cones)
     trajectory = _RecentReferences(trajectory)
     progress_every = max(1, n_steps // 100)
     k = 0
@@ -117,7 +92,7 @@ def run_full(
             for j, sp in enumerate(setpoints.popleft()[1]):
                 plant.set_setpoint(j, sp)
         if k % every == 0:
-            rows.append(_row(plant, trajectory.at(t), cmd, refs, layer, cones))
+            log.record(trajectory.at(t), cmd, refs)
         if k == n_steps:
             break
         # Nothing happens between here and the next stop but physics: advance the plant in one call.
@@ -135,12 +110,7 @@ def run_full(
         k = stop
     if on_progress is not None:
         on_progress(1.0)
-    values = list(zip(*rows)) if rows else [()] * len(FULL_LOG_COLUMNS)
-    columns = {
-        key: np.array(v, dtype=object if key in ("alloc_status", "alloc_active") else float)
-        for key, v in zip(FULL_LOG_COLUMNS, values)
-    }
-    return RunLog(name, columns, list(plant.events))
+    return RunLog(name, log.columns(), list(plant.events))
 
 
 def _next_stop(k, every, delay, n_steps, progress_every, setpoints, pending, t_s, dt_s) -> int:
@@ -184,69 +154,3 @@ class _RecentReferences:
             if len(self._refs) > self._size:
                 del self._refs[next(iter(self._refs))]
         return ref
-
-
-def _row(plant: Plant, ref: Reference, cmd: BoxCommand, refs: VehicleRefs, layer: CatenaryLayer, cones) -> tuple:
-    """One logged row at the plant's current state: its values in ``FULL_LOG_COLUMNS`` order (a tuple,
-    not a dict: thousands are kept, one per tick)."""
-    st = plant.state
-    # Each of the state's fields read once: a read may build a fresh list (the plant keeps an array).
-    t, box, vehicles = st.t_s, st.box, st.vehicles
-    attached, tension, angle, contacts = st.attached, st.tension_N, st.pull_angle_B_deg, st.contact_p_B_m
-    y, z, th, vy, vz, om = box
-    ref_y, ref_z = ref.p_W_m.tolist()
-    alloc, est = cmd.allocation, cmd.estimates
-    p1 = plant.params.contacts[0].p_B_m
-    row = [
-        t, y, z, th, vy, vz, om, ref_y, ref_z, ref.theta_rad,
-        math.hypot(y - ref_y, z - ref_z), math.degrees(th - ref.theta_rad),
-        *cmd.request.tolist(), *alloc.tensions.T_B_N.ravel().tolist(),
-        alloc.status.value, alloc.residual_N, alloc.solve_time_s * 1e6, "+".join(alloc.active),
-        *((est.mass_kg, est.beta1_kgm, est.beta2) if est else (math.nan,) * 3),
-        plant.mass_kg, plant.params.box_inertia_kgm2 / p1[0], p1[1] / p1[0],
-    ]
-    for i in (0, 1):  # tension, angle, violation, cable tension, attached, contact estimate y, z
-        ang = angle[i]
-        pull = 0.0
-        if attached[i] and tension[i] > 0.0 and math.isfinite(ang):
-            pull = _robot_pull_N(box, vehicles, contacts[i], plant.params.cables[i].x_offset_m, tension[i], i)
-        if pull > 0:
-            # Both segments of a cable pull along nearly the same planar direction, at ``ang`` in {B}.
-            a = math.radians(ang)
-            u = (math.cos(a) * pull, math.sin(a) * pull)
-            axis_y, axis_z = _cone_axis(cones[i])
-            magnitude = math.hypot(u[0], u[1])  # as the box-level log computes it from the pull's components
-            row += (magnitude if axis_y * u[0] + axis_z * u[1] >= 0.0 else -magnitude,  # negative: a push
-                    ang, math.degrees(cone_violation_rad(u, cones[i])))
-        else:
-            row += (0.0, math.nan, 0.0)
-        row += (tension[i], 1.0 if attached[i] else 0.0, *layer.contacts_B_m[i])
-    P = refs.p_flat_W_m
-    for j in range(4):  # position, tilt, tilt setpoint and thrust as applied onboard, reference position
-        v, ob = vehicles[j], plant.onboard[j]
-        sp = ob.setpoint
-        row += (v[0], v[1], math.degrees(v[2]),
-                math.degrees(ob.tilt_sp_rad) if sp else math.nan,  # decoded onboard from the quaternion
-                sp.thrust_norm if sp else math.nan, P[2 * j], P[2 * j + 1])
-    return tuple(row)
-
-
-@functools.lru_cache(maxsize=8)
-def _cone_axis(cone: Cone) -> tuple[float, float]:
-    return tuple(cone_axis(cone).tolist())
-
-
-def _robot_pull_N(box, vehicles, contact_B_m, x_offset_m: float, tension_N: float, i: int) -> float:
-    """Magnitude of robot i's pull on the box: tension times the sum of its two segment directions."""
-    y, z, th = box[0], box[1], box[2]
-    c, s = math.cos(th), math.sin(th)
-    py, pz = contact_B_m
-    cy, cz = y + c * py - s * pz, z + s * py + c * pz
-    dx = x_offset_m
-    sy = sz = 0.0
-    for j in (i, i + 2):
-        vy_, vz_ = vehicles[j][0] - cy, vehicles[j][1] - cz
-        seg = math.sqrt(vy_ * vy_ + vz_ * vz_ + dx * dx)
-        sy += vy_ / seg
-        sz += vz_ / seg
-    return tension_N * math.hypot(sy, sz)

@@ -307,6 +307,10 @@ class Plant:
         self._measured_at = self._m[K.STEPS]
         return self._measured
 
+    def snapshot(self) -> np.ndarray:
+        """A copy of the whole state as one array; ``snapshot_fields`` names the parts of stacked copies."""
+        return self._s.copy()
+
     # -- dynamics ----------------------------------------------------------------------------
     def _refresh_constants(self) -> None:
         """The per-vehicle constants the loop reads (rebuilt when a parameter changes); see plant_kernel."""
@@ -338,6 +342,24 @@ class Plant:
             m[K.SLIP_T_S + i] = math.nan
             pull_deg = m[K.PULL_ANGLE_B_DEG + i]
             self.events.append((t, f"cable {i + 1} slipped off its edge (pull {pull_deg:.1f} deg in B) and came free"))
+
+
+def snapshot_fields(snapshots: np.ndarray) -> dict[str, np.ndarray]:
+    """Views of ``Plant.snapshot()`` copies stacked as rows (n, size): ``t_s`` (n,), ``box`` (n, 6: y, z,
+    theta, vy, vz, omega), ``vehicles`` (n, 4, 8: as ``PlantState.vehicles``), ``tension_N``,
+    ``pull_angle_B_deg`` and ``attached`` (n, 2: 1.0 or 0.0), ``box_mass_kg`` (n,), ``tilt_sp_rad`` (n, 4)."""
+    n = len(snapshots)
+    onboard = snapshots[:, K.ONBOARD:K.ONBOARD + 4 * K.ONBOARD_SIZE].reshape(n, 4, K.ONBOARD_SIZE)
+    return {
+        "t_s": snapshots[:, K.T_S],
+        "box": snapshots[:, K.BOX:K.BOX + 6],
+        "vehicles": snapshots[:, K.VEHICLES:K.VEHICLES + 4 * K.VEHICLE_SIZE].reshape(n, 4, K.VEHICLE_SIZE),
+        "tension_N": snapshots[:, K.TENSION_N:K.TENSION_N + 2],
+        "pull_angle_B_deg": snapshots[:, K.PULL_ANGLE_B_DEG:K.PULL_ANGLE_B_DEG + 2],
+        "attached": snapshots[:, K.ATTACHED:K.ATTACHED + 2],
+        "box_mass_kg": snapshots[:, K.BOX_MASS_KG],
+        "tilt_sp_rad": onboard[:, :, K.TILT_SP_RAD],
+    }
 
 
 def with_vehicle_params(params: PlantParams, **changes) -> PlantParams:

@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from gcs.report.runlog import read_csv
-from sim_backend.full_sim import FULL_LOG_COLUMNS
+from sim_backend.full_log import FULL_LOG_COLUMNS
 from tests.conftest import ROOT
 
 pytestmark = pytest.mark.slow

@@ -27,8 +27,9 @@ from gcs.experiments import (
 )
 from gcs.frames import planar_angle_to_q_ned_frd
 from gcs.types import BoxState, Reference, VehicleSetpoint, VehicleState
-from sim_backend import full_sim, plant_jit, plant_kernel
-from sim_backend.full_sim import FULL_LOG_COLUMNS, FullSimSettings, run_full
+from sim_backend import plant_jit, plant_kernel
+from sim_backend.full_log import FULL_LOG_COLUMNS, FullLog
+from sim_backend.full_sim import FullSimSettings, run_full
 from sim_backend.plant import Plant, PlantState
 from tests.conftest import ROOT
 
@@ -137,7 +138,7 @@ def run_step_by_step(name, plant, controller, layer, trajectory, cones, settings
     every, delay, n_steps = settings.steps()
     ctrl_dt = every / settings.physics_rate_hz
     pending = sorted(events, key=lambda e: e.t_s)
-    measurements, setpoints, rows = collections.deque(), collections.deque(), []
+    measurements, setpoints, log = collections.deque(), collections.deque(), FullLog(plant, layer, cones)
     latest = (plant.box_state(), [plant.vehicle_state(j) for j in range(4)])
     for k in range(n_steps + 1):
         t = plant.state.t_s
@@ -160,11 +161,11 @@ def run_step_by_step(name, plant, controller, layer, trajectory, cones, settings
             for j, sp in enumerate(setpoints.popleft()[1]):
                 plant.set_setpoint(j, sp)
         if k % every == 0:
-            rows.append(full_sim._row(plant, trajectory.at(t), cmd, refs, layer, cones))
+            log.record(trajectory.at(t), cmd, refs)
         if k == n_steps:
             break
         plant.step()
-    return dict(zip(FULL_LOG_COLUMNS, zip(*rows))), plant.events
+    return log.columns(), plant.events
 
 
 @pytest.mark.parametrize("n, event_t_s", [(3, None), (4, 0.2335)])
