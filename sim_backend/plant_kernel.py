@@ -1,8 +1,9 @@
 """The full plant's innermost loop (sim_backend/plant.py): one function over two flat containers of
 floats, the state ``s`` and the constants ``c``, laid out as the offsets below say. Pure, ``math`` only.
 
-Written once for two runtimes: CPython with lists (the fallback, about as fast as the loop always
-was) and numba with float64 arrays (sim_backend/plant_jit.py compiles it, some 50x faster). So it
+Written once for two runtimes: CPython with lists (the fallback, about 25 % slower than the pure-Python
+loop it replaced, more on single steps) and numba with float64 arrays (sim_backend/plant_jit.py
+compiles it, some 20x faster per step). So it
 holds to what both run alike: locals, lists of float tuples, ``math`` functions, no calls but to
 inner functions, and none whose result differs between the two: no ``math.hypot`` (numba's is not
 CPython's correctly rounded one), ``max(0.0, x)`` spelled out (the same, NaN included).
