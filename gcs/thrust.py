@@ -19,15 +19,17 @@ class ThrustModel:
     def __post_init__(self):
         if not (self.mass_kg > 0 and 0.0 < self.thr_hover < 1.0):
             raise ValueError("thrust model needs mass > 0 and 0 < thr_hover < 1")
+        # Computed once: both conversions run for every vehicle at every control tick.
+        object.__setattr__(self, "_max_force_N", self.mass_kg * self.gravity_mps2 / self.thr_hover)
 
     @property
     def max_force_N(self) -> float:
-        return self.mass_kg * self.gravity_mps2 / self.thr_hover
+        return self._max_force_N
 
     def to_newtons(self, thrust_norm: float) -> float:
         """Collective force for a normalized thrust (clipped to [0, 1])."""
-        return min(max(thrust_norm, 0.0), 1.0) * self.max_force_N
+        return min(max(thrust_norm, 0.0), 1.0) * self._max_force_N
 
     def to_norm(self, force_N: float) -> float:
         """Normalized thrust for a collective force (clipped to [0, 1])."""
-        return min(max(force_N / self.max_force_N, 0.0), 1.0)
+        return min(max(force_N / self._max_force_N, 0.0), 1.0)

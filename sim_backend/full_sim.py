@@ -63,8 +63,8 @@ def run_full(
     every, delay, n_steps = settings.steps()
     ctrl_dt = every / settings.physics_rate_hz
     pending = sorted(events, key=lambda e: e.t_s)
-    measurements: collections.deque = collections.deque()  # (step it reaches the GCS, box, vehicles)
-    latest = (plant.box_state(), [plant.vehicle_state(j) for j in range(4)])  # the pre-history
+    measurements: collections.deque = collections.deque()  # (step it reaches the GCS, plant.measured())
+    latest = plant.measured()  # the pre-history: box, then the four vehicles
     setpoints: collections.deque = collections.deque()
     log = FullLog(plant, layer, cones)
     trajectory = _RecentReferences(trajectory)
@@ -75,11 +75,11 @@ def run_full(
         while pending and pending[0].t_s <= t + 1e-9:
             pending.pop(0).apply(plant)
         if (k + delay) % every == 0:  # a measurement that reaches the GCS at a tick, d later
-            measurements.append((k + delay, plant.box_state(), [plant.vehicle_state(j) for j in range(4)]))
+            measurements.append((k + delay, plant.measured()))
         if k % every == 0:
             while measurements and measurements[0][0] <= k:
-                latest = measurements.popleft()[1:]
-            box_m, veh_m = latest
+                latest = measurements.popleft()[1]
+            box_m, veh_m = latest[0], latest[1:]
             ref = trajectory.at(box_m.t_s)
             cmd = controller.tick(box_m, ref, ctrl_dt)
             layer.update_contacts(box_m, veh_m, ctrl_dt)
@@ -97,14 +97,10 @@ def run_full(
             break
         # Nothing happens between here and the next stop but physics: advance the plant in one call.
         stop = _next_stop(k, every, delay, n_steps, progress_every, setpoints, pending, t, plant.dt_s)
-        if k % every == 0:
-            plant.step()
-            if not all(map(math.isfinite, plant.state.box)):
-                plant.events.append((t, "state diverged; run stopped"))
-                break
-            plant.advance(stop - k - 1)
-        else:
-            plant.advance(stop - k)
+        plant.advance(stop - k)
+        if k % every == 0 and not all(map(math.isfinite, plant.state.box)):
+            plant.events.append((t, "state diverged; run stopped"))
+            break
         if on_progress is not None and k % progress_every == 0:
             on_progress(k / n_steps)
         k = stop

@@ -292,6 +292,10 @@ class Plant:
     def vehicle_state(self, j: int) -> VehicleState:
         return (self._measured if self._m[K.STEPS] == self._measured_at else self._measure())[1 + j]
 
+    def measured(self) -> tuple[BoxState, VehicleState, VehicleState, VehicleState, VehicleState]:
+        """The box's and the four vehicles' states at this step, in one call."""
+        return self._measured if self._m[K.STEPS] == self._measured_at else self._measure()
+
     def _measure(self) -> tuple:
         """The box's and vehicles' states at this step, built at its first measurement (immutable: shared
         by every later one): their arrays are rows of one read-only copy of the state."""

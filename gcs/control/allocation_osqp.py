@@ -76,10 +76,10 @@ class OsqpAllocator:
         w3 = finite3(w)
         if w3 is None:
             return hold_previous(self._T_prev, t0)
-        q = self._q_w @ np.array(w3)
+        q = self._q[:4]  # written in place: the array OSQP is updated from
+        np.matmul(self._q_w, w3, out=q)
         if self.settings.mu:
             q += self._q_p @ np.array(self._T_prev)
-        self._q[:4] = q
         ext = self._ext
         ext.update_data_vec(self._q, None, None)
         if not warm:
