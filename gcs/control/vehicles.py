@@ -89,7 +89,6 @@ class CatenaryLayer:
     ):
         self.thrust, self.geometry, self.gains, self.g = list(thrust), geometry, gains, gravity_mps2
         self.nominal_request, self.nominal_allocator = nominal_request, nominal_allocator
-        self._vehicle_mass_force = [(t.mass_kg, t.max_force_N) for t in self.thrust]
         # Contact estimates in {B}, m: (y, z) float pairs, the nominal ones until the estimator moves them.
         self.contacts_B_m = [(float(y), float(z)) for y, z in geometry.contacts_B_m]
         # Per robot: unstretched segment length (m), stiffness (N/m), x offset squared (m^2).
@@ -174,7 +173,7 @@ class CatenaryLayer:
         pulls = [(c * T[0] - s * T[1], s * T[0] + c * T[1]), (c * T[2] - s * T[3], s * T[2] + c * T[3])]
         out = []
         for j, veh in enumerate(vehicles):
-            m, max_force = self._vehicle_mass_force[j]
+            m = self.thrust[j].mass_kg
             (y, z), (vy, vz) = veh.p_W_m.tolist(), veh.v_W_mps.tolist()
             ay = A[2 * j] + kp * (P[2 * j] - y) + kv * (V[2 * j] - vy)
             az = A[2 * j + 1] + kp * (P[2 * j + 1] - z) + kv * (V[2 * j + 1] - vz)
@@ -183,6 +182,5 @@ class CatenaryLayer:
             Fz = m * (az + g) + 0.5 * pull[1]
             phi_d = max(-tilt_max, min(tilt_max, math.atan2(-Fy, Fz)))
             force = -math.sin(veh.phi_rad) * Fy + math.cos(veh.phi_rad) * Fz  # F . b3
-            thrust = min(max(force / max_force, 0.0), 1.0)  # ThrustModel.to_norm, inlined (every tick, 4x)
-            out.append(VehicleSetpoint(planar_angle_to_q_ned_frd(phi_d), thrust))
+            out.append(VehicleSetpoint(planar_angle_to_q_ned_frd(phi_d), self.thrust[j].to_norm(force)))
         return out, VehicleRefs(P, V, A)
