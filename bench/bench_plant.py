@@ -196,7 +196,9 @@ def main() -> None:
         s = report["speedup_over_baseline"]
         print(f"  speed-up over {args.baseline}: closed loop {s['closed_loop_real_time_factor']:.2f}x, "
               f"plant alone {s['plant_only_real_time_factor']:.2f}x")
-    print(f"  target: closed loop >= {TARGET_REAL_TIME_FACTOR:g}x")
+    inside, whole = ours["plant_in_loop_real_time_factor"]["median"], ours["closed_loop_real_time_factor"]["median"]
+    print(f"  target >= {TARGET_REAL_TIME_FACTOR:g}x: the plant inside the closed loop {inside:.0f}x, "
+          f"the whole closed loop (plant, GCS core, log) {whole:.1f}x")
     if rotorpy_us:
         print(f"per vehicle-step: ours {per_vehicle_us:.1f} us, RotorPy RK45 {rotorpy_us:.1f} us "
               f"(ratio {rotorpy_us / per_vehicle_us:.1f}x)")
