@@ -136,17 +136,15 @@ class _RecentReferences:
         self._refs: dict[float, Reference] = {}
 
     def floats(self, t_s: float) -> tuple[float, ...]:
-        out = self._floats.get(t_s)
-        if out is None:
-            out = self._floats[t_s] = self._trajectory.floats(t_s)
-            if len(self._floats) > self._size:
-                del self._floats[next(iter(self._floats))]  # the oldest
-        return out
+        return self._remember(self._floats, t_s, self._trajectory.floats)
 
     def at(self, t_s: float) -> Reference:
-        ref = self._refs.get(t_s)
-        if ref is None:
-            ref = self._refs[t_s] = Reference.from_floats(t_s, *self.floats(t_s))
-            if len(self._refs) > self._size:
-                del self._refs[next(iter(self._refs))]
-        return ref
+        return self._remember(self._refs, t_s, lambda t: Reference.from_floats(t, *self.floats(t)))
+
+    def _remember(self, recent: dict, t_s: float, compute):
+        value = recent.get(t_s)
+        if value is None:
+            value = recent[t_s] = compute(t_s)
+            if len(recent) > self._size:
+                del recent[next(iter(recent))]  # the oldest
+        return value

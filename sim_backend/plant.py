@@ -287,10 +287,10 @@ class Plant:
 
     # -- outputs -----------------------------------------------------------------------------
     def box_state(self) -> BoxState:
-        return (self._measured if self._m[K.STEPS] == self._measured_at else self._measure())[0]
+        return self.measured()[0]
 
     def vehicle_state(self, j: int) -> VehicleState:
-        return (self._measured if self._m[K.STEPS] == self._measured_at else self._measure())[1 + j]
+        return self.measured()[1 + j]
 
     def measured(self) -> tuple[BoxState, VehicleState, VehicleState, VehicleState, VehicleState]:
         """The box's and the four vehicles' states at this step, in one call."""
