@@ -21,12 +21,12 @@ import numpy as np
 import osqp
 
 from gcs.config import load_config
-from gcs.control.allocation import PseudoInverseAllocator
-from gcs.control.allocation_exact import ExactAllocator
-from gcs.control.allocation_osqp import OsqpAllocator
-from gcs.control.geometry import wrench_matrix
+from gcs.core.control.allocation import PseudoInverseAllocator
+from gcs.core.control.allocation_exact import ExactAllocator
+from gcs.core.control.allocation_osqp import OsqpAllocator
+from gcs.core.control.geometry import wrench_matrix
 from gcs.experiments import allocation_settings, build_controller, cones_of, run_experiment, trajectory_of
-from gcs.types import BoxState
+from gcs.core.types import BoxState
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGETS_US = {"exact": 15.0, "osqp_warm": 50.0, "tick_pd_osqp": 100.0}

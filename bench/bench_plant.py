@@ -36,8 +36,8 @@ def measure(experiment: int, duration_s: float, plant_steps: int) -> dict:
     from gcs.experiments import (
         build_controller, build_layer, initial_plant_state, plant_params_of, run_full_experiment, trajectory_of,
     )
-    from gcs.frames import planar_angle_to_q_ned_frd
-    from gcs.types import VehicleSetpoint
+    from gcs.core.frames import planar_angle_to_q_ned_frd
+    from gcs.core.types import VehicleSetpoint
     from sim_backend.plant import Plant
 
     cfg = load_config(Path.cwd() / f"configs/full_exp{experiment}.toml")

@@ -10,7 +10,7 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from gcs.frames import planar_angle_to_q_ned_frd
+from gcs.core.frames import planar_angle_to_q_ned_frd
 from vehicle_bridge.codec import pack
 
 Q0 = planar_angle_to_q_ned_frd(0.0)

@@ -224,7 +224,7 @@ def _observed(observers) -> dict:
 def cmd_launch(args) -> int:
     import asyncio
 
-    from gcs.launch import fly_mission, write_run_folder
+    from gcs.flight.launch import fly_mission, write_run_folder
     from sim_backend.emulator_process import EmulatorDidNotStart, emulator_process
 
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
@@ -256,7 +256,7 @@ def cmd_connect(args) -> int:
     """The same GCS against real vehicles: preflight only, --dry-run (compute, send nothing) or --arm (fly)."""
     import asyncio
 
-    from gcs.launch import fly_mission, write_run_folder
+    from gcs.flight.launch import fly_mission, write_run_folder
 
     if args.dry_run and args.arm:
         raise CliError("--dry-run and --arm exclude each other")
@@ -266,8 +266,8 @@ def cmd_connect(args) -> int:
     out = Path(args.out or "runs/connect")
     out.mkdir(parents=True, exist_ok=True)
     if not (args.dry_run or args.arm):
-        from gcs.preflight import run_preflight
-        from gcs.wiring import make_box_source, make_links, runtime_settings
+        from gcs.flight.preflight import run_preflight
+        from gcs.flight.wiring import make_box_source, make_links, runtime_settings
 
         async def check() -> list[str]:
             links, box, s = make_links(cfg, None), make_box_source(cfg), runtime_settings(cfg)
@@ -334,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--dry-run", action="store_true", help="connect and compute setpoints; never arm, command or send")
     co.add_argument("--arm", action="store_true", help="arm the vehicles and fly the mission")
     co.set_defaults(func=cmd_connect)
-    from gcs.monitor import add_parser as add_monitor_parser
+    from gcs.telemetry.monitor import add_parser as add_monitor_parser
 
     add_monitor_parser(sub)
     return p

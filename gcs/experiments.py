@@ -10,19 +10,19 @@ from typing import Callable
 import numpy as np
 
 from gcs.config import CablesConfig, ExperimentConfig, GcsConfig, PlantConfig, RunConfig, VehicleConfig
-from gcs.control.adaptive import AdaptiveGains, EstimateBounds, SlotineLiAdaptive, estimates_from_model
-from gcs.control.allocation import AllocationSettings, PseudoInverseAllocator
-from gcs.control.allocation_exact import ExactAllocator
-from gcs.control.allocation_osqp import OsqpAllocator
-from gcs.control.box_controller import BoxController
-from gcs.control.geometry import ADAPTIVE_MAP, wrench_matrix
-from gcs.control.vehicles import CatenaryLayer, LayerGains, LayerGeometry
-from gcs.control.wrench import PDGains, WrenchPD
-from gcs.frames import world_to_body_yz
-from gcs import trajectory as traj
-from gcs.metrics import full_metrics, run_metrics
-from gcs.thrust import ThrustModel
-from gcs.types import Cone
+from gcs.core.control.adaptive import AdaptiveGains, EstimateBounds, SlotineLiAdaptive, estimates_from_model
+from gcs.core.control.allocation import AllocationSettings, PseudoInverseAllocator
+from gcs.core.control.allocation_exact import ExactAllocator
+from gcs.core.control.allocation_osqp import OsqpAllocator
+from gcs.core.control.box_controller import BoxController
+from gcs.core.control.geometry import ADAPTIVE_MAP, wrench_matrix
+from gcs.core.control.vehicles import CatenaryLayer, LayerGains, LayerGeometry
+from gcs.core.control.wrench import PDGains, WrenchPD
+from gcs.core.frames import world_to_body_yz
+from gcs.core import trajectory as traj
+from gcs.core.metrics import full_metrics, run_metrics
+from gcs.core.thrust import ThrustModel
+from gcs.core.types import Cone
 from sim_backend.box_plant import BoxTruth
 from sim_backend.box_sim import RunLog, SimSettings, run_box
 from sim_backend.events import Event, InertiaStep, MassStep
@@ -150,7 +150,7 @@ def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController
     if isinstance(law, SlotineLiAdaptive):
         A = ADAPTIVE_MAP
 
-        def nominal(ref):  # ref: the reference's floats (gcs.trajectory.REFERENCE_FLOATS)
+        def nominal(ref):  # ref: the reference's floats (gcs.core.trajectory.REFERENCE_FLOATS)
             est = law.estimates
             _, _, _, _, ay, az, theta, _, alpha = ref
             v1, v2 = world_to_body_yz(theta, est.mass_kg * ay, est.mass_kg * (az + g))

@@ -12,11 +12,11 @@ from typing import Callable
 
 import numpy as np
 
-from gcs.control.box_controller import BoxController
-from gcs.control.geometry import cone_violation_rad, signed_tension_N
-from gcs.frames import direction_angle_rad
-from gcs.trajectory import Trajectory
-from gcs.types import BoxState, Cone
+from gcs.core.control.box_controller import BoxController
+from gcs.core.control.geometry import cone_violation_rad, signed_tension_N
+from gcs.core.frames import direction_angle_rad
+from gcs.core.trajectory import Trajectory
+from gcs.core.types import BoxState, Cone
 from sim_backend.box_plant import BoxTruth, State, rk4_step
 from sim_backend.events import Event
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink2
 
 from gcs.config import EmulatorConfig, ExperimentConfig
-from gcs.frames import planar_angle_to_q_ned_frd
+from gcs.core.frames import planar_angle_to_q_ned_frd
 from sim_backend import px4_model as px4
 from sim_backend.plant import Plant
 from vehicle_bridge.codec import pack

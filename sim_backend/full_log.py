@@ -13,10 +13,10 @@ import math
 
 import numpy as np
 
-from gcs.control.box_controller import BoxCommand
-from gcs.control.geometry import cone_axis, cone_violation_rad
-from gcs.control.vehicles import CatenaryLayer, VehicleRefs
-from gcs.types import Cone, Reference
+from gcs.core.control.box_controller import BoxCommand
+from gcs.core.control.geometry import cone_axis, cone_violation_rad
+from gcs.core.control.vehicles import CatenaryLayer, VehicleRefs
+from gcs.core.types import Cone, Reference
 from sim_backend.box_sim import LOG_COLUMNS
 from sim_backend.plant import Plant, snapshot_fields
 

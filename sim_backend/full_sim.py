@@ -16,10 +16,10 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from gcs.control.box_controller import BoxController
-from gcs.control.vehicles import CatenaryLayer
-from gcs.trajectory import Trajectory
-from gcs.types import Cone, Reference
+from gcs.core.control.box_controller import BoxController
+from gcs.core.control.vehicles import CatenaryLayer
+from gcs.core.trajectory import Trajectory
+from gcs.core.types import Cone, Reference
 from sim_backend.box_sim import RunLog
 from sim_backend.full_log import FullLog
 from sim_backend.plant import Plant

@@ -28,9 +28,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.frames import q_ned_frd_to_planar_angle
-from gcs.thrust import ThrustModel
-from gcs.types import BoxState, VehicleSetpoint, VehicleState
+from gcs.core.frames import q_ned_frd_to_planar_angle
+from gcs.core.thrust import ThrustModel
+from gcs.core.types import BoxState, VehicleSetpoint, VehicleState
 from sim_backend import plant_kernel as K
 from sim_backend.plant_jit import run as run_kernel
 

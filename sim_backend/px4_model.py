@@ -14,8 +14,8 @@ import enum
 import math
 from dataclasses import dataclass, field
 
-from gcs.frames import planar_angle_to_q_ned_frd
-from gcs.types import VehicleSetpoint, VehicleState
+from gcs.core.frames import planar_angle_to_q_ned_frd
+from gcs.core.types import VehicleSetpoint, VehicleState
 
 # MAVLink constants used here (common.xml).
 MAV_RESULT_ACCEPTED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_DENIED = 0, 1, 2

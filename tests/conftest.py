@@ -4,8 +4,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.control.geometry import wrench_matrix
-from gcs.types import Cone
+from gcs.core.control.geometry import wrench_matrix
+from gcs.core.types import Cone
 
 ROOT = Path(__file__).resolve().parent.parent
 

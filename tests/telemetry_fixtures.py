@@ -7,10 +7,10 @@ import math
 import numpy as np
 
 from gcs.config import TelemetryConfig
-from gcs.frames import planar_angle_to_q_ned_frd
-from gcs.records import TickRecord
+from gcs.core.frames import planar_angle_to_q_ned_frd
+from gcs.core.records import TickRecord
 from gcs.telemetry.publisher import MissionInfo
-from gcs.types import (
+from gcs.core.types import (
     AllocationResult,
     AllocationStatus,
     BoxState,

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.config import ExperimentConfig, TelemetryConfig
-from gcs.records import MissionEvent, TickRecord
+from gcs.core.records import MissionEvent, TickRecord
 from gcs.telemetry import schema
 from gcs.telemetry.encoding import MIME, encode
 from gcs.telemetry.handoff import Handoff

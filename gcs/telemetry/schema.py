@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 import re
 
-from gcs.frames import q_ned_frd_to_planar_angle
-from gcs.records import MissionEvent, TickRecord
+from gcs.core.frames import q_ned_frd_to_planar_angle
+from gcs.core.records import MissionEvent, TickRecord
 
 VERSION = 1
 ROOT = "catenary"

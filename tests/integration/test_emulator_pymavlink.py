@@ -6,7 +6,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from gcs.frames import planar_angle_to_q_ned_frd
+from gcs.core.frames import planar_angle_to_q_ned_frd
 from tests.integration.emulator_fixtures import MavClient, emulator_config, running_emulator
 
 pytestmark = pytest.mark.slow

@@ -15,8 +15,8 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from pymavlink.dialects.v20 import common as mavlink2
 
 from gcs.config import ConfigError, load_config
-from gcs.frames import planar_angle_to_q_ned_frd
-from gcs.wiring import make_links
+from gcs.core.frames import planar_angle_to_q_ned_frd
+from gcs.flight.wiring import make_links
 from tests.integration.emulator_fixtures import MavClient, emulator_config, running_emulator
 from vehicle_bridge.link import CommandError
 from vehicle_bridge.mavsdk_link import MavsdkLink

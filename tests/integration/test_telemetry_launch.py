@@ -10,7 +10,7 @@ import time
 import pytest
 
 from gcs.config import load_config
-from gcs.monitor import record_summary
+from gcs.telemetry.monitor import record_summary
 from gcs.telemetry import schema
 from tests.conftest import ROOT
 from tests.integration.emulator_fixtures import emulator_config

@@ -9,7 +9,7 @@ import time
 import zenoh
 
 from gcs.config import TelemetryRatesConfig
-from gcs.records import MissionEvent
+from gcs.core.records import MissionEvent
 from gcs.telemetry import schema
 from gcs.telemetry.encoding import decode
 from gcs.telemetry.publisher import TelemetryPublisher

@@ -7,7 +7,7 @@ import socket
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from gcs.frames import planar_angle_to_q_ned_frd
+from gcs.core.frames import planar_angle_to_q_ned_frd
 from tests.integration.emulator_fixtures import emulator_config, running_emulator
 from vehicle_bridge.link import CommandError
 from vehicle_bridge.mavlink_link import MavlinkLink

@@ -6,12 +6,12 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.control.allocation import AllocationSettings
-from gcs.control.allocation_exact import ExactAllocator
-from gcs.control.allocation_osqp import OsqpAllocator
-from gcs.control.geometry import ADAPTIVE_MAP, cone_violation_rad, wrench_matrix
-from gcs.frames import unit
-from gcs.types import AllocationStatus, Cone
+from gcs.core.control.allocation import AllocationSettings
+from gcs.core.control.allocation_exact import ExactAllocator
+from gcs.core.control.allocation_osqp import OsqpAllocator
+from gcs.core.control.geometry import ADAPTIVE_MAP, cone_violation_rad, wrench_matrix
+from gcs.core.frames import unit
+from gcs.core.types import AllocationStatus, Cone
 
 d = math.radians
 CONES = (Cone(d(115), d(165)), Cone(d(25), d(75)))

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from gcs.control.allocation import AllocationSettings, PseudoInverseAllocator
-from gcs.control.allocation_exact import ExactAllocator
-from gcs.control.allocation_osqp import OsqpAllocator
-from gcs.control.geometry import cone_violation_rad
-from gcs.types import AllocationStatus
+from gcs.core.control.allocation import AllocationSettings, PseudoInverseAllocator
+from gcs.core.control.allocation_exact import ExactAllocator
+from gcs.core.control.allocation_osqp import OsqpAllocator
+from gcs.core.control.geometry import cone_violation_rad
+from gcs.core.types import AllocationStatus
 
 HOVER = np.array([0.0, 0.98, 0.0])
 

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from gcs.control.allocation import PseudoInverseAllocator
-from gcs.control.box_controller import BoxController
-from gcs.control.geometry import wrench_matrix
-from gcs.control.wrench import WrenchPD
-from gcs.trajectory import SetPoint
+from gcs.core.control.allocation import PseudoInverseAllocator
+from gcs.core.control.box_controller import BoxController
+from gcs.core.control.geometry import wrench_matrix
+from gcs.core.control.wrench import WrenchPD
+from gcs.core.trajectory import SetPoint
 from sim_backend.box_plant import BoxTruth, derivative, rk4_step
 from sim_backend.box_sim import LOG_COLUMNS, SimSettings, run_box
 from sim_backend.events import MassStep
@@ -76,6 +76,6 @@ def test_control_rate_must_divide_physics_rate():
 
 
 def _cones():
-    from gcs.types import Cone
+    from gcs.core.types import Cone
 
     return Cone(math.radians(115), math.radians(165)), Cone(math.radians(25), math.radians(75))

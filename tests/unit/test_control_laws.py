@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from gcs.control.adaptive import EstimateBounds, SlotineLiAdaptive, estimates_from_model
-from gcs.control.wrench import PDGains, WrenchPD
-from gcs.trajectory import Circle, SetPoint
-from gcs.types import BoxState, Estimates
+from gcs.core.control.adaptive import EstimateBounds, SlotineLiAdaptive, estimates_from_model
+from gcs.core.control.wrench import PDGains, WrenchPD
+from gcs.core.trajectory import Circle, SetPoint
+from gcs.core.types import BoxState, Estimates
 
 
 def at_rest(y=0.0, z=0.0, theta=0.0, t=0.0):

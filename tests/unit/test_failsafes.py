@@ -2,9 +2,9 @@
 
 import math
 
-from gcs.failsafes import FailsafeMonitor, Thresholds, limited, outside_cone_rad
-from gcs.frames import planar_angle_to_q_ned_frd, q_ned_frd_to_planar_angle
-from gcs.types import AllocationStatus, Cone, VehicleSetpoint
+from gcs.core.failsafes import FailsafeMonitor, Thresholds, limited, outside_cone_rad
+from gcs.core.frames import planar_angle_to_q_ned_frd, q_ned_frd_to_planar_angle
+from gcs.core.types import AllocationStatus, Cone, VehicleSetpoint
 
 D = math.radians
 CONES = (Cone(D(115), D(165)), Cone(D(25), D(75)))

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs.control.geometry import (
+from gcs.core.control.geometry import (
     ADAPTIVE_MAP,
     cone_rows,
     cone_violation_rad,
@@ -14,8 +14,8 @@ from gcs.control.geometry import (
     signed_tension_N,
     wrench_matrix,
 )
-from gcs.frames import body_to_world, direction_angle_rad, rot, world_to_body, wrap_pi
-from gcs.types import Cone
+from gcs.core.frames import body_to_world, direction_angle_rad, rot, world_to_body, wrap_pi
+from gcs.core.types import Cone
 
 
 def cross(p, f):

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from gcs.mission import DescentPlan, MissionPlan, MissionTiming, Phase
-from gcs.trajectory import Circle
+from gcs.core.mission import DescentPlan, MissionPlan, MissionTiming, Phase
+from gcs.core.trajectory import Circle
 
 GROUND = (0.0, 0.8, 0.0)
 TRACK = Circle(center_y_m=0.0, center_z_m=2.5, radius_m=1.0, omega_radps=1.0)

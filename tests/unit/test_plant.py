@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from gcs.frames import planar_angle_to_q_ned_frd, q_ned_frd_to_planar_angle, thrust_axis
-from gcs.thrust import ThrustModel
-from gcs.types import BoxState, VehicleSetpoint, VehicleState
+from gcs.core.frames import planar_angle_to_q_ned_frd, q_ned_frd_to_planar_angle, thrust_axis
+from gcs.core.thrust import ThrustModel
+from gcs.core.types import BoxState, VehicleSetpoint, VehicleState
 from sim_backend.plant import CableParams, ContactParams, Plant, PlantParams, PlantState, VehicleParams
 
 CONTACTS = (ContactParams((0.5, -0.75), (90.0, 180.0)), ContactParams((-0.5, -0.75), (0.0, 90.0)))

@@ -8,14 +8,8 @@ import pytest
 from tests.conftest import ROOT
 
 PURE = [
-    "gcs/types.py",
-    "gcs/frames.py",
-    "gcs/trajectory.py",
-    "gcs/metrics.py",
-    "gcs/thrust.py",
-    "gcs/mission.py",
-    "gcs/failsafes.py",
-    *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "gcs/control").glob("*.py")),
+    # The whole core folder: whatever is added to it is covered.
+    *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "gcs/core").rglob("*.py")),
     # Every plant module but the emulator's adapters, which own sockets, processes and clocks, and
     # the compiler adapter (numba), an accelerator like I/O: plant_kernel.py is its pure physics.
     *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "sim_backend").glob("*.py")
@@ -24,7 +18,7 @@ PURE = [
 ACCELERATORS = {"sim_backend.plant_jit"}  # adapters pure code may call: same results, pure fallback
 ALLOWED_THIRD_PARTY = {"numpy", "osqp"}
 # scipy.sparse only as osqp's matrix format, and only in the OSQP adapter.
-SCIPY_SPARSE_OK = {"gcs/control/allocation_osqp.py"}
+SCIPY_SPARSE_OK = {"gcs/core/control/allocation_osqp.py"}
 FORBIDDEN_STDLIB = {"socket", "asyncio", "selectors", "subprocess", "threading", "multiprocessing", "http", "urllib"}
 FIRST_PARTY = {"gcs", "sim_backend", "vehicle_bridge"}
 # Allowed first-party modules inside pure code (adapters such as gcs.config/cli/report are not).
@@ -46,7 +40,7 @@ def test_pure_module_imports(path):
     for name, _ in imports(path):
         top = name.split(".")[0]
         if top in FIRST_PARTY:
-            assert name in PURE_MODULES | ACCELERATORS or name in {"gcs", "gcs.control"}, f"{path} imports adapter {name}"
+            assert name in PURE_MODULES | ACCELERATORS or name in {"gcs", "gcs.core.control"}, f"{path} imports adapter {name}"
         elif name == "scipy.sparse":
             assert path in SCIPY_SPARSE_OK, f"{path} imports scipy.sparse"
         elif top in sys.stdlib_module_names:
@@ -67,5 +61,6 @@ def test_pure_module_reads_no_clock(path):
 
 
 def test_pure_list_covers_the_control_package():
-    assert "gcs/control/allocation_osqp.py" in PURE and "sim_backend/plant.py" in PURE
+    assert "gcs/core/control/allocation_osqp.py" in PURE and "sim_backend/plant.py" in PURE
+    assert "gcs/core/mission.py" in PURE
     assert "sim_backend/px4_model.py" in PURE and "sim_backend/emulator.py" not in PURE

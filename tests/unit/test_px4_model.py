@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from gcs.frames import planar_angle_to_q_ned_frd
-from gcs.types import VehicleState
+from gcs.core.frames import planar_angle_to_q_ned_frd
+from gcs.core.types import VehicleState
 from sim_backend import px4_model as px4
 from sim_backend.px4_model import Mode, Px4Vehicle
 

@@ -17,16 +17,16 @@ import numpy as np
 import pytest
 
 from gcs.config import load_config
-from gcs.control.allocation import PseudoInverseAllocator
-from gcs.control.allocation_exact import ExactAllocator
-from gcs.control.allocation_osqp import OsqpAllocator
-from gcs.control.geometry import ADAPTIVE_MAP, wrench_matrix
+from gcs.core.control.allocation import PseudoInverseAllocator
+from gcs.core.control.allocation_exact import ExactAllocator
+from gcs.core.control.allocation_osqp import OsqpAllocator
+from gcs.core.control.geometry import ADAPTIVE_MAP, wrench_matrix
 from gcs.experiments import (
     allocation_settings, build_controller, build_layer, cones_of, full_events, ground_plant_state, initial_plant_state,
     plant_params_of, trajectory_of,
 )
-from gcs.frames import planar_angle_to_q_ned_frd
-from gcs.types import BoxState, Reference, VehicleSetpoint, VehicleState
+from gcs.core.frames import planar_angle_to_q_ned_frd
+from gcs.core.types import BoxState, Reference, VehicleSetpoint, VehicleState
 from sim_backend import plant_jit, plant_kernel
 from sim_backend.full_log import FULL_LOG_COLUMNS, FullLog
 from sim_backend.full_sim import FullSimSettings, run_full

@@ -22,12 +22,13 @@ def calls(path):
             and not (isinstance(node.func.value, ast.Attribute) and node.func.value.attr in QUEUES)}
 
 
-@pytest.mark.parametrize("path", ["gcs/monitor.py", "gcs/monitor_view.py"])
+@pytest.mark.parametrize("path", ["gcs/telemetry/monitor.py", "gcs/telemetry/monitor_view.py"])
 def test_the_monitor_only_reads(path):
     assert calls(path) & WRITES == set()
 
 
-@pytest.mark.parametrize("path", sorted(str(p.relative_to(ROOT)) for p in (ROOT / "gcs/telemetry").glob("*.py"))
+@pytest.mark.parametrize("path", sorted(str(p.relative_to(ROOT)) for p in (ROOT / "gcs/telemetry").glob("*.py")
+                                if not p.name.startswith("monitor"))
                          + ["sim_backend/emulator_truth.py"])
 def test_the_publishers_take_no_input(path):
     found = calls(path) & READS

@@ -57,7 +57,7 @@ def test_a_tick_without_setpoints_and_a_pd_law_say_so():
 def test_estimates_at_their_bound_are_flagged():
     import dataclasses
 
-    from gcs.types import Estimates
+    from gcs.core.types import Estimates
 
     docs = dict(documents(dataclasses.replace(sample_record(), estimates=Estimates(2.0, 0.2, -1.6))))
     assert docs["estimates"]["at_bound"] == ["mass_kg"]

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs.trajectory import Circle, FigureEight, MinimumJerk, SetPoint
+from gcs.core.trajectory import Circle, FigureEight, MinimumJerk, SetPoint
 
 TRAJECTORIES = [
     Circle(),

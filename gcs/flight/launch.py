@@ -17,9 +17,9 @@ import numpy as np
 
 from gcs.config import ExperimentConfig
 from gcs.experiments import build_controller, build_layer, plant_params_of, trajectory_of
-from gcs.metrics import window_metrics
-from gcs.runtime import RUN_COLUMNS, MissionResult, Runtime
-from gcs.wiring import make_box_source, make_links, runtime_settings
+from gcs.core.metrics import window_metrics
+from gcs.flight.runtime import RUN_COLUMNS, MissionResult, Runtime
+from gcs.flight.wiring import make_box_source, make_links, runtime_settings
 
 log = logging.getLogger("catenary.launch")
 TEXT_COLUMNS = ("phase", "alloc_status")

@@ -17,7 +17,7 @@ import enum
 from dataclasses import dataclass
 
 
-from gcs.trajectory import Blend, Piecewise, SetPoint, Shifted, Trajectory, VerticalLine
+from gcs.core.trajectory import Blend, Piecewise, SetPoint, Shifted, Trajectory, VerticalLine
 
 
 class Phase(str, enum.Enum):

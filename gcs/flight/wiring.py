@@ -9,11 +9,11 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from gcs.box_source import MocapBoxSource
+from gcs.flight.box_source import MocapBoxSource
 from gcs.config import ConfigError, EmulatorConfig, ExperimentConfig
 from gcs.experiments import cones_of
-from gcs.mission import MissionTiming
-from gcs.runtime import Limits, RuntimeSettings
+from gcs.core.mission import MissionTiming
+from gcs.flight.runtime import Limits, RuntimeSettings
 from vehicle_bridge.link import VehicleLink
 from vehicle_bridge.urls import parse_url
 

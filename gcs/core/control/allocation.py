@@ -20,8 +20,8 @@ from typing import Protocol
 
 import numpy as np
 
-from gcs.control.geometry import cone_axis, cone_rows
-from gcs.types import AllocationResult, AllocationStatus, Cone, Tensions
+from gcs.core.control.geometry import cone_axis, cone_rows
+from gcs.core.types import AllocationResult, AllocationStatus, Cone, Tensions
 
 
 @dataclass(frozen=True)

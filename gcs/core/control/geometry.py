@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
-from gcs.frames import direction_angle_rad, unit, wrap_pi
-from gcs.types import Cone
+from gcs.core.frames import direction_angle_rad, unit, wrap_pi
+from gcs.core.types import Cone
 
 # v = A_v T with v1 = T1y + T2y, v2 = T1z + T2z, v3 = T1z - T2z (symmetric contacts, NOTES).
 ADAPTIVE_MAP = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0], [0.0, 1.0, 0.0, -1.0]])

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 from typing import Protocol
 
-from gcs.types import Reference
+from gcs.core.types import Reference
 
 
 REFERENCE_FLOATS = ("y_m", "z_m", "vy_mps", "vz_mps", "ay_mps2", "az_mps2", "theta_rad", "omega_radps", "alpha_radps2")

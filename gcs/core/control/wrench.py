@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.frames import world_to_body_yz
-from gcs.types import BoxState, Estimates, Reference, Wrench
+from gcs.core.frames import world_to_body_yz
+from gcs.core.types import BoxState, Estimates, Reference, Wrench
 
 
 @dataclass(frozen=True)

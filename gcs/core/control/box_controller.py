@@ -7,8 +7,8 @@ from typing import Protocol
 
 import numpy as np
 
-from gcs.control.allocation import Allocator
-from gcs.types import AllocationResult, BoxState, Estimates, Reference
+from gcs.core.control.allocation import Allocator
+from gcs.core.types import AllocationResult, BoxState, Estimates, Reference
 
 
 class BoxLaw(Protocol):

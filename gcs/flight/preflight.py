@@ -10,7 +10,7 @@ import asyncio
 import logging
 import time
 
-from gcs.box_source import MocapBoxSource
+from gcs.flight.box_source import MocapBoxSource
 from vehicle_bridge.link import VehicleLink
 
 log = logging.getLogger("catenary.preflight")

@@ -14,13 +14,13 @@ import numpy as np
 import osqp
 import scipy.sparse as sp  # osqp takes its matrices in scipy's CSC format
 
-from gcs.control.allocation import AllocationSettings, Constraints, hold_previous, finite3, residual_norm
-from gcs.control.allocation_exact import ExactAllocator
-from gcs.types import AllocationResult, AllocationStatus, Cone, Tensions
+from gcs.core.control.allocation import AllocationSettings, Constraints, hold_previous, finite3, residual_norm
+from gcs.core.control.allocation_exact import ExactAllocator
+from gcs.core.types import AllocationResult, AllocationStatus, Cone, Tensions
 
 
 class OsqpAllocator:
-    """The QP of ``gcs.control.allocation`` solved by OSQP (eps <= 1e-6, polish on)."""
+    """The QP of ``gcs.core.control.allocation`` solved by OSQP (eps <= 1e-6, polish on)."""
 
     def __init__(self, A: np.ndarray, cones: tuple[Cone, Cone], settings: AllocationSettings = AllocationSettings()):
         self.A = np.array(A, dtype=float)

@@ -17,16 +17,16 @@ from typing import Sequence
 
 import numpy as np
 
-from gcs.box_source import MocapBoxSource
-from gcs.control.box_controller import BoxController
-from gcs.control.vehicles import CatenaryLayer
-from gcs.frames import planar_angle_to_q_ned_frd, q_ned_frd_to_planar_angle
-from gcs.failsafes import FailsafeMonitor, Thresholds, limited, outside_fence
-from gcs.mission import DescentPlan, MissionPlan, MissionTiming, Phase, Step
-from gcs.preflight import run_preflight
-from gcs.records import MissionEvent, Observer, TickRecord
-from gcs.trajectory import Trajectory
-from gcs.types import Cone, Tensions, VehicleState
+from gcs.flight.box_source import MocapBoxSource
+from gcs.core.control.box_controller import BoxController
+from gcs.core.control.vehicles import CatenaryLayer
+from gcs.core.frames import planar_angle_to_q_ned_frd, q_ned_frd_to_planar_angle
+from gcs.core.failsafes import FailsafeMonitor, Thresholds, limited, outside_fence
+from gcs.core.mission import DescentPlan, MissionPlan, MissionTiming, Phase, Step
+from gcs.flight.preflight import run_preflight
+from gcs.core.records import MissionEvent, Observer, TickRecord
+from gcs.core.trajectory import Trajectory
+from gcs.core.types import Cone, Tensions, VehicleState
 from vehicle_bridge.link import VehicleLink
 
 log = logging.getLogger("catenary.runtime")
@@ -87,7 +87,7 @@ class Limits:
 
 @dataclass(frozen=True)
 class RuntimeSettings:
-    """Everything the runtime needs besides its collaborators (built from the TOML by ``gcs.wiring``)."""
+    """Everything the runtime needs besides its collaborators (built from the TOML by ``gcs.flight.wiring``)."""
 
     cones: tuple[Cone, Cone]
     rate_hz: float = 100.0

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from gcs.config import TelemetryConfig, load_config
-from gcs.monitor_view import ALERT_KINDS, MissionView, render
+from gcs.telemetry.monitor_view import ALERT_KINDS, MissionView, render
 from gcs.telemetry import schema
 from gcs.telemetry.encoding import decode
 from gcs.telemetry.handoff import Handoff

@@ -12,8 +12,8 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from gcs.frames import q_ned_frd_to_planar_angle
-from gcs.types import BoxState
+from gcs.core.frames import q_ned_frd_to_planar_angle
+from gcs.core.types import BoxState
 
 
 class AlphaBeta:

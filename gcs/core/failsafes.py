@@ -10,8 +10,8 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
-from gcs.frames import planar_angle_to_q_ned_frd, q_ned_frd_to_planar_angle
-from gcs.types import AllocationStatus, Cone, VehicleSetpoint
+from gcs.core.frames import planar_angle_to_q_ned_frd, q_ned_frd_to_planar_angle
+from gcs.core.types import AllocationStatus, Cone, VehicleSetpoint
 
 
 @dataclass(frozen=True)

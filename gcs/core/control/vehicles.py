@@ -24,11 +24,11 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from gcs.control.allocation import Allocator
-from gcs.frames import planar_angle_to_q_ned_frd
-from gcs.thrust import ThrustModel
-from gcs.trajectory import Trajectory
-from gcs.types import BoxState, Tensions, VehicleSetpoint, VehicleState
+from gcs.core.control.allocation import Allocator
+from gcs.core.frames import planar_angle_to_q_ned_frd
+from gcs.core.thrust import ThrustModel
+from gcs.core.trajectory import Trajectory
+from gcs.core.types import BoxState, Tensions, VehicleSetpoint, VehicleState
 
 ROBOT_OF_VEHICLE = (0, 1, 0, 1)
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
-from gcs.types import AllocationResult, BoxState, Cone, Estimates, Reference, VehicleSetpoint, VehicleState
+from gcs.core.types import AllocationResult, BoxState, Cone, Estimates, Reference, VehicleSetpoint, VehicleState
 from vehicle_bridge.link import LinkHealth, VehicleTelemetry
 
 

@@ -3,7 +3,7 @@
 T_p = A^+ w is orthogonal to the null direction n, so ||T||^2 + mu ||T - T_prev||^2 along the line
 is a parabola in s with minimiser s* = mu/(1+mu) n . T_prev. Each constraint row bounds s from one
 side; s* is clamped into the interval. When the interval is empty the request lies outside the
-feasible set, and the soft problem of ``gcs.control.allocation`` is solved exactly over the four
+feasible set, and the soft problem of ``gcs.core.control.allocation`` is solved exactly over the four
 edge rays instead: T = U x, x >= 0, a 4-variable QP in the ray weights x >= 0 (with the tension caps)
 whose optimum is the cheapest feasible active-set solution; those are precomputed, since only the
 linear term changes between calls.
@@ -19,10 +19,10 @@ import time
 
 import numpy as np
 
-from gcs.control.allocation import AllocationSettings, Constraints, hold_previous, finite3, residual_norm
-from gcs.control.geometry import null_direction
-from gcs.frames import unit
-from gcs.types import AllocationResult, AllocationStatus, Cone, Tensions
+from gcs.core.control.allocation import AllocationSettings, Constraints, hold_previous, finite3, residual_norm
+from gcs.core.control.geometry import null_direction
+from gcs.core.frames import unit
+from gcs.core.types import AllocationResult, AllocationStatus, Cone, Tensions
 
 
 class ExactAllocator:

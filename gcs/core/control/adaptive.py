@@ -2,7 +2,7 @@
 
 Assumes symmetric contacts p_1 = [p_y, p_z], p_2 = [-p_y, p_z] with p_y > 0 and adapts
 m, beta1 = J / p_y and beta2 = p_z / p_y. Its output v = [v1, v2, v3] is allocated through
-A_v (``gcs.control.geometry.ADAPTIVE_MAP``), which needs no contact points:
+A_v (``gcs.core.control.geometry.ADAPTIVE_MAP``), which needs no contact points:
 
     e = r - r_d, s = edot + lam e, a_r = rdd_d - lam edot, phi = a_r + g e_z
     F_W = mhat phi - K_D s, [v1, v2] = R^T F_W,            mhat_dot = Proj(-gam_m s . phi)
@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.frames import world_to_body_yz
-from gcs.types import BoxState, Estimates, Reference
+from gcs.core.frames import world_to_body_yz
+from gcs.core.types import BoxState, Estimates, Reference
 
 
 @dataclass(frozen=True)
