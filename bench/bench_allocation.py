@@ -20,13 +20,14 @@ from pathlib import Path
 import numpy as np
 import osqp
 
+from gcs.build import allocation_settings, build_controller, cones_of, trajectory_of
 from gcs.config import load_config
 from gcs.core.control.allocation import PseudoInverseAllocator
 from gcs.core.control.allocation_exact import ExactAllocator
 from gcs.core.control.allocation_osqp import OsqpAllocator
 from gcs.core.control.geometry import wrench_matrix
-from gcs.experiments import allocation_settings, build_controller, cones_of, run_experiment, trajectory_of
 from gcs.core.types import BoxState
+from sim_backend.experiments import run_experiment
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGETS_US = {"exact": 15.0, "osqp_warm": 50.0, "tick_pd_osqp": 100.0}

@@ -33,16 +33,28 @@ def measure(experiment: int, duration_s: float, plant_steps: int) -> dict:
     Uses only what every revision has (run_full_experiment, Plant.step), so a baseline can run it.
     """
     from gcs.config import load_config
-    from gcs.experiments import (
-        build_controller, build_layer, initial_plant_state, plant_params_of, run_full_experiment, trajectory_of,
-    )
+    try:
+        from gcs.build import build_controller, build_layer, trajectory_of
+        from sim_backend.experiments import initial_plant_state, plant_params_of, run_full_experiment
+    except ImportError:  # a baseline from before gcs/build.py: its build_layer takes the plant's parameters
+        from gcs.experiments import (
+            build_controller,
+            initial_plant_state,
+            plant_params_of,
+            run_full_experiment,
+            trajectory_of,
+        )
+        from gcs.experiments import build_layer as build_layer_of_params
+
+        def build_layer(cfg, run, controller):
+            return build_layer_of_params(cfg, run, controller, plant_params_of(cfg))
     from gcs.core.frames import planar_angle_to_q_ned_frd
     from gcs.core.types import VehicleSetpoint
     from sim_backend.plant import Plant
 
     cfg = load_config(Path.cwd() / f"configs/full_exp{experiment}.toml")
     params = plant_params_of(cfg)
-    layer = build_layer(cfg, cfg.runs[0], build_controller(cfg, cfg.runs[0]), params)
+    layer = build_layer(cfg, cfg.runs[0], build_controller(cfg, cfg.runs[0]))
     state = initial_plant_state(cfg, params, layer, trajectory_of(cfg))
     # The process's first plant, timed apart: it loads the compiled inner loop (numba's cache), once
     # per process, like an import.

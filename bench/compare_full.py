@@ -5,12 +5,14 @@ clean export of ``--base`` (default ``main``, via ``git archive``), then compare
 summary.json metrics and events and every CSV column, except ``alloc_solve_us`` (the allocator's
 wall time, a diagnostic that differs between any two runs).
 
-The CSVs hold each value's repr, so equal cells mean equal bits. The check passes when every
-number matches within ``--rtol`` (relative, default 0: bitwise) and every text cell, event and
-status is identical.
+The check passes when every number matches within ``--rtol`` (default 1e-9) and every text cell,
+event and status is identical. A number's difference is taken relative to its magnitude plus a floor:
+the largest magnitude in its CSV column, at least 1 in the column's unit (1 for the metrics), so that
+values crossing zero are held to the round-off of the terms they come from, as in
+tests/unit/test_reference_runs.py. An algebraically equal refactor passes; a change of behaviour does not.
 
     python bench/compare_full.py                    # -> bench/results/compare_full.json
-    python bench/compare_full.py --base HEAD~3 --rtol 1e-9
+    python bench/compare_full.py --base HEAD~3 --rtol 1e-6
 """
 
 from __future__ import annotations
@@ -45,12 +47,18 @@ def read_csv(path: Path) -> dict[str, list[str]]:
     return {name: [r[k] for r in rows] for k, name in enumerate(names)}
 
 
-def _rel(a: float, b: float) -> float:
-    """|a - b| relative to the larger magnitude (0 for equal values, NaN included)."""
+def _rel(a: float, b: float, floor: float = 1.0) -> float:
+    """|a - b| relative to the larger magnitude plus ``floor`` (0 for equal values, NaN included;
+    inf for NaN against a number)."""
     if a == b or (math.isnan(a) and math.isnan(b)):
         return 0.0
-    scale = max(abs(a), abs(b))
-    return abs(a - b) / scale if scale > 0 else math.inf
+    if math.isnan(a) or math.isnan(b):
+        return math.inf
+    return abs(a - b) / (max(abs(a), abs(b)) + floor)
+
+
+def _worst(diffs) -> float:
+    return max(diffs, default=0.0)
 
 
 def compare_values(x, y, where: str, diffs: list) -> float:
@@ -62,9 +70,9 @@ def compare_values(x, y, where: str, diffs: list) -> float:
     if isinstance(x, (int, float)) and isinstance(y, (int, float)):
         return _rel(float(x), float(y))
     if isinstance(x, list) and isinstance(y, list) and len(x) == len(y):
-        return max((compare_values(a, b, f"{where}[{k}]", diffs) for k, (a, b) in enumerate(zip(x, y))), default=0.0)
+        return _worst(compare_values(a, b, f"{where}[{k}]", diffs) for k, (a, b) in enumerate(zip(x, y)))
     if isinstance(x, dict) and isinstance(y, dict) and x.keys() == y.keys():
-        return max((compare_values(x[k], y[k], f"{where}.{k}", diffs) for k in x), default=0.0)
+        return _worst(compare_values(x[k], y[k], f"{where}.{k}", diffs) for k in x)
     diffs.append(f"{where}: {x!r} != {y!r}")
     return 0.0
 
@@ -89,16 +97,19 @@ def compare_experiment(base: Path, new: Path) -> dict:
                 columns.setdefault(name, 0.0)
                 continue
             try:
-                worst = max(_rel(float(a or "nan"), float(b or "nan")) for a, b in zip(cb[name], cn[name]))
+                base_values = [float(a or "nan") for a in cb[name]]
+                new_values = [float(b or "nan") for b in cn[name]]
             except ValueError:  # a text column (status, active constraints)
                 diffs.append(f"{run['name']}.csv: column {name} differs")
                 continue
+            floor = max([abs(v) for v in base_values if math.isfinite(v)] + [1.0])
+            worst = _worst(_rel(a, b, floor) for a, b in zip(base_values, new_values))
             columns[name] = max(columns.get(name, 0.0), worst)
     return {
         "differences": diffs,
         "max_rel_diff_metrics": worst_metric,
         "max_rel_diff_columns": max(columns.values(), default=0.0),
-        "columns_not_bitwise": sorted(k for k, v in columns.items() if v > 0.0),
+        "columns_not_identical": sorted(k for k, v in columns.items() if v > 0.0),
     }
 
 
@@ -106,7 +117,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="main", help="revision to compare against (default main)")
     ap.add_argument("--experiments", type=int, nargs="+", default=[1, 2, 3, 4])
-    ap.add_argument("--rtol", type=float, default=0.0, help="relative tolerance on every number (default 0: bitwise)")
+    ap.add_argument("--rtol", type=float, default=1e-9, help="relative tolerance on every number (default 1e-9)")
     ap.add_argument("--out", default=str(ROOT / "bench/results/compare_full.json"))
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
@@ -129,11 +140,11 @@ def main() -> int:
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
     for name, r in results.items():
-        bitwise = not r["differences"] and not r["columns_not_bitwise"] and r["max_rel_diff_metrics"] == 0.0
+        within = not r["differences"] and max(r["max_rel_diff_metrics"], r["max_rel_diff_columns"]) <= args.rtol
         print(
-            f"{name}: {'bitwise identical' if bitwise else 'differs'}; max relative difference: metrics "
+            f"{name}: {'within' if within else 'outside'} rtol; max relative difference: metrics "
             f"{r['max_rel_diff_metrics']:.3g}, columns {r['max_rel_diff_columns']:.3g}"
-            + (f"; columns not bitwise: {', '.join(r['columns_not_bitwise'])}" if r["columns_not_bitwise"] else "")
+            + (f"; columns not identical: {', '.join(r['columns_not_identical'])}" if r["columns_not_identical"] else "")
         )
         for d in r["differences"]:
             print(f"  {d}")

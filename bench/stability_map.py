@@ -27,7 +27,7 @@ ROLL_P = (4.0, 6.5, 9.0, 12.0)
 
 
 def cell(args: tuple[float, float, float]) -> dict:
-    from gcs.experiments import run_full_experiment
+    from sim_backend.experiments import run_full_experiment
 
     rate, delay, roll_p = args
     cfg = load_config(ROOT / "configs/full_exp2.toml")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import signal
@@ -80,6 +81,8 @@ def summary_table(runs: list[dict]) -> str:
 
 
 def cmd_simulate(args) -> int:
+    if args.mission:
+        return simulate_mission(args)
     if args.experiment is not None and args.experiment not in EXPERIMENTS:
         raise CliError(f"unknown experiment {args.experiment}: choose one of 1, 2, 3, 4")
     if args.config is None and args.experiment is None:
@@ -90,7 +93,7 @@ def cmd_simulate(args) -> int:
         raise CliError(f"{path} describes experiment {cfg.experiment}, not {args.experiment}")
     out = Path(args.out or f"runs/exp{cfg.experiment}-{args.plant}")
     out.mkdir(parents=True, exist_ok=True)
-    from gcs.experiments import run_experiment, run_full_experiment  # heavy imports once input is valid
+    from sim_backend.experiments import run_experiment, run_full_experiment  # heavy imports once input is valid
 
     print(f"{cfg.title or f'Experiment {cfg.experiment}'} ({args.plant} plant, config {path})")
     run = run_full_experiment if args.plant == "full" else run_experiment
@@ -99,6 +102,41 @@ def cmd_simulate(args) -> int:
     print(summary_table(summary["runs"]))
     print(f"wrote {out}/: summary.json, " + ", ".join(f"{r['name']}.csv" for r in summary["runs"]) + ", figures *.png")
     return 0
+
+
+def simulate_mission(args) -> int:
+    """`simulate --plant full --mission`: the whole mission of `launch`, in-process, the same run folder."""
+    if args.plant != "full":
+        raise CliError("--mission flies the full plant: add --plant full")
+    if args.experiment is not None:
+        raise CliError("--mission takes a mission config (--config, default configs/emulator.toml), not --experiment")
+    path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
+    cfg = load_config(path)
+    out = Path(args.out or "runs/mission-full")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").unlink(missing_ok=True)  # never leave an earlier run's verdict behind
+    from gcs.build import verdict_settings
+    from gcs.core.verdict import judge
+    from gcs.report.mission_folder import write_mission_folder
+    from sim_backend.experiments import run_full_mission
+
+    print(f"{cfg.title or path.stem}: the mission in-process (full plant, config {path})")
+    try:
+        progress = Progress("mission")
+        sim, problems, core = run_full_mission(cfg, lambda f: progress("in-process", f))
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    phases = [("preflight", 0.0)] + (core.phases if sim is not None else [("done", 0.0)])
+    failsafes = [f"preflight: {p}" for p in problems] + core.failsafes
+    verdict = judge(core.facts, core.phases, core.failsafes, verdict_settings(cfg), problems,
+                    sim.truth if sim is not None else None)
+    extra = {"plant": {"truth": dataclasses.asdict(sim.truth), "events": [{"t_s": t, "text": x} for t, x in sim.events],
+                       "ticks": sim.ticks} if sim is not None else None}
+    summary = write_mission_folder(cfg, out, rows=sim.rows if sim else [], phases=phases, failsafes=failsafes,
+                                   verdict=verdict, preflight_passed=not problems,
+                                   title=f"{cfg.title}: the mission in-process", extra=extra)
+    _report(summary, out)
+    return 0 if summary["completed"] else 1
 
 
 def write_outputs(out: Path, cfg: ExperimentConfig, plant: str, config_path: str, results) -> dict:
@@ -144,8 +182,8 @@ def _json_default(o):
 def cmd_emulate(args) -> int:
     import asyncio
 
-    from gcs.experiments import ground_plant_state, initial_plant_state, plant_params_of, trajectory_of
     from sim_backend.emulator import Emulator
+    from sim_backend.experiments import ground_plant_state, initial_plant_state, plant_params_of
     from sim_backend.plant import Plant
 
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
@@ -154,10 +192,10 @@ def cmd_emulate(args) -> int:
         raise CliError("--speed must be positive")
     params = plant_params_of(cfg)
     if cfg.emulator is not None and cfg.emulator.start == "hover":
-        from gcs.experiments import build_controller, build_layer
+        from gcs.build import build_controller, build_layer, trajectory_of
 
         run = cfg.runs[0]
-        layer = build_layer(cfg, run, build_controller(cfg, run), params)
+        layer = build_layer(cfg, run, build_controller(cfg, run))
         state = initial_plant_state(cfg, params, layer, trajectory_of(cfg))
     else:
         state = ground_plant_state(params)
@@ -201,9 +239,9 @@ def cmd_emulate(args) -> int:
 
 def _report(summary: dict, out: Path) -> None:
     m = summary["tracking"]
-    rms = f"{m['rms_pos_m'] * 1e3:.1f} mm" if "rms_pos_m" in m else "n/a"
-    print(f"mission {'completed' if summary['completed'] else 'NOT completed'}; tracking rms {rms}; "
-          f"failsafes: {'; '.join(summary['failsafes']) or 'none'}; wrote {out}/")
+    rms = f"{m['rms_pos_m'] * 1e3:.1f} mm" if m.get("rms_pos_m") is not None else "n/a"
+    verdict = "mission completed" if summary["completed"] else f"mission NOT completed: {summary['cause']}"
+    print(f"{verdict}; tracking rms {rms}; failsafes: {'; '.join(summary['failsafes']) or 'none'}; wrote {out}/")
 
 
 def _announce(cfg: ExperimentConfig, mission_id: str, observers) -> None:
@@ -224,7 +262,7 @@ def _observed(observers) -> dict:
 def cmd_launch(args) -> int:
     import asyncio
 
-    from gcs.flight.launch import fly_mission, write_run_folder
+    from gcs.flight.launch import fly_mission, truth_from_report, write_run_folder
     from sim_backend.emulator_process import EmulatorDidNotStart, emulator_process
 
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
@@ -245,9 +283,9 @@ def cmd_launch(args) -> int:
             result = asyncio.run(fly_mission(cfg, out, lockstep=args.lockstep, observers=observers))
     except EmulatorDidNotStart as exc:
         raise CliError(f"the emulator did not start: {exc}") from None
-    extra = {"lockstep": args.lockstep, "mission_id": mission_id, **_observed(observers),
-             "emulator": json.loads(truth.read_text()) if truth.exists() else None}
-    summary = write_run_folder(cfg, out, result, extra)
+    report = json.loads(truth.read_text()) if truth.exists() else None
+    extra = {"lockstep": args.lockstep, "mission_id": mission_id, **_observed(observers), "emulator": report}
+    summary = write_run_folder(cfg, out, result, extra, truth_from_report(report))
     _report(summary, out)
     return 0 if summary["completed"] else 1
 
@@ -267,10 +305,10 @@ def cmd_connect(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     if not (args.dry_run or args.arm):
         from gcs.flight.preflight import run_preflight
-        from gcs.flight.wiring import make_box_source, make_links, runtime_settings
+        from gcs.flight.wiring import flight_settings, make_box_source, make_links
 
         async def check() -> list[str]:
-            links, box, s = make_links(cfg, None), make_box_source(cfg), runtime_settings(cfg)
+            links, box, s = make_links(cfg, None), make_box_source(cfg), flight_settings(cfg)
             for link in links:
                 await link.open()
             await box.open()
@@ -312,6 +350,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--plant", choices=["box", "full"], default="box",
         help="box: the box on ideal tensions; full: four quadrotors, cables, contacts (default config full_exp<N>.toml)",
     )
+    s.add_argument("--mission", action="store_true",
+                   help="with --plant full: fly the whole mission of `launch` in-process (default config configs/emulator.toml)")
     s.set_defaults(func=cmd_simulate)
     e = sub.add_parser("emulate", help="run the full plant behind four PX4-like MAVLink endpoints (and a box mocap)")
     e.add_argument("--config", help="TOML with the plant and an [emulator] section (default: configs/emulator.toml)")

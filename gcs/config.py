@@ -134,11 +134,13 @@ class AdaptiveConfig(Strict):
 
 
 class AllocationConfig(Strict):
+    # Weight of the soft wrench equality. The soft optimum misses A T = w by about |w| / rho, so
+    # 1e5 keeps OSQP within 1e-4 N of the exact answer; 1e6 and above make OSQP's polish fail.
     rho: Positive = 1e5
-    mu: NonNegative = 0.0
-    tension_max_N: Positive = 50.0
-    residual_tol: Positive = 1e-3
-    eps: Annotated[float, Field(gt=0, le=1e-6)] = 1e-7
+    mu: NonNegative = 0.0  # smoothing weight on T - T_prev (useful with quadrotors in the loop)
+    tension_max_N: Positive = 50.0  # bound on each cable's pull along its cone axis
+    residual_tol: Positive = 1e-3  # ||A T - w|| above this is reported as RELAXED
+    eps: Annotated[float, Field(gt=0, le=1e-6)] = 1e-7  # OSQP eps_abs = eps_rel (<= 1e-6 for mN accuracy)
     max_iter: Annotated[int, Field(gt=0)] = 4000
 
 
@@ -181,9 +183,8 @@ class GcsConfig(Strict):
 
     control_rate_hz: Positive = 100.0
     delay_s: NonNegative = 0.010  # transport delay, each way
-    kp_per_s2: Positive = 36.0
+    kp_per_s2: Positive = 36.0  # vehicle position gain as an acceleration per metre (NOTES' PX4-like retune)
     kv_per_s: Positive = 12.0
-    tilt_max_deg: Annotated[float, Field(gt=0, lt=90)] = 60.0
     contact_gain_per_s: NonNegative = 0.0  # contact estimator (0: contacts known)
 
 
@@ -276,7 +277,7 @@ class MissionConfig(Strict):
     stale_s: Positive = 0.25  # box pose or vehicle state older than this: stop streaming
     heartbeat_timeout_s: Positive = 1.5  # a vehicle silent this long has lost its link
     infeasible_ticks: Annotated[int, Field(ge=1)] = 50  # consecutive best-effort allocations
-    cone_margin_deg: NonNegative = 5.0  # a measured cable angle this far outside its cone ...
+    cone_margin_deg: NonNegative = 5.0  # an allocated or measured cable angle this far outside its cone ...
     cone_ticks: Annotated[int, Field(ge=1)] = 25  # ... for this many ticks
     deviation_m: Positive = 0.3  # a vehicle this far from its reference (not following its setpoints) ...
     deviation_ticks: Annotated[int, Field(ge=1)] = 20  # ... for this many ticks
@@ -285,7 +286,21 @@ class MissionConfig(Strict):
     offboard_loss_timeout_s: Positive = 0.5  # set as COM_OF_LOSS_T: how long PX4 flies our last setpoint
     min_battery_pct: Annotated[float, Field(ge=0, le=100)] = 30.0
     connect_timeout_s: Positive = 10.0
-    timeout_s: Positive = 300.0  # the whole mission, wall time
+    timeout_s: Positive = 300.0  # the whole mission (wall time in flight): then a team descent
+    saturation_s: Positive = 0.5  # a vehicle's thrust at [limits] thrust_max_norm this long: team descent
+    lift_clearance_m: Positive = 0.2  # the box this far above its rest height by the end of the lift, or set down
+    failsafe_wait_s: Positive = 5.0  # after the stream stopped: how long to watch PX4's own failsafe take over
+    # The verdict: ``completed`` only if the box was carried (gcs/core/verdict.py).
+    track_tolerance_m: Positive = 0.05  # RMS position error over the track phase
+    set_down_tolerance_m: Positive = 0.05  # final box height from its rest height
+    level_tolerance_deg: Positive = 5.0  # final box angle
+
+    @model_validator(mode="after")
+    def _clearance_below_lift(self):
+        if self.lift_clearance_m >= self.lift_height_m:
+            raise ValueError(f"lift_clearance_m ({self.lift_clearance_m:g}) must be below lift_height_m "
+                             f"({self.lift_height_m:g})")
+        return self
 
 
 class LimitsConfig(Strict):
@@ -294,7 +309,7 @@ class LimitsConfig(Strict):
     geofence_y_m: Vec2 = (-20.0, 20.0)
     geofence_z_m: Vec2 = (-5.0, 15.0)
     thrust_max_norm: Annotated[float, Field(gt=0, le=1)] = 0.95
-    tilt_max_deg: Annotated[float, Field(gt=0, lt=90)] = 60.0
+    tilt_max_deg: Annotated[float, Field(gt=0, lt=90)] = 60.0  # also where the vehicle layer clips its attitude
 
 
 class TelemetryRatesConfig(Strict):

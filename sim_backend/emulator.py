@@ -24,7 +24,9 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from gcs.config import EmulatorConfig, ExperimentConfig
 from gcs.core.frames import planar_angle_to_q_ned_frd
+from gcs.core.px4_modes import Px4Mode
 from sim_backend import px4_model as px4
+from sim_backend.flight_stacks import FlightStacks
 from sim_backend.plant import Plant
 from vehicle_bridge.codec import pack
 
@@ -41,11 +43,20 @@ GCS_RATES = {"HEARTBEAT": 1.0, "ATTITUDE": 15.0, "ATTITUDE_QUATERNION": 10.0, "L
              "GPS_RAW_INT": 1.0, "HOME_POSITION": 0.5}
 MSG_IDS = {name: getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in API_RATES}
 MSG_IDS["AUTOPILOT_VERSION"] = mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION
-SENSORS_OK = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x8000 | 0x100000 | 0x200000 | 0x10000000  # incl. geofence, AHRS, prearm
-# MISSION_INT, COMMAND_INT, PARAM_ENCODE_BYTEWISE (as PX4: INT32 bytes in the float), the three
-# SET_*_TARGET kinds, MAVLINK2.
+AUTOPILOT = mavlink2.MAV_COMP_ID_AUTOPILOT1  # each vehicle's, and the mocap source's, component
+SENSORS_OK = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+              | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+              | mavlink2.MAV_SYS_STATUS_SENSOR_GPS | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+              | mavlink2.MAV_SYS_STATUS_GEOFENCE | mavlink2.MAV_SYS_STATUS_AHRS | mavlink2.MAV_SYS_STATUS_PREARM_CHECK)
 MAX_CATCH_UP_S = 0.02  # real time: how far the plant may fall behind before it slows down instead
-CAPABILITIES = 0x4 | 0x8 | 0x10 | 0x40 | 0x80 | 0x100 | 0x2000
+# What PX4 declares: PARAM_ENCODE_BYTEWISE is its INT32 parameters' bytes in the float field.
+CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | mavlink2.FIRMWARE_VERSION_TYPE_OFFICIAL  # v1.14.0 release
 EARTH_RADIUS_M = 6378137.0
 
 
@@ -166,27 +177,22 @@ class VehicleSlot:
 
 
 class Emulator:
-    """Owns the plant, the PX4 models and the links; ``run()`` is the one asyncio task."""
+    """Owns the flight stacks (plant and PX4 models) and the links; ``run()`` is the one asyncio task."""
 
     def __init__(self, cfg: ExperimentConfig, plant: Plant, speed: float = 1.0, lockstep: bool = False, seed: int = 0,
                  truth=None):
         self.cfg, self.ecfg = cfg, cfg.emulator or EmulatorConfig()
         self.truth = truth  # sim_backend.emulator_truth.TruthPublisher: ground truth over Zenoh
-        self.plant, self.speed, self.lockstep = plant, speed, lockstep
+        self.stacks = FlightStacks(plant)
+        self.speed, self.lockstep = speed, lockstep
         self.rng = random.Random(seed)
         self.badlog = RateLimitedLog()
-        self.t_s = 0.0
-        self.px4_every = max(1, round(0.01 / plant.dt_s))  # flight-stack logic (modes, failsafes, position loop) at 100 Hz
-        self._k = 0
         self._wake: asyncio.Future | None = None  # lockstep: resolved by the next setpoint
         self._pending_world = sorted(self.ecfg.world_events, key=lambda e: e.t_s)
         key = bytes.fromhex(self.ecfg.signing_key_hex) if self.ecfg.signing_key_hex else None
         depth = plant.params.box_depth_m
         self.vehicles: list[VehicleSlot] = []
-        for i in range(4):
-            vp = plant.params.vehicles[i]
-            model = px4.Px4Vehicle(i + 1, vp.mass_kg, plant.params.ground_z_m)
-            model.params["MPC_THR_HOVER"], model.params["MC_ROLL_P"] = vp.thr_hover, vp.mc_roll_p
+        for i, model in enumerate(self.stacks.vehicles):
             robot = i % 2
             x = 0.5 * depth + plant.params.cables[robot].x_offset_m
             slot = VehicleSlot(i, model, x_north_m=x if i < 2 else -x)
@@ -196,16 +202,24 @@ class Emulator:
                     faults = LinkFaults(f.loss, f.latency_s, f.jitter_s, f.cut_at_s)
             h = self.ecfg.host
             slot.links = [
-                Link(self, f"api{i + 1}", i + 1, 1, (h, self.ecfg.api_send_base + i), i, faults, key),
-                Link(self, f"gcs{i + 1}", i + 1, 1, (h, self.ecfg.gcs_send_port), i, faults, key),
+                Link(self, f"api{i + 1}", i + 1, AUTOPILOT, (h, self.ecfg.api_send_base + i), i, faults, key),
+                Link(self, f"gcs{i + 1}", i + 1, AUTOPILOT, (h, self.ecfg.gcs_send_port), i, faults, key),
             ]
             self.vehicles.append(slot)
-        self.world = Link(self, "mocap", self.ecfg.mocap_sysid, 1, (self.ecfg.host, self.ecfg.mocap_send_port),
+        self.world = Link(self, "mocap", self.ecfg.mocap_sysid, AUTOPILOT, (self.ecfg.host, self.ecfg.mocap_send_port),
                           None, LinkFaults(), key)
         self._mocap_next = 0.0
         self._world_hb_next = 0.0
         self.stopped = asyncio.Event()
         self.behind_s = 0.0  # real time lost to CPU starvation (the plant ran slower than the wall clock)
+
+    @property
+    def plant(self) -> Plant:
+        return self.stacks.plant
+
+    @property
+    def t_s(self) -> float:
+        return self.stacks.t_s
 
     # -- sockets --------------------------------------------------------------------------------
     async def open(self) -> None:
@@ -239,19 +253,15 @@ class Emulator:
         if target is not None and target not in (0, sysid):
             link.stats["rx_other_system"] += 1
             return
-        state = self.plant.vehicle_state(slot.index)
-        landed = self.landed(slot.index)
         if kind == "COMMAND_LONG":
             params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
-            ack = model.command(msg.command, params, self.t_s, state, landed)
+            ack = self.stacks.command(slot.index, msg.command, params)
             link.send(link.mav.command_ack_encode(msg.command, ack.result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
-            if ack.result == px4.MAV_RESULT_ACCEPTED:
+            if ack.result == mavlink2.MAV_RESULT_ACCEPTED:
                 self._command_side_effects(slot, link, msg.command, params)
         elif kind == "SET_ATTITUDE_TARGET":
-            if model.attitude_target(tuple(msg.q), msg.thrust, msg.type_mask, self.t_s):
+            if self.stacks.attitude_target(slot.index, msg.q, msg.thrust, msg.type_mask):
                 self._got_setpoint(slot)
-                if model.armed and model.mode is px4.Mode.OFFBOARD:  # straight to the attitude loop, as PX4 does
-                    self.plant.set_setpoint(slot.index, model.offboard_attitude)
             else:
                 link.stats["rx_bad_setpoint"] += 1
                 self.badlog.warn("setpoint", f"{link.name}: dropped an invalid attitude setpoint")
@@ -279,7 +289,7 @@ class Emulator:
         3 motor loss (param2: vehicle 1-4), 4 link cut (param2: vehicle 1-4).
         """
         if msg.command != mavlink2.MAV_CMD_USER_1 or not all(map(math.isfinite, (msg.param1, msg.param2))):
-            return px4.MAV_RESULT_UNSUPPORTED
+            return mavlink2.MAV_RESULT_UNSUPPORTED
         kind, a, b = int(msg.param1), msg.param2, msg.param3 if math.isfinite(msg.param3) else 0.0
         vehicle = int(a) - 1
         if kind == 1:
@@ -294,9 +304,9 @@ class Emulator:
                     link.faults.cut_at_s = self.t_s
                 self.plant.events.append((self.t_s, f"vehicle {vehicle + 1} links cut"))
         else:
-            return px4.MAV_RESULT_DENIED
+            return mavlink2.MAV_RESULT_DENIED
         log.info("runtime fault %d applied at t = %.2f s", kind, self.t_s)
-        return px4.MAV_RESULT_ACCEPTED
+        return mavlink2.MAV_RESULT_ACCEPTED
 
     def _got_setpoint(self, slot: VehicleSlot) -> None:
         slot.setpoint_since_advance = True
@@ -304,15 +314,15 @@ class Emulator:
             _resolve(self._wake)
 
     def _command_side_effects(self, slot: VehicleSlot, link: Link, cmd: int, p) -> None:
-        if cmd == px4.CMD_SET_MESSAGE_INTERVAL and math.isfinite(p[0]) and math.isfinite(p[1]):
+        if cmd == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL and math.isfinite(p[0]) and math.isfinite(p[1]):
             name = next((n for n, i in MSG_IDS.items() if i == int(p[0])), None)
             if name in link.rates:
                 link.rates[name] = 0.0 if p[1] < 0 else (API_RATES[name] if p[1] == 0 else 1e6 / p[1])
-        elif cmd == px4.CMD_REQUEST_MESSAGE and math.isfinite(p[0]):
+        elif cmd == mavlink2.MAV_CMD_REQUEST_MESSAGE and math.isfinite(p[0]):
             self._send_named(slot, link, int(p[0]))
-        elif cmd == px4.CMD_REQUEST_CAPABILITIES:
+        elif cmd == mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self._send_named(slot, link, MSG_IDS["AUTOPILOT_VERSION"])
-        elif cmd == px4.CMD_GET_HOME:
+        elif cmd == mavlink2.MAV_CMD_GET_HOME_POSITION:
             self._send_named(slot, link, MSG_IDS["HOME_POSITION"])
 
     def _send_named(self, slot: VehicleSlot, link: Link, msg_id: int) -> None:
@@ -343,38 +353,32 @@ class Emulator:
             value_in = msg.param_value
             if name in px4.INT_PARAMS:
                 value_in = float(struct.unpack("<i", struct.pack("<f", value_in))[0])
-            if slot.px4.set_param(name, value_in):
-                self._apply_param(slot.index, name, params[name])
-            else:
+            if not self.stacks.set_param(slot.index, name, value_in):
                 self.badlog.warn("param", f"{link.name}: PARAM_SET {name!r} refused")
         if name in params:
             link.send(value(name))
 
-    def _apply_param(self, j: int, name: str, value: float) -> None:
-        if name == "MC_ROLL_P":
-            self.plant.set_vehicle_param(j, mc_roll_p=value)
-
     # -- time --------------------------------------------------------------------------------
     def landed(self, j: int) -> bool:
-        v, vp = self.plant.state.vehicles[j], self.plant.params.vehicles[j]
-        return v[1] - vp.gear_height_m - self.plant.params.ground_z_m < 0.03 and abs(v[4]) < 0.3
+        return self.stacks.landed(j)
 
     def advance(self, steps: int) -> None:
-        """Step plant and flight stacks by ``steps`` physics steps, then send what is due."""
-        plant = self.plant
-        for _ in range(steps):
+        """Step plant and flight stacks by ``steps`` physics steps, then send what is due.
+
+        A world event applies before the first step at which ``t_s`` has reached its time: up to a
+        step short of it (a step spare for rounding) the stacks run in one call, then step by step."""
+        dt_s = self.plant.dt_s
+        while steps > 0:
             while self._pending_world and self._pending_world[0].t_s <= self.t_s:
                 self._world_event(self._pending_world.pop(0))
-            if self._k % self.px4_every == 0:
-                for slot in self.vehicles:
-                    sp = slot.px4.update(self.t_s, self.px4_every * plant.dt_s, plant.vehicle_state(slot.index), self.landed(slot.index))
-                    plant.set_setpoint(slot.index, sp) if sp is not None else plant.clear_setpoint(slot.index)
-            plant.step()
-            self._k += 1
-            self.t_s = plant.state.t_s
+            n = steps
+            if self._pending_world:
+                n = min(n, max(1, math.floor((self._pending_world[0].t_s - self.t_s) / dt_s) - 1))
+            self.stacks.advance(n)
+            steps -= n
         self._send_due()
         if self.truth is not None:
-            self.truth.on_step(plant)
+            self.truth.on_step(self.plant)
 
     def _world_event(self, e) -> None:
         if e.kind == "wind":
@@ -383,7 +387,7 @@ class Emulator:
             self.plant.set_mass(e.mass_kg)
         elif e.kind == "mode_switch":  # as a pilot's RC switch would: the vehicle leaves OFFBOARD
             slot = self.vehicles[e.vehicle - 1]
-            slot.px4.set_mode(px4.Mode[e.mode], self.t_s, self.plant.vehicle_state(slot.index))
+            slot.px4.set_mode(Px4Mode[e.mode], self.t_s, self.stacks.vehicle_state(slot.index))
         elif e.kind == "mocap_cut":
             self.world.faults.cut_at_s = self.t_s
             self.plant.events.append((self.t_s, "mocap stopped"))
@@ -431,17 +435,20 @@ class Emulator:
         if name == "SYS_STATUS":
             return m.sys_status_encode(SENSORS_OK, SENSORS_OK, SENSORS_OK, 200, 16000, 500, 90, 0, 0, 0, 0, 0, 0)
         if name == "EXTENDED_SYS_STATE":
-            return m.extended_sys_state_encode(0, model.landed_state(self.landed(slot.index)))
+            landed_state = model.landed_state(self.landed(slot.index))
+            return m.extended_sys_state_encode(mavlink2.MAV_VTOL_STATE_UNDEFINED, landed_state)
         if name == "BATTERY_STATUS":
-            return m.battery_status_encode(0, 0, 3, 32767, [16000] + [65535] * 9, 500, -1, -1, 90)
+            return m.battery_status_encode(0, mavlink2.MAV_BATTERY_FUNCTION_UNKNOWN, mavlink2.MAV_BATTERY_TYPE_LION, 32767,
+                                           [16000] + [65535] * 9, 500, -1, -1, 90)
         if name == "GPS_RAW_INT":
-            return m.gps_raw_int_encode(int(self.t_s * 1e6), 3, lat, lon, alt_mm, 80, 120, int(abs(vy) * 100), 0, 14)
+            return m.gps_raw_int_encode(int(self.t_s * 1e6), mavlink2.GPS_FIX_TYPE_3D_FIX, lat, lon, alt_mm, 80, 120,
+                                        int(abs(vy) * 100), 0, 14)
         if name == "HOME_POSITION":
             hlat, hlon = _geodetic(e.home_lat_deg, e.home_lon_deg, slot.x_north_m, 0.0)
             return m.home_position_encode(hlat, hlon, int(e.home_alt_m * 1000), slot.x_north_m, 0.0,
                                           -self.plant.params.ground_z_m, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
         if name == "AUTOPILOT_VERSION":
-            return m.autopilot_version_encode(CAPABILITIES, 0x010E00FF, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x0011, slot.index + 1)
+            return m.autopilot_version_encode(CAPABILITIES, PX4_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x0011, slot.index + 1)
         raise KeyError(name)
 
     # -- the loop -------------------------------------------------------------------------------

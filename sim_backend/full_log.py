@@ -1,10 +1,6 @@
 """The full-plant run log: at each control tick ``FullLog.record`` keeps the raw values (a copy of the
 plant's state and the tick's immutable results, a few microseconds); ``columns`` derives every column
-of ``FULL_LOG_COLUMNS`` at the end, over the whole run at once.
-
-The derived columns use the same operations in the same order as a per-row computation would:
-elementwise numpy arithmetic and square roots (exact IEEE, as Python's), and ``math`` functions mapped
-over lists where numpy's could differ in the last bit (hypot, trigonometry, degrees).
+of ``FULL_LOG_COLUMNS`` at the end, over the whole run at once (numpy over each column).
 """
 
 from __future__ import annotations
@@ -75,8 +71,8 @@ class FullLog:
             "t_s": s["t_s"], "y_m": y, "z_m": z, "theta_rad": th,
             "vy_mps": box[:, 3], "vz_mps": box[:, 4], "omega_radps": box[:, 5],
             "ref_y_m": ref_p[:, 0], "ref_z_m": ref_p[:, 1], "ref_theta_rad": ref_th,
-            "pos_err_m": _map(math.hypot, y - ref_p[:, 0], z - ref_p[:, 1]),
-            "theta_err_deg": _map(math.degrees, th - ref_th),
+            "pos_err_m": np.hypot(y - ref_p[:, 0], z - ref_p[:, 1]),
+            "theta_err_deg": np.degrees(th - ref_th),
         }
         request = np.array([c.request for c in cmds])
         tensions = np.array([a.tensions.T_B_N for a in allocations]).reshape(n, 4)
@@ -91,7 +87,7 @@ class FullLog:
         out["mass_true_kg"] = s["box_mass_kg"]
         out["beta1_true_kgm"] = np.full(n, self._plant.params.box_inertia_kgm2 / p1[0])
         out["beta2_true"] = np.full(n, p1[1] / p1[0])
-        cos_th, sin_th = _map(math.cos, th), _map(math.sin, th)
+        cos_th, sin_th = np.cos(th), np.sin(th)
         contact_estimates = np.array(contacts)  # (n, 2, 2)
         for i in (0, 1):
             number = i + 1
@@ -104,9 +100,9 @@ class FullLog:
         for j in range(4):
             number, held = j + 1, [sp is not None for sp in (row[j] for row in setpoints)]
             out[f"v{number}_y_m"], out[f"v{number}_z_m"] = vehicles[:, j, 0], vehicles[:, j, 1]
-            out[f"v{number}_phi_deg"] = _map(math.degrees, vehicles[:, j, 2])
+            out[f"v{number}_phi_deg"] = np.degrees(vehicles[:, j, 2])
             # The tilt setpoint as the vehicle decoded it from the quaternion; NaN before any arrived.
-            out[f"v{number}_phi_sp_deg"] = np.where(held, _map(math.degrees, s["tilt_sp_rad"][:, j]), math.nan)
+            out[f"v{number}_phi_sp_deg"] = np.where(held, np.degrees(s["tilt_sp_rad"][:, j]), math.nan)
             out[f"v{number}_thrust_norm"] = np.array([row[j].thrust_norm if row[j] else math.nan for row in setpoints])
             out[f"v{number}_ref_y_m"], out[f"v{number}_ref_z_m"] = P[:, 2 * j], P[:, 2 * j + 1]
         return {key: out[key] for key in FULL_LOG_COLUMNS}
@@ -126,13 +122,13 @@ class FullLog:
                 seg = np.sqrt(dy * dy + dz * dz + dx * dx)
                 sy, sz = sy + dy / seg, sz + dz / seg
             pulling = (s["attached"][:, i] != 0.0) & (tension > 0.0) & np.isfinite(angle)
-            pull = np.where(pulling, tension * _map(math.hypot, sy, sz), 0.0)
+            pull = np.where(pulling, tension * np.hypot(sy, sz), 0.0)
             pulling &= pull > 0.0
-            a = _map(math.radians, np.where(pulling, angle, 0.0))
+            a = np.radians(np.where(pulling, angle, 0.0))
             # Both segments pull along nearly the same planar direction, ``angle`` in {B}.
-            uy, uz = _map(math.cos, a) * pull, _map(math.sin, a) * pull
+            uy, uz = np.cos(a) * pull, np.sin(a) * pull
         axis_y, axis_z = cone_axis(self._cones[i]).tolist()
-        magnitude = _map(math.hypot, uy, uz)
+        magnitude = np.hypot(uy, uz)
         cone = self._cones[i]
         violation = [math.degrees(cone_violation_rad((u, w), cone)) if p else 0.0
                      for u, w, p in zip(uy.tolist(), uz.tolist(), pulling.tolist())]
@@ -142,8 +138,3 @@ class FullLog:
             f"angle{number}_deg": np.where(pulling, angle, math.nan),
             f"cone_violation{number}_deg": np.array(violation),
         }
-
-
-def _map(f, *columns: np.ndarray) -> np.ndarray:
-    """``f`` of Python floats, element by element (numpy's own functions may round differently)."""
-    return np.array(list(map(f, *(np.asarray(c).tolist() for c in columns))), dtype=float)

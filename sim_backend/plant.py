@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gcs.core.control.vehicles import planar_free_length_m
 from gcs.core.frames import q_ned_frd_to_planar_angle
 from gcs.core.thrust import ThrustModel
 from gcs.core.types import BoxState, VehicleSetpoint, VehicleState
@@ -90,8 +91,7 @@ class PlantParams:
     def free_length_m(self, robot: int) -> float:
         """Planar distance from contact to each vehicle of a taut, unstretched cable."""
         c = self.cables[robot]
-        seg = 0.5 * (c.length_m - self.box_depth_m)
-        return math.sqrt(max(seg * seg - c.x_offset_m * c.x_offset_m, 0.0))
+        return planar_free_length_m(c.length_m, self.box_depth_m, c.x_offset_m)
 
 
 @dataclass
@@ -332,7 +332,7 @@ class Plant:
         self._run(1)
 
     def advance(self, steps: int) -> None:
-        """Advance by ``steps`` steps of ``dt_s``: exactly ``step()`` repeated, in one loop."""
+        """Advance by ``steps`` steps of ``dt_s``: ``step()`` repeated, in one loop."""
         self._run(steps)
 
     def _run(self, steps: int, initial: bool = False) -> None:

@@ -5,8 +5,7 @@ Written once for two runtimes: CPython with lists (the fallback, about 25 % slow
 loop it replaced, more on single steps) and numba with float64 arrays (sim_backend/plant_jit.py
 compiles it, some 20x faster per step). So it
 holds to what both run alike: locals, lists of float tuples, ``math`` functions, no calls but to
-inner functions, and none whose result differs between the two: no ``math.hypot`` (numba's is not
-CPython's correctly rounded one), ``max(0.0, x)`` spelled out (the same, NaN included).
+inner functions. The two agree to round-off (tests/unit/test_sim_fast_paths.py).
 """
 
 from __future__ import annotations
@@ -146,8 +145,8 @@ def run(steps, initial, s, c):
                     s[SLIP_T_S + i] = t
                     slips += 1
                     continue
-                pulls[front] = (0.0 - tF * dyF, 0.0 - tF * dzF)  # 0.0 - x, not -x: keeps the zeros' signs
-                pulls[back] = (0.0 - tB * dyB, 0.0 - tB * dzB)
+                pulls[front] = (-tF * dyF, -tF * dzF)
+                pulls[back] = (-tB * dyB, -tB * dzB)
                 Fy += by
                 Fz += bz
                 tau += ry * bz - rz * by
@@ -255,8 +254,8 @@ def run(steps, initial, s, c):
 
 
 def run_on_lists(steps, initial, s, c):
-    """``run`` in CPython on lists (the fallback): float64 array elements are numpy scalars, with
-    the same bits but several times slower arithmetic. Takes and updates the arrays like ``run``."""
+    """``run`` in CPython on lists (the fallback): float64 array elements are numpy scalars, whose
+    arithmetic is several times slower than Python floats'. Takes and updates the arrays like ``run``."""
     s_list = s.tolist()
     slips = run(steps, initial, s_list, c.tolist())
     s[:] = s_list

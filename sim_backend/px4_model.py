@@ -10,47 +10,41 @@ the model uses. The emulator turns its outputs into messages and its setpoints i
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass, field
 
 from gcs.core.frames import planar_angle_to_q_ned_frd
+from gcs.core.px4_modes import PX4_FORCE_DISARM_MAGIC, Px4Mode
 from gcs.core.types import VehicleSetpoint, VehicleState
 
-# MAVLink constants used here (common.xml).
+# MAVLink values used here, typed in rather than taken from pymavlink's generated enums: this module is
+# pure (numpy and the standard library only). Named exactly as in pymavlink's common dialect, where
+# tests/unit/test_px4_model.py checks every one of them so they cannot drift.
 MAV_RESULT_ACCEPTED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_DENIED = 0, 1, 2
 MAV_RESULT_UNSUPPORTED, MAV_RESULT_FAILED = 3, 4
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED = 1, 128
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_IN_AIR = 1, 2
 MAV_LANDED_STATE_TAKEOFF, MAV_LANDED_STATE_LANDING = 3, 4
-CMD_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV_LAND, CMD_NAV_TAKEOFF = 400, 176, 21, 22
-CMD_SET_MESSAGE_INTERVAL, CMD_REQUEST_MESSAGE, CMD_REQUEST_CAPABILITIES, CMD_GET_HOME = 511, 512, 520, 410
-ARM_FORCE_MAGIC = 21196
+MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF = 400, 176, 21, 22
+MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE = 511, 512
+MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, MAV_CMD_GET_HOME_POSITION = 520, 410
+ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE, ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE = 1, 2
+ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE = 4
+ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE, ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE = 64, 128
+POSITION_TARGET_TYPEMASK_X_IGNORE, POSITION_TARGET_TYPEMASK_Y_IGNORE, POSITION_TARGET_TYPEMASK_Z_IGNORE = 1, 2, 4
+
+RATES_IGNORED = (ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE | ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                 | ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+POSITION_IGNORED = (POSITION_TARGET_TYPEMASK_X_IGNORE | POSITION_TARGET_TYPEMASK_Y_IGNORE
+                    | POSITION_TARGET_TYPEMASK_Z_IGNORE)
+AUTO_RTL = (4, 5)  # PX4's (main, sub) for Return
 
 
-class Mode(enum.Enum):
-    """PX4 modes the model flies, with their custom_mode (main << 16) | (sub << 24)."""
-
-    OFFBOARD = (6, 0)
-    HOLD = (4, 3)  # AUTO.LOITER
-    TAKEOFF = (4, 2)
-    LAND = (4, 6)
-    POSCTL = (3, 0)
-
-    @property
-    def custom_mode(self) -> int:
-        main, sub = self.value
-        return (main << 16) | (sub << 24)
-
-    @classmethod
-    def from_main_sub(cls, main: int, sub: int) -> "Mode | None":
-        for m in cls:
-            if m.value == (main, sub) or (main in (3, 6) and m.value[0] == main):
-                return m
-        if main == 4 and sub == 5:  # AUTO.RTL: land where it is (there is no home to return to)
-            return cls.LAND
-        return None
+def requested_mode(main: int, sub: int) -> Px4Mode | None:
+    """The mode flown for a DO_SET_MODE's (main, sub): AUTO.RTL lands where it is (an emulated vehicle
+    has no home to return to); others as ``Px4Mode.from_main_sub``."""
+    return Px4Mode.LAND if (main, sub) == AUTO_RTL else Px4Mode.from_main_sub(main, sub)
 
 
 DEFAULT_PARAMS: dict[str, float] = {
@@ -86,7 +80,7 @@ class Px4Vehicle:
     ground_z_m: float
     params: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_PARAMS))
     armed: bool = False
-    mode: Mode = Mode.HOLD
+    mode: Px4Mode = Px4Mode.HOLD
     armed_at_s: float = 0.0
     landed_since_s: float | None = 0.0
     last_setpoint_s: float = -math.inf
@@ -115,9 +109,9 @@ class Px4Vehicle:
     def landed_state(self, landed: bool) -> int:
         if landed:
             return MAV_LANDED_STATE_ON_GROUND
-        if self.mode is Mode.TAKEOFF:
+        if self.mode is Px4Mode.TAKEOFF:
             return MAV_LANDED_STATE_TAKEOFF
-        if self.mode is Mode.LAND:
+        if self.mode is Px4Mode.LAND:
             return MAV_LANDED_STATE_LANDING
         return MAV_LANDED_STATE_IN_AIR
 
@@ -128,19 +122,20 @@ class Px4Vehicle:
     def command(self, cmd: int, p: list[float], now_s: float, state: VehicleState, landed: bool) -> Ack:
         """Handle a COMMAND_LONG; the result is what PX4 would acknowledge. Never raises."""
         p = [float(x) for x in p] + [math.nan] * (7 - len(p))
-        if cmd == CMD_ARM_DISARM:
+        if cmd == MAV_CMD_COMPONENT_ARM_DISARM:
             return Ack(cmd, self._arm(p[0], p[1], now_s, landed))
-        if cmd == CMD_DO_SET_MODE:
+        if cmd == MAV_CMD_DO_SET_MODE:
             base, main = p[0], p[1]
             if not (math.isfinite(base) and math.isfinite(main)) or not int(base) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 return Ack(cmd, MAV_RESULT_DENIED)
-            mode = Mode.from_main_sub(int(p[1]), int(p[2]) if math.isfinite(p[2]) else 0)
+            mode = requested_mode(int(p[1]), int(p[2]) if math.isfinite(p[2]) else 0)
             return Ack(cmd, self.set_mode(mode, now_s, state) if mode else MAV_RESULT_UNSUPPORTED)
-        if cmd == CMD_NAV_TAKEOFF:
-            return Ack(cmd, self.set_mode(Mode.TAKEOFF, now_s, state) if self.armed else MAV_RESULT_DENIED)
-        if cmd == CMD_NAV_LAND:
-            return Ack(cmd, self.set_mode(Mode.LAND, now_s, state))
-        if cmd in (CMD_SET_MESSAGE_INTERVAL, CMD_REQUEST_MESSAGE, CMD_REQUEST_CAPABILITIES, CMD_GET_HOME):
+        if cmd == MAV_CMD_NAV_TAKEOFF:
+            return Ack(cmd, self.set_mode(Px4Mode.TAKEOFF, now_s, state) if self.armed else MAV_RESULT_DENIED)
+        if cmd == MAV_CMD_NAV_LAND:
+            return Ack(cmd, self.set_mode(Px4Mode.LAND, now_s, state))
+        if cmd in (MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE, MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+                   MAV_CMD_GET_HOME_POSITION):
             return Ack(cmd, MAV_RESULT_ACCEPTED)  # the emulator does the sending
         return Ack(cmd, MAV_RESULT_UNSUPPORTED)
 
@@ -154,7 +149,7 @@ class Px4Vehicle:
                 self._z_integral = 0.0
                 self.events.append((now_s, "armed"))
             return MAV_RESULT_ACCEPTED
-        if self.armed and not landed and force != ARM_FORCE_MAGIC:
+        if self.armed and not landed and force != PX4_FORCE_DISARM_MAGIC:
             return MAV_RESULT_DENIED  # PX4 refuses to disarm in the air unless forced
         self._disarm(now_s, "disarmed by command")
         return MAV_RESULT_ACCEPTED
@@ -163,14 +158,14 @@ class Px4Vehicle:
         if self.armed:
             self.armed = False
             self.events.append((now_s, why))
-        if self.mode in (Mode.OFFBOARD, Mode.TAKEOFF, Mode.LAND):
-            self.mode = Mode.HOLD
+        if self.mode in (Px4Mode.OFFBOARD, Px4Mode.TAKEOFF, Px4Mode.LAND):
+            self.mode = Px4Mode.HOLD
         self.hold_W_m = None
 
-    def set_mode(self, mode: Mode, now_s: float, state: VehicleState) -> int:
-        if mode is Mode.OFFBOARD and not self.setpoint_fresh(now_s):
+    def set_mode(self, mode: Px4Mode, now_s: float, state: VehicleState) -> int:
+        if mode is Px4Mode.OFFBOARD and not self.setpoint_fresh(now_s):
             return MAV_RESULT_TEMPORARILY_REJECTED
-        if mode is Mode.POSCTL:
+        if mode is Px4Mode.POSCTL:
             return MAV_RESULT_DENIED  # needs a stick (RC) input, which an emulated vehicle has not
         if mode is not self.mode:
             self.events.append((now_s, f"mode {self.mode.name} -> {mode.name}"))
@@ -181,8 +176,9 @@ class Px4Vehicle:
 
     def attitude_target(self, q: tuple, thrust: float, type_mask: int, now_s: float) -> bool:
         """SET_ATTITUDE_TARGET: proof of life unless attitude and rates are all ignored. Bad values drop it."""
-        attitude_ignored, thrust_ignored = bool(type_mask & 128), bool(type_mask & 64)
-        rates_ignored = (type_mask & 7) == 7
+        attitude_ignored = bool(type_mask & ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE)
+        thrust_ignored = bool(type_mask & ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)
+        rates_ignored = type_mask & RATES_IGNORED == RATES_IGNORED
         if attitude_ignored and rates_ignored:
             return False
         if not attitude_ignored:
@@ -202,7 +198,7 @@ class Px4Vehicle:
 
     def position_target(self, east_m: float, down_m: float, type_mask: int, now_s: float) -> bool:
         """SET_POSITION_TARGET_LOCAL_NED with a position: proof of life, flown by the position loop."""
-        if type_mask & 0b111 == 0b111 or not (math.isfinite(east_m) and math.isfinite(down_m)):
+        if type_mask & POSITION_IGNORED == POSITION_IGNORED or not (math.isfinite(east_m) and math.isfinite(down_m)):
             return False
         self.last_setpoint_s = now_s
         self.offboard_position_W_m = (east_m, -down_m)
@@ -218,8 +214,8 @@ class Px4Vehicle:
     # -- each step ------------------------------------------------------------------------------
     def update(self, now_s: float, dt_s: float, state: VehicleState, landed: bool) -> VehicleSetpoint | None:
         """Run the failsafes and timers; return what the attitude loop should fly (None: motors off)."""
-        if self.armed and self.mode is Mode.OFFBOARD and not self.setpoint_fresh(now_s):
-            fallback = Mode.LAND if int(self.params["COM_OBL_RC_ACT"]) == 4 else Mode.HOLD
+        if self.armed and self.mode is Px4Mode.OFFBOARD and not self.setpoint_fresh(now_s):
+            fallback = Px4Mode.LAND if int(self.params["COM_OBL_RC_ACT"]) == 4 else Px4Mode.HOLD
             self.events.append((now_s, f"offboard setpoints lost: failsafe to {fallback.name}"))
             self.mode = fallback
             self.hold_W_m = tuple(float(v) for v in state.p_W_m)
@@ -234,7 +230,7 @@ class Px4Vehicle:
                 self._disarm(now_s, "auto-disarmed after landing")
         if not self.armed:
             return None
-        if self.mode is Mode.OFFBOARD:
+        if self.mode is Px4Mode.OFFBOARD:
             if self.offboard_attitude is not None:
                 return self.offboard_attitude
             if self.offboard_position_W_m is not None:
@@ -242,14 +238,14 @@ class Px4Vehicle:
         if self.hold_W_m is None:
             self.hold_W_m = tuple(float(v) for v in state.p_W_m)
         y, z = self.hold_W_m
-        if self.mode is Mode.TAKEOFF:
+        if self.mode is Px4Mode.TAKEOFF:
             target = self.ground_z_m + self.params["MIS_TAKEOFF_ALT"]
             if state.p_W_m[1] >= target - 0.1:
-                self.mode = Mode.HOLD
+                self.mode = Px4Mode.HOLD
                 self.hold_W_m = (y, target)
                 self.events.append((now_s, "takeoff complete: HOLD"))
             return self._position_control((y, target), state, 0.0, dt_s, climb_limit=1.0)
-        if self.mode is Mode.LAND:
+        if self.mode is Px4Mode.LAND:
             return self._position_control((y, state.p_W_m[1]), state, -self.params["MPC_LAND_SPEED"], dt_s)
         return self._position_control((y, z), state, 0.0, dt_s)
 

@@ -39,8 +39,9 @@ def sample_record(t_s: float = 12.5, healthy: bool = True, phase: str = "track")
                                        (0.0, 0.5, -4.4), (0.0, 0.1, 0.0), 1.0, planar_angle_to_q_ned_frd(0.05),
                                        (-0.0, 0.0, 0.0), 16.0, 90, True) for j in range(4))
     health = tuple(LinkHealth(0.3 if healthy else 9.0, 0.01, 0.0, 5000, 0, False) for _ in range(4))
-    return TickRecord(t_s, phase, t_s - 3.0, box, ref, (0.1, 1.0, 0.02), alloc, 1.0, (math.radians(140), math.radians(40)),
-                      CONES, Estimates(0.098, 0.2, -1.6), vehicles, setpoints, telemetry, health)
+    return TickRecord(t_s, phase, t_s - 3.0, box, ref, (0.1, 1.0, 0.02), alloc, 1.0, alloc.tensions,
+                      (math.radians(140), math.radians(40)), CONES, Estimates(0.098, 0.2, -1.6), vehicles, setpoints,
+                      setpoints, telemetry, health)
 
 
 def sample_info(mission_id: str = "test") -> MissionInfo:

@@ -5,9 +5,17 @@ from __future__ import annotations
 
 import asyncio
 
-from vehicle_bridge.link import PX4_MODES, CommandError
+from pymavlink.dialects.v20 import common as mavlink2
 
-MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS = 0, 5
+from gcs.core.px4_modes import PX4_FORCE_DISARM_MAGIC, Px4Mode
+from vehicle_bridge.link import CommandError
+
+# Shared by both links: the component commands and setpoints go to, and SET_ATTITUDE_TARGET's
+# type_mask (attitude and thrust flown, body rates ignored).
+AUTOPILOT = mavlink2.MAV_COMP_ID_AUTOPILOT1
+RATES_IGNORED = (mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                 | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                 | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
 
 
 class CommandVerbs:
@@ -25,21 +33,23 @@ class CommandVerbs:
 
     async def _accepted(self, command: int, *params: float) -> None:
         result = await self.command(command, *params)
-        if result != MAV_RESULT_ACCEPTED:
+        if result != mavlink2.MAV_RESULT_ACCEPTED:
             raise CommandError(command, result)
 
     async def arm(self) -> None:
-        await self._accepted(400, 1)
+        await self._accepted(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
 
     async def disarm(self, force: bool = False) -> None:
-        await self._accepted(400, 0, 21196 if force else 0)
+        await self._accepted(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0, PX4_FORCE_DISARM_MAGIC if force else 0)
 
     async def set_mode(self, name: str) -> None:
-        main, sub = PX4_MODES[name]
-        await self._accepted(176, 1, main, sub)
+        """PX4's mode by name (a ``Px4Mode`` member's: "OFFBOARD", "HOLD", "LAND", ...)."""
+        mode = Px4Mode[name]
+        custom = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # base mode: "the mode is in param2, param3"
+        await self._accepted(mavlink2.MAV_CMD_DO_SET_MODE, custom, mode.main, mode.sub)
 
     async def land(self) -> None:
-        await self._accepted(21)  # MAV_CMD_NAV_LAND: PX4 descends and disarms on its own
+        await self._accepted(mavlink2.MAV_CMD_NAV_LAND)  # PX4 descends and disarms on its own
 
     async def set_message_interval(self, message_id: int, interval_s: float) -> None:
-        await self._accepted(511, message_id, 1e6 * interval_s)
+        await self._accepted(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 * interval_s)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from pymavlink.dialects.v20 import common as mavlink2
+
 from vehicle_bridge.link import VehicleTelemetry
 
 TELEMETRY_KINDS = frozenset({"HEARTBEAT", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "EXTENDED_SYS_STATE",
@@ -18,7 +20,8 @@ TELEMETRY_KINDS = frozenset({"HEARTBEAT", "LOCAL_POSITION_NED", "ATTITUDE_QUATER
 def apply_message(t: VehicleTelemetry, kind: str, msg, now_mono_s: float) -> VehicleTelemetry:
     """``t`` updated with one message that arrived at ``now_mono_s`` (unchanged for other kinds)."""
     if kind == "HEARTBEAT":
-        return dataclasses.replace(t, heartbeat_mono_s=now_mono_s, armed=bool(msg.base_mode & 128),
+        armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+        return dataclasses.replace(t, heartbeat_mono_s=now_mono_s, armed=armed,
                                    custom_mode=msg.custom_mode, system_status=msg.system_status)
     if kind == "LOCAL_POSITION_NED":
         return dataclasses.replace(t, position_mono_s=now_mono_s, time_boot_ms=msg.time_boot_ms,

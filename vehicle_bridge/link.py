@@ -9,22 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
-# PX4 custom_mode words (main << 16 | sub << 24) for the modes the GCS uses.
-PX4_MODES = {
-    "OFFBOARD": (6, 0),
-    "HOLD": (4, 3),
-    "LAND": (4, 6),
-    "TAKEOFF": (4, 2),
-    "POSCTL": (3, 0),
-}
-
-
-def px4_mode_name(custom_mode: int) -> str:
-    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-    for name, (m, s) in PX4_MODES.items():
-        if m == main and (s == sub or m != 4):
-            return name
-    return f"MODE({main},{sub})"
+from gcs.core.px4_modes import mode_name
 
 
 @dataclass(frozen=True)
@@ -50,7 +35,8 @@ class VehicleTelemetry:
 
     @property
     def mode(self) -> str:
-        return px4_mode_name(self.custom_mode)
+        """PX4's mode by name ("OFFBOARD", "HOLD", "LAND", ...; see gcs.core.px4_modes)."""
+        return mode_name(self.custom_mode)
 
 
 @dataclass(frozen=True)

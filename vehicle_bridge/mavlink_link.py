@@ -18,7 +18,7 @@ import time
 from pymavlink.dialects.v20 import common as mavlink2
 
 from vehicle_bridge.codec import pack
-from vehicle_bridge.commands import MAV_RESULT_IN_PROGRESS, CommandVerbs
+from vehicle_bridge.commands import AUTOPILOT, RATES_IGNORED, CommandVerbs
 from vehicle_bridge.decode import apply_message
 from vehicle_bridge.link import CommandError, LinkHealth, VehicleTelemetry
 from vehicle_bridge.serial_port import open_serial
@@ -42,8 +42,8 @@ def _param_float(value: float, param_type: int) -> float:
 class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
     """A ``VehicleLink`` for one vehicle (sysid) reached at ``url``."""
 
-    def __init__(self, url: str, sysid: int, gcs_sysid: int = 255, gcs_compid: int = 190, key: bytes | None = None,
-                 tlog_path=None):
+    def __init__(self, url: str, sysid: int, gcs_sysid: int = 255, gcs_compid: int = mavlink2.MAV_COMP_ID_MISSIONPLANNER,
+                 key: bytes | None = None, tlog_path=None):
         self.url, self.sysid = parse_url(url), sysid
         # A .tlog: every frame in and out, each after its 8-byte big-endian time in us since the epoch
         # (the format pymavlink, MAVProxy, MAVExplorer and QGroundControl read).
@@ -170,7 +170,7 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
     # -- decoding -------------------------------------------------------------------------------
     def _on_message(self, msg, addr) -> None:
         now = time.monotonic()
-        if msg.get_srcComponent() == 1:
+        if msg.get_srcComponent() == AUTOPILOT:
             seq = msg.get_seq()
             if self._last_seq is not None:
                 gap = (seq - self._last_seq - 1) % 256
@@ -179,7 +179,7 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
             self._received += 1
         kind = msg.get_type()
         if kind == "HEARTBEAT":
-            if msg.get_srcComponent() != 1:
+            if msg.get_srcComponent() != AUTOPILOT:
                 return  # a camera or gimbal of the vehicle: not its autopilot's state
             self._sources[addr] = now
             self._heartbeat.set()
@@ -189,7 +189,7 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
                 fut.set_result(_param_float(msg.param_value, msg.param_type))
         elif kind == "COMMAND_ACK":
             fut = self._acks.get(msg.command)
-            if fut is not None and not fut.done() and msg.result != MAV_RESULT_IN_PROGRESS:
+            if fut is not None and not fut.done() and msg.result != mavlink2.MAV_RESULT_IN_PROGRESS:
                 fut.set_result(msg.result)
         self._telemetry = apply_message(self._telemetry, kind, msg, now)
 
@@ -200,7 +200,7 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
         loop = asyncio.get_running_loop()
         for confirmation in range(retries):
             fut = self._acks[command] = loop.create_future()
-            self._send(self.mav.command_long_encode(self.sysid, 1, command, confirmation, *p))
+            self._send(self.mav.command_long_encode(self.sysid, AUTOPILOT, command, confirmation, *p))
             try:
                 return await asyncio.wait_for(fut, timeout_s)
             except asyncio.TimeoutError:
@@ -218,7 +218,7 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
         loop = asyncio.get_running_loop()
         for _ in range(retries):
             fut = self._param_acks[name] = loop.create_future()
-            self._send(self.mav.param_set_encode(self.sysid, 1, name.encode(), wire, ptype))
+            self._send(self.mav.param_set_encode(self.sysid, AUTOPILOT, name.encode(), wire, ptype))
             try:
                 echoed = await asyncio.wait_for(fut, timeout_s)
             except asyncio.TimeoutError:
@@ -231,7 +231,7 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
         raise CommandError(f"PARAM_SET {name}", None)
 
     def send_attitude(self, q_NED_FRD, thrust_norm: float) -> None:
-        self._send(self.mav.set_attitude_target_encode(0, self.sysid, 1, 0x07, list(q_NED_FRD), 0.0, 0.0, 0.0, thrust_norm))
+        self._send(self.mav.set_attitude_target_encode(0, self.sysid, AUTOPILOT, RATES_IGNORED, list(q_NED_FRD), 0.0, 0.0, 0.0, thrust_norm))
 
     def telemetry(self) -> VehicleTelemetry:
         return self._telemetry

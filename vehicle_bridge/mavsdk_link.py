@@ -45,8 +45,9 @@ from types import SimpleNamespace
 from mavsdk import ComponentType, Configuration, LogLevel, Mavsdk, log_subscribe
 from mavsdk.plugins.mavlink_direct import MavlinkDirect, MavlinkDirectError, MavlinkDirectResult, MavlinkMessage
 from mavsdk.plugins.param import Param, ParamError
+from pymavlink.dialects.v20 import common as mavlink2
 
-from vehicle_bridge.commands import CommandVerbs
+from vehicle_bridge.commands import AUTOPILOT, RATES_IGNORED, CommandVerbs
 from vehicle_bridge.decode import TELEMETRY_KINDS, apply_message
 from vehicle_bridge.link import CommandError, LinkHealth, VehicleTelemetry
 from vehicle_bridge.urls import mavsdk_url, parse_url
@@ -74,8 +75,8 @@ def _settle(fut: asyncio.Future, value) -> None:
 class MavsdkLink(CommandVerbs):
     """A ``VehicleLink`` for one vehicle (sysid) reached at ``url`` (mavutil style), through MAVSDK."""
 
-    def __init__(self, url: str, sysid: int, gcs_sysid: int = 255, gcs_compid: int = 190, key: bytes | None = None,
-                 tlog_path=None):
+    def __init__(self, url: str, sysid: int, gcs_sysid: int = 255, gcs_compid: int = mavlink2.MAV_COMP_ID_MISSIONPLANNER,
+                 key: bytes | None = None, tlog_path=None):
         if key:
             raise ValueError("the MAVSDK link cannot sign: mavsdk 4.x has no MAVLink 2 signing API "
                              '(use [links] backend = "pymavlink", or a vehicle that does not enforce signing)')
@@ -150,7 +151,7 @@ class MavsdkLink(CommandVerbs):
         if msg.system_id != self.sysid or self._loop.is_closed():
             return
         self._received += 1  # only this thread writes it
-        if msg.message_name in TELEMETRY_KINDS and (msg.message_name != "HEARTBEAT" or msg.component_id == 1):
+        if msg.message_name in TELEMETRY_KINDS and (msg.message_name != "HEARTBEAT" or msg.component_id == AUTOPILOT):
             self._loop.call_soon_threadsafe(self._on_message, msg.message_name, msg.fields_json, now)
 
     def _on_message(self, kind: str, fields_json: str, now: float) -> None:
@@ -164,7 +165,7 @@ class MavsdkLink(CommandVerbs):
         raises CommandError without one. ``timeout_s``/``retries`` only bound the wait from here."""
         if self._direct is None:
             raise CommandError(command, None, f"vehicle {self.sysid} not discovered on {self.url} yet")
-        fields = {"target_system": self.sysid, "target_component": 1, "command": command, "confirmation": 0}
+        fields = {"target_system": self.sysid, "target_component": AUTOPILOT, "command": command, "confirmation": 0}
         for i in range(7):  # unused parameters are NaN on the wire (JSON null for MAVSDK)
             x = float(params[i]) if i < len(params) else math.nan
             fields[f"param{i + 1}"] = None if math.isnan(x) else x
@@ -173,7 +174,7 @@ class MavsdkLink(CommandVerbs):
         def done(result, ack, _user_data):  # on MAVSDK's callback thread
             self._loop.call_soon_threadsafe(_settle, fut, (result, ack.fields_json))
 
-        self._direct.send_command_async(MavlinkMessage("COMMAND_LONG", 0, 0, self.sysid, 1, json.dumps(fields)), done)
+        self._direct.send_command_async(MavlinkMessage("COMMAND_LONG", 0, 0, self.sysid, AUTOPILOT, json.dumps(fields)), done)
         try:
             result, ack_json = await asyncio.wait_for(fut, max(timeout_s * (retries + 1), 2.5))
         except asyncio.TimeoutError:
@@ -199,10 +200,10 @@ class MavsdkLink(CommandVerbs):
         """One SET_ATTITUDE_TARGET now (body rates ignored); dropped before the vehicle is discovered."""
         if self._direct is None:
             return
-        fields = {"time_boot_ms": 0, "type_mask": 0x07, "q": [float(c) for c in q_NED_FRD], "body_roll_rate": 0.0,
+        fields = {"time_boot_ms": 0, "type_mask": RATES_IGNORED, "q": [float(c) for c in q_NED_FRD], "body_roll_rate": 0.0,
                   "body_pitch_rate": 0.0, "body_yaw_rate": 0.0, "thrust": float(thrust_norm)}
         try:
-            self._direct.send_message(MavlinkMessage("SET_ATTITUDE_TARGET", 0, 0, self.sysid, 1, json.dumps(fields)))
+            self._direct.send_message(MavlinkMessage("SET_ATTITUDE_TARGET", 0, 0, self.sysid, AUTOPILOT, json.dumps(fields)))
         except MavlinkDirectError as exc:
             log.debug("vehicle %d: setpoint not sent (%s)", self.sysid, exc)
 

@@ -2,8 +2,9 @@
 
 Time-driven once every vehicle is armed in OFFBOARD (t = t_start):
 take up slack (box reference on the ground, cable tension fed forward at a small fraction) ->
-lift (tension ramps to full, then the reference rises) -> transfer (quintic blend onto the tracking
-trajectory, matching its velocity) -> track -> return (blend to a hover point above the ground) ->
+lift (tension ramps to full, then the reference rises) -> transfer (convex blend from the hover point
+onto the moving tracking trajectory, ``Blend``: never below the lower of the two, continuous through
+jerk) -> track -> return (blend back to the hover point) ->
 set down -> release (tension ramps to zero) -> land. Adaptation is frozen while the box rests on
 the ground.
 
@@ -14,10 +15,11 @@ box goes straight down to the ground at a bounded speed, the tension is released
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 
-from gcs.core.trajectory import Blend, Piecewise, SetPoint, Shifted, Trajectory, VerticalLine
+from gcs.core.trajectory import Blend, Handover, Piecewise, SetPoint, Shifted, Trajectory, VerticalLine
 
 
 class Phase(str, enum.Enum):
@@ -126,37 +128,56 @@ class DescentPlan:
     """The failsafe's coordinated team descent, from the plan's reference at t0.
 
     It does what PX4's Land does to a vehicle that lost its link (COM_OBL_RC_ACT = Land), so the
-    team stays in formation with it: hold the horizontal position of t0 (a quintic brakes the
-    reference there, overshooting and coming back as a position loop would) while the vertical speed
-    goes to ``speed_mps`` (PX4's MPC_LAND_SPEED) within ``ramp_s``; straight down; a quintic slow-down
-    of ``ramp_s`` into the box's resting pose (level, 1 cm into the ground). Release: the tension
-    ramps from ``scale0`` to zero; then land. A box that never left the ground is only released.
+    team stays in formation with it: within ``ramp_s`` a ``Handover`` brakes the reference from its
+    state at t0 onto a vertical line through the horizontal position of t0 (overshooting and coming
+    back, as a position loop would) going down at ``speed_mps`` (PX4's MPC_LAND_SPEED); straight
+    down; a ``Handover`` of ``ramp_s`` into the box's resting pose (level, 1 cm into the ground).
+    Release: the tension ramps from ``scale0`` to zero; then land. A box that never left the ground
+    is only released. Every piece joins the next through jerk.
+
+    Heights (T = ramp_s, v = speed_mps), so that the box never goes below its resting pose nor down
+    faster than v (or than the reference already was): the line is at z + (vz - v) T / 2 +
+    max(az, 0) T^2 / 10 at t1, where braking from z, vz, az at t0 naturally ends (the septic's speed
+    is then the quintic smoothstep from vz to -v plus the fading of an upward az; a downward az, if
+    counted, would carry it past -v); the slow-down covers v T / 2 and starts that far above the
+    resting height; the line covers v c in between: v (T + c) = z - z_rest + vz T / 2 +
+    max(az, 0) T^2 / 10 =: drop. Too low for c >= 0 at full speed, the box descends slower (c = 0);
+    with drop <= v T / 10 (the end of a set-down), where the septic would follow the reference's
+    deceleration below the ground, it is blended (``Blend``: never below the lower of the two)
+    straight into the resting pose. Braking is not a ``Blend``: that would follow the reference's
+    motion for a while, then make up for it, up to 40% faster down than asked.
     """
 
     def __init__(self, reference: Trajectory, t0_s: float, ground_pose: tuple[float, float, float],
                  lifted: bool, scale0: float, speed_mps: float, release_s: float, ramp_s: float = 1.0,
                  through: tuple[float, float, float] | None = None):
         """``through`` (y_m, z_m, t_s): a point the descent line must pass, to fly in formation with a
-        vehicle that lost its link and lands on its own (its predicted path, less its offset)."""
-        now = reference.at(t0_s)
+        vehicle that lost its link and lands on its own (its predicted path, less its offset); if the
+        box is too low to follow that line down at full speed, it descends on its own line."""
+        y, z, _, vz, _, az, theta, _, _ = reference.floats(t0_s)
         self.t0_s, self.scale0, self.release_s = t0_s, scale0, release_s
-        (y, z), vz, theta = map(float, now.p_W_m), float(now.v_W_mps[1]), float(now.theta_rad)
         if not lifted:
             self.reference: Trajectory = SetPoint(y, z, theta)
             self.release_start_s, self.land_start_s = t0_s, t0_s + release_s
             return
-        t1 = t0_s + ramp_s
-        if through is None:
-            z1 = z + 0.5 * (vz - speed_mps) * ramp_s  # where the speed-up ends
-        else:
-            y, z1 = through[0], through[1] - speed_mps * (t1 - through[2])
-        rest = SetPoint(y, ground_pose[1] - 0.01, ground_pose[2])
-        line = VerticalLine(y, z1, -speed_mps, t1, theta)
-        # The slow-down covers speed * ramp / 2; start it that far above the resting height.
-        t2 = max(t1, t1 + (z1 - rest.z_m - 0.5 * speed_mps * ramp_s) / speed_mps)
-        end = t2 + ramp_s
-        self.reference = Piecewise(((t0_s, Blend(reference, line, t0_s, ramp_s)), (t1, line),
-                                    (t2, Blend(line, rest, t2, ramp_s)), (end, rest)))
+        T, t1, rest_z, v = ramp_s, t0_s + ramp_s, ground_pose[1] - 0.01, speed_mps
+        z1 = None  # the line's height at t1
+        if through is not None and through[1] - v * (t1 - through[2]) - rest_z >= 0.5 * v * T:
+            y, z1 = through[0], through[1] - v * (t1 - through[2])
+        rest = SetPoint(y, rest_z, ground_pose[2])
+        if z1 is None:
+            drop_m = z - rest_z + 0.5 * vz * T + 0.1 * max(az, 0.0) * T * T  # drop, see above
+            if drop_m <= 0.1 * v * T:
+                self.reference = Piecewise(((t0_s, Blend(reference, rest, t0_s, T)), (t1, rest)))
+                self.release_start_s, self.land_start_s = t1, t1 + release_s
+                return
+            v = min(v, drop_m / T)
+            z1 = z + 0.5 * (vz - v) * T + 0.1 * max(az, 0.0) * T * T
+        line = VerticalLine(y, z1, -v, t1, theta)
+        t2 = max(t1, t1 + (z1 - rest_z - 0.5 * v * T) / v)
+        end = t2 + T
+        self.reference = Piecewise(((t0_s, Handover(reference, line, t0_s, T)), (t1, line),
+                                    (t2, Handover(line, rest, t2, T)), (end, rest)))
         self.release_start_s, self.land_start_s = end, end + release_s
 
     def step(self, t_s: float) -> Step:
@@ -166,3 +187,11 @@ class DescentPlan:
             frac = (t_s - self.release_start_s) / self.release_s
             return Step(Phase.RELEASE, self.scale0 * max(0.0, 1.0 - frac), False)
         return Step(Phase.LAND, 0.0, False)
+
+
+def lowest_point(plan: MissionPlan, until_phase: Phase = Phase.SET_DOWN, dt_s: float = 0.02) -> tuple[float, float]:
+    """(z_min_m, t_s): the lowest planned box reference from the plan's start until ``until_phase``
+    starts, sampled every ``dt_s`` (for a preflight check to refuse a plan that goes below rest)."""
+    t0_s, t1_s = plan.t_start_s, plan.starts[until_phase]
+    n = max(1, math.ceil((t1_s - t0_s) / dt_s))
+    return min((plan.reference.floats(t)[1], t) for t in (t0_s + i * (t1_s - t0_s) / n for i in range(n)))

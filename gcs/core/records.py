@@ -1,4 +1,4 @@
-"""What the runtime reports each tick and on each event, for whoever observes a mission.
+"""What the mission step reports each tick and on each event, for whoever observes a mission.
 
 Observers (the run log, the Zenoh publisher, the progress line) get these values by a plain call on
 the control loop: they must return at once (queue or drop), never block or do I/O inline.
@@ -6,11 +6,11 @@ the control loop: they must return at once (queue or drop), never block or do I/
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
-from gcs.core.types import AllocationResult, BoxState, Cone, Estimates, Reference, VehicleSetpoint, VehicleState
-from vehicle_bridge.link import LinkHealth, VehicleTelemetry
+from gcs.core.types import AllocationResult, BoxState, Cone, Estimates, Reference, Tensions, VehicleSetpoint, VehicleState
 
 
 @dataclass(frozen=True, eq=False)
@@ -25,13 +25,17 @@ class TickRecord:
     request: tuple[float, float, float]  # what was allocated: wrench [N, N, N m] (PD) or adaptive v [N, N, N]
     allocation: AllocationResult  # before the mission's tension scale
     tension_scale: float  # 0..1, the mission's ramp on the allocated tensions
+    tensions: Tensions  # what the vehicles were asked to realise: the allocation times the scale
     cable_angles_B_rad: tuple[float, float]  # of each robot's measured pull direction (box frame)
     cones: tuple[Cone, Cone]
     estimates: Estimates | None
     vehicles: tuple[VehicleState, ...]
-    setpoints: tuple[VehicleSetpoint, ...]  # as sent (after the limits); empty when nothing was sent
-    telemetry: tuple[VehicleTelemetry, ...]
-    health: tuple[LinkHealth, ...]
+    commanded: tuple[VehicleSetpoint, ...]  # after the limits, whether sent or not (dry run, lost vehicle)
+    setpoints: tuple[VehicleSetpoint, ...]  # as sent; empty when nothing was sent
+    # The links' own telemetry and health values (vehicle_bridge.link), added by the flight runtime
+    # for the telemetry publisher; empty in simulation.
+    telemetry: tuple[Any, ...] = ()
+    health: tuple[Any, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -48,3 +52,24 @@ class Observer(Protocol):
     def on_tick(self, record: TickRecord) -> None: ...
 
     def on_event(self, event: MissionEvent) -> None: ...
+
+
+RUN_COLUMNS = ("t_s", "phase", "y_m", "z_m", "theta_rad", "ref_y_m", "ref_z_m", "ref_theta_rad", "pos_err_m",
+               "theta_err_deg", "T1y_B_N", "T1z_B_N", "T2y_B_N", "T2z_B_N", "tension_scale", "alloc_status",
+               "mass_hat_kg", "beta1_hat_kgm", "beta2_hat", "cable1_angle_B_deg", "cable2_angle_B_deg") + tuple(
+    f"v{j}_{q}" for j in range(1, 5) for q in ("y_m", "z_m", "phi_deg", "thrust_norm"))
+TEXT_COLUMNS = ("phase", "alloc_status")
+
+
+def run_row(r: TickRecord) -> tuple:
+    """One mission.csv row (``RUN_COLUMNS``) of a tick (docs/run-log.md)."""
+    box, ref, est = r.box, r.reference, r.estimates
+    ey, ez = box.p_W_m[0] - ref.p_W_m[0], box.p_W_m[1] - ref.p_W_m[1]
+    row = [r.t_s, r.phase, box.p_W_m[0], box.p_W_m[1], box.theta_rad, ref.p_W_m[0], ref.p_W_m[1], ref.theta_rad,
+           math.hypot(ey, ez), math.degrees(box.theta_rad - ref.theta_rad), *r.tensions.T_B_N.ravel().tolist(),
+           r.tension_scale, r.allocation.status.value,
+           est.mass_kg if est else math.nan, est.beta1_kgm if est else math.nan, est.beta2 if est else math.nan,
+           math.degrees(r.cable_angles_B_rad[0]), math.degrees(r.cable_angles_B_rad[1])]
+    for v, sp in zip(r.vehicles, r.commanded):
+        row += [v.p_W_m[0], v.p_W_m[1], math.degrees(v.phi_rad), sp.thrust_norm]
+    return tuple(float(x) if not isinstance(x, str) else x for x in row)

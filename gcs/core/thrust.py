@@ -13,8 +13,8 @@ from dataclasses import dataclass
 @dataclass(frozen=True)
 class ThrustModel:
     mass_kg: float
-    thr_hover: float = 0.5  # MPC_THR_HOVER
-    gravity_mps2: float = 9.81
+    thr_hover: float  # MPC_THR_HOVER
+    gravity_mps2: float
 
     def __post_init__(self):
         if not (self.mass_kg > 0 and 0.0 < self.thr_hover < 1.0):

@@ -173,24 +173,44 @@ class Piecewise(_Floats):
         return active.floats(t_s)
 
 
-def _quintic(x0, v0, a0, x1, v1, a1, T):
-    """Coefficients c0..c5 of the quintic with the given position, velocity, acceleration at 0 and T."""
-    c0, c1, c2 = x0, v0, 0.5 * a0
-    d = x1 - (c0 + c1 * T + c2 * T * T)
-    dv = v1 - (c1 + 2 * c2 * T)
-    da = a1 - 2 * c2
-    c3 = (10 * d - 4 * dv * T + 0.5 * da * T * T) / T**3
-    c4 = (-15 * d + 7 * dv * T - da * T * T) / T**4
-    c5 = (6 * d - 3 * dv * T + 0.5 * da * T * T) / T**5
-    return c0, c1, c2, c3, c4, c5
+def _smoothstep7(tau: float) -> tuple[float, float, float]:
+    """s = 35 tau^4 - 84 tau^5 + 70 tau^6 - 20 tau^7 and its first two derivatives in tau.
+
+    s', s'' and s''' vanish at both ends: whatever s weights joins its neighbours through jerk (C3).
+    """
+    u = 1.0 - tau
+    return tau**4 * (35 - 84 * tau + 70 * tau**2 - 20 * tau**3), 140 * (tau * u)**3, 420 * (tau * u)**2 * (u - tau)
+
+
+def _convex(a: tuple[float, ...], b: tuple[float, ...], tau: float, T: float) -> tuple[float, ...]:
+    """(1 - s) a + s b for nine reference floats, derivatives by the product rule (s = s(tau), tau = (t - t0) / T)."""
+    s, ds, dds = _smoothstep7(tau)
+    ds, dds = ds / T, dds / (T * T)  # d/dt = (1/T) d/dtau
+    q = [x + s * (y - x) for x, y in zip(a, b)]  # (1 - s) A + s B, every float
+    d = [y - x for x, y in zip(a, b)]  # B - A
+    # Per axis: r' = (1-s)A' + sB' + s'(B-A), r'' = (1-s)A'' + sB'' + 2s'(B'-A') + s''(B-A).
+    return (
+        q[0], q[1],
+        q[2] + ds * d[0], q[3] + ds * d[1],
+        q[4] + 2 * ds * d[2] + dds * d[0], q[5] + 2 * ds * d[3] + dds * d[1],
+        q[6], q[7] + ds * d[6], q[8] + 2 * ds * d[7] + dds * d[6],
+    )
+
+
+_AXES = ((0, 2, 4), (1, 3, 5), (6, 7, 8))  # (position, velocity, acceleration) of y, z, theta in the floats
 
 
 @dataclass(frozen=True)
 class Blend(_Floats):
-    """A smooth transfer from the state of ``start`` at t0 to the state of ``end`` at t0 + duration.
+    """A handover from ``start`` (until t0) to ``end`` (from t0 + duration), both moving meanwhile.
 
-    Quintic per axis (y, z, theta) matching position, velocity and acceleration at both ends, so a
-    transfer can hand over to a moving reference (such as the circle) without a jump.
+    r(t) = (1 - s(tau)) A(t) + s(tau) B(t), tau = (t - t0) / T, s the degree-7 smoothstep, the same
+    weight for y, z and theta; velocity and acceleration by the product rule. Why a convex blend and
+    not a polynomial fitted to the end states: at every instant each coordinate lies between the two
+    trajectories' (a transfer from a hover point onto a circle never dips below the lower of the two,
+    where the per-axis quintic undershot by up to a metre), and since s', s'', s''' vanish at both
+    ends the handover is continuous through jerk (C3): the vehicle layer, which differentiates a
+    reference that depends on the box acceleration, sees no jerk step at a phase switch.
     """
 
     start: Trajectory
@@ -198,24 +218,82 @@ class Blend(_Floats):
     t0_s: float
     duration_s: float
 
+    def __post_init__(self):
+        if not self.duration_s > 0:
+            raise ValueError("blend duration must be positive")
+
+    def floats(self, t_s: float) -> tuple[float, ...]:
+        tau = (t_s - self.t0_s) / self.duration_s
+        if tau >= 1.0:
+            return self.end.floats(t_s)
+        if tau <= 0.0:
+            return self.start.floats(t_s)
+        return _convex(self.start.floats(t_s), self.end.floats(t_s), tau, self.duration_s)
+
+
+def _septic(x0, v0, a0, x1, v1, a1, T):
+    """Coefficients c0..c7 in tau of the septic with these position, velocity, acceleration at tau = 0
+    and 1 (t0 and t0 + T) and zero jerk at both."""
+    c0, c1, c2 = x0, v0 * T, 0.5 * a0 * T * T
+    d, dv, da = x1 - (c0 + c1 + c2), v1 * T - (c1 + 2 * c2), a1 * T * T - 2 * c2
+    return (c0, c1, c2, 0.0, 35 * d - 15 * dv + 2.5 * da, -84 * d + 39 * dv - 7 * da,
+            70 * d - 34 * dv + 6.5 * da, -20 * d + 10 * dv - 2 * da)
+
+
+def _residual(now: tuple[float, ...], ref: tuple[float, ...], dt_s: float) -> list[float]:
+    """A trajectory's floats ``now`` less its own parabola through ``ref``, its floats dt_s earlier."""
+    out = [0.0] * 9
+    for p, v, a in _AXES:
+        out[p] = now[p] - (ref[p] + dt_s * (ref[v] + 0.5 * dt_s * ref[a]))
+        out[v] = now[v] - (ref[v] + dt_s * ref[a])
+        out[a] = now[a] - ref[a]
+    return out
+
+
+@dataclass(frozen=True)
+class Handover(_Floats):
+    """From ``start``'s state at t0 onto ``end``'s at t0 + duration: per axis (y, z, theta) the septic
+    that matches both in position, velocity and acceleration with zero jerk, plus each trajectory's
+    deviation from its own tangent parabola at its end, blended out as in ``Blend``. That deviation
+    carries their jerk, so the handover is continuous through jerk (C3) at both ends without a third
+    derivative of either.
+
+    Why not a ``Blend``: a convex blend keeps following ``start``'s motion for a while and then makes
+    up for it, so braking a reference that accelerates upwards onto a line going down at a given speed
+    overshoots that speed by up to 40%; the septic changes speed at once (monotonically, for a line at
+    the natural height: see ``DescentPlan``). Its cost: fitted to the end states, it can overshoot in
+    position, which is why a transfer between two distant moving paths is a ``Blend``.
+    """
+
+    start: Trajectory
+    end: Trajectory
+    t0_s: float
+    duration_s: float
+
+    def __post_init__(self):
+        if not self.duration_s > 0:
+            raise ValueError("handover duration must be positive")
+        # Both end states are fixed: evaluate them once.
+        object.__setattr__(self, "_a0", self.start.floats(self.t0_s))
+        object.__setattr__(self, "_b1", self.end.floats(self.t0_s + self.duration_s))
+        a0, b1 = self._a0, self._b1
+        object.__setattr__(self, "_coeffs", tuple(
+            _septic(a0[p], a0[v], a0[a], b1[p], b1[v], b1[a], self.duration_s) for p, v, a in _AXES))
+
     def floats(self, t_s: float) -> tuple[float, ...]:
         T = self.duration_s
-        if t_s >= self.t0_s + T:
+        tau = (t_s - self.t0_s) / T
+        if tau >= 1.0:
             return self.end.floats(t_s)
-        if t_s <= self.t0_s:
+        if tau <= 0.0:
             return self.start.floats(t_s)
-        a, b = self.start.floats(self.t0_s), self.end.floats(self.t0_s + T)
-        # Per axis (y, z, theta): position, velocity, acceleration at each end.
-        starts = ((a[0], a[2], a[4]), (a[1], a[3], a[5]), (a[6], a[7], a[8]))
-        ends = ((b[0], b[2], b[4]), (b[1], b[3], b[5]), (b[6], b[7], b[8]))
-        s = t_s - self.t0_s
-        out = []
-        for (x0, v0, a0), (x1, v1, a1) in zip(starts, ends):
-            c = _quintic(x0, v0, a0, x1, v1, a1, T)
-            out.append((
-                c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5])))),
-                c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + s * 5 * c[5]))),
-                2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + s * 20 * c[5])),
-            ))
-        (y, vy, ay), (z, vz, az), (th, om, al) = out
-        return (y, z, vy, vz, ay, az, th, om, al)
+        out = list(_convex(_residual(self.start.floats(t_s), self._a0, t_s - self.t0_s),
+                           _residual(self.end.floats(t_s), self._b1, t_s - self.t0_s - T), tau, T))
+        for (p, v, a), c in zip(_AXES, self._coeffs):
+            x = dx = ddx = 0.0
+            for k in range(7, -1, -1):  # Horner for the septic and its two derivatives in tau
+                ddx, dx, x = ddx * tau + 2 * dx, dx * tau + x, x * tau + c[k]
+            out[p] += x
+            out[v] += dx / T
+            out[a] += ddx / (T * T)
+        return tuple(out)

@@ -6,23 +6,20 @@ Shared by `launch` (against the emulator) and `connect` (against real PX4 vehicl
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
 import math
 import signal
 import sys
 from pathlib import Path
 
-import numpy as np
-
+from gcs.build import mission_core, verdict_settings
 from gcs.config import ExperimentConfig
-from gcs.experiments import build_controller, build_layer, plant_params_of, trajectory_of
-from gcs.core.metrics import window_metrics
-from gcs.flight.runtime import RUN_COLUMNS, MissionResult, Runtime
-from gcs.flight.wiring import make_box_source, make_links, runtime_settings
+from gcs.core.verdict import MissionFacts, Truth, judge
+from gcs.flight.runtime import MissionResult, Runtime
+from gcs.flight.wiring import flight_settings, make_box_source, make_links
+from gcs.report.mission_folder import loop_timing, write_mission_folder
 
 log = logging.getLogger("catenary.launch")
-TEXT_COLUMNS = ("phase", "alloc_status")
 
 
 class _Progress:
@@ -44,11 +41,13 @@ async def fly_mission(cfg: ExperimentConfig, out: Path, lockstep: bool, observer
     """Fly (or, with ``send_setpoints`` False, only compute) the mission; Ctrl-C asks for the descent."""
     links = make_links(cfg, out)
     box = make_box_source(cfg)
-    run = cfg.runs[0]
-    controller = build_controller(cfg, run)
-    layer = build_layer(cfg, run, controller, plant_params_of(cfg))
-    runtime = Runtime(links, box, controller, layer, trajectory_of(cfg), runtime_settings(cfg, send_setpoints=send_setpoints, arm=arm),
-                      lockstep, _Progress(), observers)
+    sysids = tuple(link.sysid for link in links)
+
+    def make_core(ground_pose):
+        return mission_core(cfg, ground_pose, send_setpoints=send_setpoints, arm=arm, sysids=sysids)
+
+    runtime = Runtime(links, box, make_core, flight_settings(cfg, send_setpoints=send_setpoints), lockstep, _Progress(),
+                      observers)
     loop = asyncio.get_running_loop()
     loop.add_signal_handler(signal.SIGINT, runtime.abort)
     for link in links:
@@ -64,59 +63,27 @@ async def fly_mission(cfg: ExperimentConfig, out: Path, lockstep: bool, observer
         sys.stderr.write("\n")
 
 
-def mission_columns(result: MissionResult) -> dict[str, np.ndarray]:
-    return {k: np.array([r[i] for r in result.rows], dtype=object if k in TEXT_COLUMNS else float)
-            for i, k in enumerate(RUN_COLUMNS)}
-
-
-def write_run_folder(cfg: ExperimentConfig, out: Path, result: MissionResult, extra: dict) -> dict:
-    """mission.csv, the figures of `simulate`, and summary.json; returns the summary."""
-    tracking: dict = {}
-    if result.rows:
-        from gcs.report import plots
-        from gcs.report.runlog import write_csv
-        from sim_backend.box_sim import RunLog
-
-        c = mission_columns(result)
-        write_csv(out / "mission.csv", c)
-        run_log = RunLog("mission", c)
-        plots.tracking_figure(out / "tracking.png", [run_log], f"{cfg.title}: the mission over MAVLink")
-        plots.tensions_figure(out / "tensions.png", RunLog("mission", {
-            "t_s": c["t_s"], "tension1_N": np.hypot(c["T1y_B_N"], c["T1z_B_N"]),
-            "tension2_N": np.hypot(c["T2y_B_N"], c["T2z_B_N"]),
-            "angle1_deg": c["cable1_angle_B_deg"], "angle2_deg": c["cable2_angle_B_deg"]}),
-            (cfg.cones.cable1_deg, cfg.cones.cable2_deg))
-        if np.isfinite(c["mass_hat_kg"].astype(float)).any():
-            b, n = cfg.box, len(c["t_s"])
-            c_est = dict(c, mass_true_kg=np.full(n, b.mass_kg), beta1_true_kgm=np.full(n, b.inertia_kgm2 / b.p1_B_m[0]),
-                         beta2_true=np.full(n, b.p1_B_m[1] / b.p1_B_m[0]))
-            plots.estimates_figure(out / "estimates.png", [RunLog("mission", c_est)])
-        starts = dict(result.phases)
-        if "track" in starts:
-            t0 = starts["track"] + 5.0  # skip the hand-over from the transfer
-            end = min([t for name, t in result.phases if t > starts["track"]] or [c["t_s"][-1]])
-            if end > t0:
-                tracking = window_metrics(c, (t0, end))
-                tracking["mass_estimate_final_kg"] = float(c["mass_hat_kg"][-1])
-    summary = {"completed": result.completed, "preflight_passed": result.preflight_passed,
-               "phases": [{"name": n, "t_s": t} for n, t in result.phases], "failsafes": result.failsafes,
-               "tracking": tracking, "loop": loop_timing(result), **extra}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
-    return summary
-
-
-def loop_timing(result: MissionResult) -> dict:
-    """Percentiles of the loop's timing in milliseconds (what the bench and the tests judge)."""
-    out: dict = {"ticks": len(result.compute_s), "overruns": result.overruns}
-    for name, values in (("lateness", result.lateness_s), ("compute", result.compute_s),
-                         ("pose_age_at_send", result.pose_age_at_send_s)):
-        if values:
-            v = np.asarray(values) * 1e3
-            out[name + "_ms"] = {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99)), "max": float(v.max())}
-    return out
-
-
-def _json_default(v):
-    if isinstance(v, float) and not math.isfinite(v):
+def truth_from_report(report: dict | None) -> Truth | None:
+    """The emulator's own account (``catenary emulate --report``) as the verdict's truth; None if absent."""
+    if not report:
         return None
-    raise TypeError(f"not JSON: {type(v)}")
+    vehicles = report["vehicles"]
+    return Truth(box_z_m=float(report["box"]["z_m"]), box_theta_rad=float(report["box"]["theta_rad"]),
+                 slips=int(report["slips"]), cables_attached=tuple(bool(a) for a in report["cables_attached"]),
+                 vehicles_landed=tuple(bool(v["landed"]) for v in vehicles),
+                 vehicles_armed=tuple(bool(v["armed"]) for v in vehicles))
+
+
+def write_run_folder(cfg: ExperimentConfig, out: Path, result: MissionResult, extra: dict,
+                     truth: Truth | None = None) -> dict:
+    """The verdict, mission.csv, the figures and summary.json (gcs.report.mission_folder); returns the summary."""
+    core = result.core
+    if core is None or result.preflight_problems:
+        verdict = judge(MissionFacts(ground_z_m=math.nan), [], [], verdict_settings(cfg),
+                        result.preflight_problems or ["no box pose"], truth)
+    else:
+        verdict = judge(core.facts, core.phases, core.failsafes, verdict_settings(cfg), (), truth)
+    loop = loop_timing(result.compute_s, result.lateness_s, result.pose_age_at_send_s, result.overruns)
+    return write_mission_folder(cfg, out, rows=result.rows, phases=result.phases, failsafes=result.failsafes,
+                                verdict=verdict, preflight_passed=result.preflight_passed,
+                                title=f"{cfg.title}: the mission over MAVLink", extra={"loop": loop, **extra})

@@ -10,13 +10,15 @@ import asyncio
 import logging
 import time
 
+from pymavlink.dialects.v20 import common as mavlink2
+
 from gcs.flight.box_source import MocapBoxSource
 from vehicle_bridge.link import VehicleLink
 
 log = logging.getLogger("catenary.preflight")
 
-HEARTBEAT, LOCAL_POSITION_NED, ATTITUDE_QUATERNION, SYS_STATUS = 0, 32, 31, 1
-MAV_LANDED_STATE_IN_AIR = 2
+HEARTBEAT, LOCAL_POSITION_NED = mavlink2.MAVLINK_MSG_ID_HEARTBEAT, mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+ATTITUDE_QUATERNION, SYS_STATUS = mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink2.MAVLINK_MSG_ID_SYS_STATUS
 # PX4 COM_OBL_RC_ACT: what a vehicle does when our setpoints stop (4 Land, 5 Hold).
 OFFBOARD_LOSS_ACTIONS = {"land": 4, "hold": 5}
 
@@ -71,7 +73,7 @@ async def run_preflight(links: list[VehicleLink], box: MocapBoxSource, *, period
             problems.append(f"sysid {link.sysid}: sensors or estimator unhealthy (SYS_STATUS)")
         if t.battery_remaining_pct is not None and 0 <= t.battery_remaining_pct < min_battery_pct:
             problems.append(f"sysid {link.sysid}: battery {t.battery_remaining_pct} % < {min_battery_pct:g} %")
-        if t.armed or t.landed_state == MAV_LANDED_STATE_IN_AIR:
+        if t.armed or t.landed_state == mavlink2.MAV_LANDED_STATE_IN_AIR:
             problems.append(f"sysid {link.sysid}: already {'armed' if t.armed else 'in the air'}; the mission starts on the ground")
     if not await _wait(lambda: box.state is not None and box.age_s() <= stale_s, 2.0):
         problems.append("no fresh box pose" + (f" (last one {box.age_s():.2f} s old)" if box.state is not None else " (none received)"))

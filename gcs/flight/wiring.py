@@ -1,38 +1,28 @@
-"""From a validated config to the runtime's collaborators: links, box source, settings.
+"""From a validated config to the flight runtime's collaborators: links, box source, flight settings.
 
-The one place that knows how TOML sections map onto runtime objects, shared by `launch`
-(against the emulator) and `connect` (against real PX4 vehicles).
+Shared by `launch` (against the emulator) and `connect` (against real PX4 vehicles); the core's
+objects come from gcs.build.
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
-from gcs.flight.box_source import MocapBoxSource
+from gcs.build import control_rate_hz
 from gcs.config import ConfigError, EmulatorConfig, ExperimentConfig
-from gcs.experiments import cones_of
-from gcs.core.mission import MissionTiming
-from gcs.flight.runtime import Limits, RuntimeSettings
+from gcs.flight.box_source import MocapBoxSource
+from gcs.flight.runtime import FlightSettings
 from vehicle_bridge.link import VehicleLink
 from vehicle_bridge.urls import parse_url
 
 
-def runtime_settings(cfg: ExperimentConfig, *, send_setpoints: bool = True, arm: bool = True) -> RuntimeSettings:
-    m, lim = cfg.mission, cfg.limits
-    timing = MissionTiming(
-        stream_s=m.stream_s, slack_s=m.slack_s, ramp_s=m.ramp_s, lift_height_m=m.lift_height_m, lift_s=m.lift_s,
-        transfer_s=m.transfer_s, track_s=m.track_s or cfg.sim.duration_s, return_s=m.return_s,
-        set_down_s=m.set_down_s, release_s=m.release_s, slack_tension_fraction=m.slack_tension_fraction)
-    limits = Limits(tuple(lim.geofence_y_m), tuple(lim.geofence_z_m), lim.thrust_max_norm, math.radians(lim.tilt_max_deg))
-    return RuntimeSettings(
-        cones=cones_of(cfg), rate_hz=cfg.gcs.control_rate_hz if cfg.gcs else 100.0, timing=timing, limits=limits,
-        stale_s=m.stale_s, heartbeat_timeout_s=m.heartbeat_timeout_s, infeasible_ticks=m.infeasible_ticks,
-        cone_margin_rad=math.radians(m.cone_margin_deg), cone_ticks=m.cone_ticks,
-        deviation_m=m.deviation_m, deviation_ticks=m.deviation_ticks, descent_speed_mps=m.descent_speed_mps,
-        offboard_loss_action=m.offboard_loss_action, offboard_loss_timeout_s=m.offboard_loss_timeout_s,
-        min_battery_pct=m.min_battery_pct,
-        connect_timeout_s=m.connect_timeout_s, timeout_s=m.timeout_s, send_setpoints=send_setpoints, arm=arm)
+def flight_settings(cfg: ExperimentConfig, *, send_setpoints: bool = True) -> FlightSettings:
+    m = cfg.mission
+    return FlightSettings(
+        rate_hz=control_rate_hz(cfg), stale_s=m.stale_s, connect_timeout_s=m.connect_timeout_s,
+        min_battery_pct=m.min_battery_pct, offboard_loss_action=m.offboard_loss_action,
+        offboard_loss_timeout_s=m.offboard_loss_timeout_s, send_setpoints=send_setpoints,
+    )
 
 
 def signing_key(cfg: ExperimentConfig) -> bytes | None:

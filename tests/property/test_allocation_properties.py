@@ -6,17 +6,17 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.core.control.allocation import AllocationSettings
 from gcs.core.control.allocation_exact import ExactAllocator
 from gcs.core.control.allocation_osqp import OsqpAllocator
 from gcs.core.control.geometry import ADAPTIVE_MAP, cone_violation_rad, wrench_matrix
 from gcs.core.frames import unit
 from gcs.core.types import AllocationStatus, Cone
+from tests.conftest import allocation_settings
 
 d = math.radians
 CONES = (Cone(d(115), d(165)), Cone(d(25), d(75)))
 CAP = 20.0
-SETTINGS = AllocationSettings(tension_max_N=CAP)
+SETTINGS = allocation_settings(tension_max_N=CAP)
 MATRICES = {
     "paper_D": wrench_matrix(np.array([0.5, 0.9]), np.array([-0.5, 0.9])),
     "notes_D": wrench_matrix(np.array([0.5, -0.75]), np.array([-0.5, -0.75])),

@@ -13,6 +13,7 @@ from gcs.core.trajectory import SetPoint
 from sim_backend.box_plant import BoxTruth, derivative, rk4_step
 from sim_backend.box_sim import LOG_COLUMNS, SimSettings, run_box
 from sim_backend.events import MassStep
+from tests.conftest import paper_pd_gains
 
 BOX = BoxTruth(0.1, 0.1, (0.5, 0.9), (-0.5, 0.9), 9.8)
 
@@ -57,7 +58,7 @@ def test_force_is_applied_in_the_box_frame():
 
 
 def test_loop_logs_each_control_tick_and_applies_events():
-    ctrl = BoxController(WrenchPD(0.1, 0.1, gravity_mps2=9.8), PseudoInverseAllocator(wrench_matrix((0.5, 0.9), (-0.5, 0.9))))
+    ctrl = BoxController(WrenchPD(0.1, 0.1, paper_pd_gains(), True, 9.8), PseudoInverseAllocator(wrench_matrix((0.5, 0.9), (-0.5, 0.9))))
     log = run_box(
         "t", BOX, _cones(), ctrl, SetPoint(0.0, 0.0), (0.0,) * 6,
         SimSettings(2.0, 1000.0, 100.0), (MassStep(1.0, 0.2),),

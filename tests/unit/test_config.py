@@ -53,7 +53,7 @@ def test_unknown_trajectory_kind_is_rejected(tmp_path):
 
 
 def test_mission_log_columns_are_documented():
-    from gcs.flight.runtime import RUN_COLUMNS
+    from gcs.core.records import RUN_COLUMNS
 
     doc = (ROOT / "docs/mission.md").read_text()
     for column in RUN_COLUMNS:

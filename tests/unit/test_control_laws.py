@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from gcs.core.control.adaptive import EstimateBounds, SlotineLiAdaptive, estimates_from_model
-from gcs.core.control.wrench import PDGains, WrenchPD
+from gcs.core.control.wrench import WrenchPD
 from gcs.core.trajectory import Circle, SetPoint
 from gcs.core.types import BoxState, Estimates
+from tests.conftest import adaptive_gains, estimate_bounds, paper_pd_gains
 
 
 def at_rest(y=0.0, z=0.0, theta=0.0, t=0.0):
@@ -16,7 +17,7 @@ def at_rest(y=0.0, z=0.0, theta=0.0, t=0.0):
 
 
 def test_pd_hover_wrench_is_weight_in_body_frame():
-    law = WrenchPD(0.1, 0.1, PDGains(), True, 9.8)
+    law = WrenchPD(0.1, 0.1, paper_pd_gains(), True, 9.8)
     theta = 0.3
     w = law.wrench(at_rest(theta=theta), SetPoint(0.0, 0.0, theta).at(0.0))
     # R^T [0, m g]: the weight expressed in the tilted box frame.
@@ -27,13 +28,13 @@ def test_pd_hover_wrench_is_weight_in_body_frame():
 def test_feedforward_adds_m_times_reference_acceleration():
     ref = Circle().at(0.0)  # acceleration [-1, 0]
     state = BoxState(0.0, ref.p_W_m, 0.0, ref.v_W_mps, 0.0)
-    with_ff = WrenchPD(0.1, 0.1, feedforward=True, gravity_mps2=9.8).wrench(state, ref)
-    as_written = WrenchPD(0.1, 0.1, feedforward=False, gravity_mps2=9.8).wrench(state, ref)
+    with_ff = WrenchPD(0.1, 0.1, paper_pd_gains(), feedforward=True, gravity_mps2=9.8).wrench(state, ref)
+    as_written = WrenchPD(0.1, 0.1, paper_pd_gains(), feedforward=False, gravity_mps2=9.8).wrench(state, ref)
     assert np.allclose(with_ff.force_B_N - as_written.force_B_N, [-0.1, 0.0])
 
 
 def test_pd_pushes_towards_the_reference():
-    law = WrenchPD(0.1, 0.1, gravity_mps2=9.8)
+    law = WrenchPD(0.1, 0.1, paper_pd_gains(), True, 9.8)
     w = law.wrench(at_rest(y=-1.0, theta=0.0), SetPoint(0.0, 0.0, 0.2).at(0.0))
     assert w.force_B_N[0] > 0 and w.torque_Nm > 0
 
@@ -46,7 +47,7 @@ def test_estimates_from_model():
 
 
 def test_mass_estimate_rises_when_the_box_sags():
-    law = SlotineLiAdaptive(Estimates(0.05, 0.1, 1.5), gravity_mps2=9.8)
+    law = SlotineLiAdaptive(Estimates(0.05, 0.1, 1.5), adaptive_gains(), estimate_bounds(), 9.8, adapt=True)
     ref = SetPoint(0.0, 1.0).at(0.0)
     for _ in range(10):
         law.request(at_rest(z=0.9), ref, 0.01)
@@ -54,7 +55,7 @@ def test_mass_estimate_rises_when_the_box_sags():
 
 
 def test_frozen_adaptation_keeps_the_estimates():
-    law = SlotineLiAdaptive(Estimates(0.05, 0.1, 1.5), adapt=False)
+    law = SlotineLiAdaptive(Estimates(0.05, 0.1, 1.5), adaptive_gains(), estimate_bounds(), 9.81, adapt=False)
     ref = SetPoint(0.0, 1.0, 0.2).at(0.0)
     for _ in range(10):
         law.request(at_rest(z=0.5), ref, 0.01)
@@ -63,7 +64,7 @@ def test_frozen_adaptation_keeps_the_estimates():
 
 def test_projection_holds_the_bounds():
     bounds = EstimateBounds((0.02, 2.0), (0.01, 5.0), (0.0, 5.0))
-    law = SlotineLiAdaptive(Estimates(0.05, 0.1, 0.1), bounds=bounds)
+    law = SlotineLiAdaptive(Estimates(0.05, 0.1, 0.1), adaptive_gains(), bounds, 9.81, adapt=True)
     ref = SetPoint(0.0, 0.0).at(0.0)
     for _ in range(2000):  # box far above the reference: the mass estimate is driven down hard
         v, est = law.request(at_rest(z=5.0, theta=0.5), ref, 0.01)
@@ -75,5 +76,5 @@ def test_projection_holds_the_bounds():
 
 
 def test_initial_estimates_outside_bounds_are_clamped():
-    law = SlotineLiAdaptive(Estimates(10.0, 0.1, -1.0))
+    law = SlotineLiAdaptive(Estimates(10.0, 0.1, -1.0), adaptive_gains(), estimate_bounds(), 9.81, adapt=True)
     assert law.estimates.mass_kg == 2.0 and law.estimates.beta2 == 0.0

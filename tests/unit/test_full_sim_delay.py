@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from gcs.config import load_config
-from gcs.experiments import build_controller, build_layer, cones_of, initial_plant_state, plant_params_of, trajectory_of
+from gcs.build import build_controller, build_layer, cones_of, trajectory_of
+from sim_backend.experiments import initial_plant_state, plant_params_of
 from sim_backend.full_sim import FullSimSettings, run_full
 from sim_backend.plant import Plant
 
@@ -19,7 +20,7 @@ def test_the_gcs_sees_the_plant_d_late_and_the_vehicles_get_its_setpoints_d_late
     cfg = load_config(ROOT / "configs/full_exp2.toml")
     params, run = plant_params_of(cfg), cfg.runs[0]
     controller = build_controller(cfg, run)
-    layer = build_layer(cfg, run, controller, params)
+    layer = build_layer(cfg, run, controller)
     traj = trajectory_of(cfg)
     plant = Plant(params, initial_plant_state(cfg, params, layer, traj))
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs.core.mission import DescentPlan, MissionPlan, MissionTiming, Phase
+from gcs.core.mission import DescentPlan, MissionPlan, MissionTiming, Phase, lowest_point
 from gcs.core.trajectory import Circle
 
 GROUND = (0.0, 0.8, 0.0)
@@ -63,3 +63,58 @@ def test_descent_before_lift_off_only_releases():
     assert d.step(1.0).phase is Phase.RELEASE and d.step(1.0).tension_scale == pytest.approx(0.15)
     assert d.step(3.1).phase is Phase.LAND
     assert math.isclose(d.reference.at(2.0).p_W_m[1], plan.reference.at(1.0).p_W_m[1])
+
+
+@pytest.mark.parametrize("omega", [1.0, 1.5])
+@pytest.mark.parametrize("transfer_s", [5.0, 8.0, 10.0])
+def test_the_plan_never_goes_below_the_hover_point_before_set_down(omega, transfer_s):
+    """The transfer and the return blend between the hover point and the moving circle: never below
+    the lower of the two. The quintic they replaced dipped to z = 0.65 m (1.5 rad/s), 0.56 m and
+    0.19 m (1 rad/s, 8 and 10 s) with the box resting at 0.8 m: into the ground."""
+    hover_z = GROUND[1] + MissionTiming().lift_height_m
+    track = Circle(center_y_m=0.0, center_z_m=2.5, radius_m=1.0, omega_radps=omega)
+    plan = MissionPlan(GROUND, track, 3.0, MissionTiming(transfer_s=transfer_s, track_s=10.0))
+    z_min, t_min = lowest_point(plan)
+    assert z_min >= GROUND[1] - 1e-12 and plan.t_start_s <= t_min < plan.starts[Phase.SET_DOWN]
+    assert plan.reference.at(t_min).p_W_m[1] == z_min
+    assert lowest_point(plan, Phase.TRANSFER)[0] == pytest.approx(GROUND[1])  # on the ground until lifted
+    # Independently, densely: from lift-off's end to set-down, never below the hover point.
+    ts = np.arange(plan.starts[Phase.TRANSFER], plan.starts[Phase.SET_DOWN], 0.002)
+    assert min(plan.reference.floats(t)[1] for t in ts) >= hover_z - 1e-12
+
+
+def test_lowest_point_finds_a_plan_that_flies_into_the_ground():
+    low = Circle(center_y_m=0.0, center_z_m=1.0, radius_m=1.0, omega_radps=1.0)  # bottom at z = 0
+    plan = MissionPlan(GROUND, low, 0.0, MissionTiming(track_s=10.0))
+    z_min, t_min = lowest_point(plan, dt_s=0.01)
+    assert z_min == pytest.approx(0.0, abs=1e-3) and plan.starts[Phase.TRACK] <= t_min < plan.starts[Phase.RETURN]
+
+
+@pytest.mark.parametrize("omega", [1.0, 1.5])
+def test_descent_from_any_moment_stays_above_the_ground_and_within_its_speed(omega):
+    """A failsafe at any moment of the flight, down to the end of the set-down: the descent never
+    goes below the resting pose (the quintic dipped up to 0.47 m below it from low failures: its line
+    started below the ground), never faster down than asked (or than the reference was already
+    going), and ends at rest."""
+    track = Circle(center_y_m=0.0, center_z_m=2.5, radius_m=1.0, omega_radps=omega)
+    plan = MissionPlan(GROUND, track, 0.0, MissionTiming(track_s=8.0))
+    rest_z = GROUND[1] - 0.01
+    for t_fail in np.arange(plan.starts[Phase.LIFT] + 2.05, plan.starts[Phase.RELEASE], 0.25):
+        d = DescentPlan(plan.reference, t_fail, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0)
+        before = plan.reference.at(t_fail)
+        _, p, v = sample(d.reference, t_fail, d.release_start_s + 0.5, dt=0.02)
+        assert p[:, 1].min() >= rest_z - 1e-9, t_fail
+        assert (-v[:, 1]).max() <= 0.7 * 1.01 + max(0.0, -before.v_W_mps[1]), t_fail
+        assert p[-1, 1] == pytest.approx(rest_z, abs=1e-9) and np.abs(v[-1]).max() < 1e-9
+
+
+def test_descent_too_low_for_the_lost_vehicles_line_descends_on_its_own():
+    """A line through the lost vehicle's point that reaches the ground before a slow-down fits cannot
+    be followed: the box descends on its own line and still ends at rest, never below it."""
+    plan = MissionPlan(GROUND, TRACK, 0.0, MissionTiming(track_s=20.0))
+    through = (0.3, 1.0, 25.0)  # at t1 = 26 the line is at 0.3 m, under the ground
+    d = DescentPlan(plan.reference, 25.0, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0,
+                    through=through)
+    _, p, _ = sample(d.reference, 25.0, d.release_start_s + 0.5)
+    assert p[:, 1].min() >= GROUND[1] - 0.01 - 1e-9
+    np.testing.assert_allclose(p[-1], [plan.reference.at(25.0).p_W_m[0], GROUND[1] - 0.01], atol=1e-9)

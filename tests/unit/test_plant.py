@@ -167,7 +167,7 @@ def test_thrust_model_round_trip_and_saturation():
 
 def test_measured_states_are_the_state_then_and_stay_so():
     """box_state / vehicle_state give the plant's state at that step as the constructors would, and
-    keep it (read-only) while the plant steps on."""
+    keep it (read-only) while the plant steps on. Compared exactly: they copy floats, no arithmetic."""
     plant = hover_plant()
     before = [plant.box_state(), *(plant.vehicle_state(j) for j in range(4))]
     st = plant.state

@@ -1,11 +1,13 @@
-"""The simulation's fast paths give exactly what the plain ones give, bit for bit.
+"""The simulation's fast paths give what the plain ones give, to round-off.
 
 Each test runs a fast path beside a slow but obvious one: the plant advanced many steps per call
 against one step per call, the plant's compiled inner loop against the same loop in CPython, the
 closed loop stepped between control events against a loop that steps the plant once per iteration
 and checks everything every step, values built by ``from_floats`` against their constructors, the
-nominal path's tensions against a full allocation.
-(bench/compare_full.py compares whole `simulate --plant full` runs against another revision.)
+nominal path's tensions against a full allocation. Numbers are compared within ``RTOL``/``ATOL``,
+so that an algebraically equal change to either path passes; text, setpoints and events exactly.
+(tests/unit/test_reference_runs.py compares short runs against stored ones, bench/compare_full.py
+whole `simulate --plant full` runs against another revision.)
 """
 
 import collections
@@ -21,19 +23,21 @@ from gcs.core.control.allocation import PseudoInverseAllocator
 from gcs.core.control.allocation_exact import ExactAllocator
 from gcs.core.control.allocation_osqp import OsqpAllocator
 from gcs.core.control.geometry import ADAPTIVE_MAP, wrench_matrix
-from gcs.experiments import (
-    allocation_settings, build_controller, build_layer, cones_of, full_events, ground_plant_state, initial_plant_state,
-    plant_params_of, trajectory_of,
-)
+from gcs.build import allocation_settings, build_controller, build_layer, cones_of, trajectory_of
 from gcs.core.frames import planar_angle_to_q_ned_frd
 from gcs.core.types import BoxState, Reference, VehicleSetpoint, VehicleState
 from sim_backend import plant_jit, plant_kernel
+from sim_backend.experiments import full_events, ground_plant_state, initial_plant_state, plant_params_of
 from sim_backend.full_log import FULL_LOG_COLUMNS, FullLog
 from sim_backend.full_sim import FullSimSettings, run_full
 from sim_backend.plant import Plant, PlantState
 from tests.conftest import ROOT
 
 WALL_CLOCK_COLUMNS = {"alloc_solve_us"}
+# Two paths that compute the same thing in another order differ by round-off, which the stiff plant
+# amplifies: a 1-ulp change of the state grows to at most 3e-11 over these tests' 1000 steps
+# (measured). The absolute floor, in the state's SI units (m, m/s, rad, N), covers values near zero.
+RTOL, ATOL = 1e-9, 1e-9
 
 
 def config(n: int, **updates):
@@ -41,16 +45,26 @@ def config(n: int, **updates):
     return cfg.model_copy(update=updates) if updates else cfg
 
 
-def snapshot(plant: Plant):
-    """Everything the plant carries from one step to the next, as comparable values: the repr of
-    each float of its state (so that -0.0 differs from 0.0, and NaN equals NaN), setpoints, events."""
-    return [repr(x) for x in plant._s.tolist()], [o.setpoint for o in plant.onboard], plant.events
+def assert_close(got, want, what: str = "") -> None:
+    np.testing.assert_allclose(got, want, rtol=RTOL, atol=ATOL, equal_nan=True, err_msg=what)
+
+
+def assert_same_events(got, want, what: str = "") -> None:
+    assert [text for _, text in got] == [text for _, text in want], what
+    assert_close([t for t, _ in got], [t for t, _ in want], what)
+
+
+def assert_same_plant(got: Plant, want: Plant, what: str = "") -> None:
+    """Everything the plant carries from one step to the next: its state, setpoints and events."""
+    assert_close(got._s, want._s, what)
+    assert [o.setpoint for o in got.onboard] == [o.setpoint for o in want.onboard], what
+    assert_same_events(got.events, want.events, what)
 
 
 def hovering_plant(n: int) -> Plant:
     cfg = config(n)
     params = plant_params_of(cfg)
-    layer = build_layer(cfg, cfg.runs[0], build_controller(cfg, cfg.runs[0]), params)
+    layer = build_layer(cfg, cfg.runs[0], build_controller(cfg, cfg.runs[0]))
     return Plant(params, initial_plant_state(cfg, params, layer, trajectory_of(cfg)))
 
 
@@ -91,12 +105,12 @@ def test_advancing_many_steps_per_call_equals_one_step_per_call(make, thrust, ex
         if k in INPUTS:
             INPUTS[k](stepped)
             INPUTS[k](advanced)
-        assert snapshot(advanced) == snapshot(stepped), f"after step {k}"
+        assert_same_plant(advanced, stepped, f"after step {k}")
     assert any(expected_event in text for _, text in stepped.events)
 
 
 def test_numpy_scalars_in_the_initial_state_change_nothing():
-    """Plant copies its state into float64 arrays: numpy scalars in the given state give the same bits."""
+    """Plant copies its state into float64 arrays: numpy scalars in the given state give the same run."""
     floats = hovering_plant(2)
     st = floats.state
     as_numpy = PlantState(st.t_s, [np.float64(x) for x in st.box], [[np.float64(x) for x in v] for v in st.vehicles],
@@ -106,7 +120,7 @@ def test_numpy_scalars_in_the_initial_state_change_nothing():
         for j in range(4):
             p.set_setpoint(j, VehicleSetpoint(planar_angle_to_q_ned_frd(0.1), 0.55))
         p.advance(300)
-    assert snapshot(from_numpy) == snapshot(floats)
+    assert_same_plant(from_numpy, floats)
 
 
 @pytest.mark.skipif(not plant_jit.COMPILED, reason="numba not installed (or CATENARY_PLANT_PURE=1)")
@@ -128,7 +142,7 @@ def test_compiled_plant_equals_the_plant_in_cpython():
         compiled.advance(9)
         pure.step()
         pure.advance(9)
-        assert snapshot(compiled) == snapshot(pure), f"after step {k + 10}"
+        assert_same_plant(compiled, pure, f"after step {k + 10}")
     assert sum("slipped off its edge" in text for _, text in pure.events) == 2
 
 
@@ -182,20 +196,24 @@ def test_closed_loop_equals_a_step_by_step_loop(n, event_t_s):
     for runner in (run_full, run_step_by_step):
         run = cfg.runs[0]
         controller = build_controller(cfg, run)
-        layer = build_layer(cfg, run, controller, params)
+        layer = build_layer(cfg, run, controller)
         traj = trajectory_of(cfg)
         plant = Plant(params, initial_plant_state(cfg, params, layer, traj))
         logs.append(runner(run.name, plant, controller, layer, traj, cones_of(cfg), settings, full_events(cfg)))
     fast, (columns, events) = logs
-    assert fast.events == events and (event_t_s is None or events)
+    assert_same_events(fast.events, events)
+    assert event_t_s is None or events
     for key in FULL_LOG_COLUMNS:
         if key not in WALL_CLOCK_COLUMNS:
-            got = fast.columns[key]
-            want = np.array(columns[key], dtype=got.dtype)
-            assert list(map(repr, got.tolist())) == list(map(repr, want.tolist())), key
+            got, want = fast.columns[key], columns[key]
+            if got.dtype == object:  # text
+                assert got.tolist() == want.tolist(), key
+            else:
+                assert_close(got, want, key)
 
 
 def test_from_floats_builds_the_same_values_as_the_constructors():
+    """Exact equality: no arithmetic here, both hold the very floats they were given."""
     y, z, th, vy, vz, om, ay, az, al = 0.3, -1.2, 0.05, 0.7, -0.1, 0.02, 1.5, -0.4, 0.3
     pairs = [
         (BoxState.from_floats(1.0, y, z, th, vy, vz, om), BoxState(1.0, (y, z), th, (vy, vz), om)),
@@ -230,7 +248,7 @@ def test_tensions_alone_are_those_of_a_full_allocation(make):
         full, alone = make(A, cones, settings), make(A, cones, settings)
         for _ in range(200):  # feasible and infeasible requests (the exact solver's relaxed path)
             w = np.array([rnd.uniform(-3, 3), rnd.uniform(-1, 4), rnd.uniform(-2, 2)])
-            assert alone.tensions(w) == full.allocate(w).tensions.as_vector().tolist()
+            assert_close(alone.tensions(w), full.allocate(w).tensions.as_vector(), f"w = {w}")
         bad = np.array([math.nan, 0.0, 0.0])  # held: the previous tensions
-        assert alone.tensions(bad) == full.allocate(bad).tensions.as_vector().tolist()
+        assert_close(alone.tensions(bad), full.allocate(bad).tensions.as_vector())
 

@@ -26,22 +26,22 @@ from gcs.core.types import BoxState, Estimates, Reference
 
 @dataclass(frozen=True)
 class AdaptiveGains:
-    lam_radps: float = 2.0
-    k_d_Nspm: float = 2.0
-    lam_theta_radps: float = 10.0
-    k3: float = 0.2
-    gamma_mass: float = 0.2
-    gamma_beta1: float = 2.0
-    gamma_beta2: float = 200.0
+    lam_radps: float
+    k_d_Nspm: float
+    lam_theta_radps: float
+    k3: float
+    gamma_mass: float
+    gamma_beta1: float
+    gamma_beta2: float
 
 
 @dataclass(frozen=True)
 class EstimateBounds:
-    """Projection box for the estimates (NOTES' defaults suit the paper's p_z > 0)."""
+    """Projection box for the estimates ([adaptive]'s defaults suit the paper's p_z > 0)."""
 
-    mass_kg: tuple[float, float] = (0.02, 2.0)
-    beta1_kgm: tuple[float, float] = (0.01, 5.0)
-    beta2: tuple[float, float] = (0.0, 5.0)
+    mass_kg: tuple[float, float]
+    beta1_kgm: tuple[float, float]
+    beta2: tuple[float, float]
 
     def __post_init__(self):
         for name in ("mass_kg", "beta1_kgm", "beta2"):
@@ -71,10 +71,10 @@ class SlotineLiAdaptive:
     def __init__(
         self,
         initial: Estimates,
-        gains: AdaptiveGains = AdaptiveGains(),
-        bounds: EstimateBounds = EstimateBounds(),
-        gravity_mps2: float = 9.81,
-        adapt: bool = True,
+        gains: AdaptiveGains,
+        bounds: EstimateBounds,
+        gravity_mps2: float,
+        adapt: bool,
     ):
         self.gains, self.bounds, self.gravity_mps2 = gains, bounds, gravity_mps2
         self.adapt = adapt

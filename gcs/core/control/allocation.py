@@ -26,16 +26,14 @@ from gcs.core.types import AllocationResult, AllocationStatus, Cone, Tensions
 
 @dataclass(frozen=True)
 class AllocationSettings:
-    """Tuning of the constrained allocators."""
+    """Tuning of the constrained allocators, filled from [allocation] (gcs.config holds the defaults)."""
 
-    # Weight of the soft wrench equality. The soft optimum misses A T = w by about |w| / rho, so
-    # 1e5 keeps OSQP within 1e-4 N of the exact answer; 1e6 and above make OSQP's polish fail.
-    rho: float = 1e5
-    mu: float = 0.0  # smoothing weight on T - T_prev (useful with quadrotors in the loop)
-    tension_max_N: float = 50.0  # bound on each cable's pull along its cone axis
-    residual_tol: float = 1e-3  # ||A T - w|| above this is reported as RELAXED
-    eps: float = 1e-7  # OSQP eps_abs = eps_rel (<= 1e-6 is needed for mN accuracy)
-    max_iter: int = 4000
+    rho: float  # weight of the soft wrench equality: the soft optimum misses A T = w by about |w| / rho
+    mu: float  # smoothing weight on T - T_prev (useful with quadrotors in the loop)
+    tension_max_N: float  # bound on each cable's pull along its cone axis
+    residual_tol: float  # ||A T - w|| above this is reported as RELAXED
+    eps: float  # OSQP eps_abs = eps_rel
+    max_iter: int
 
 
 class Allocator(Protocol):

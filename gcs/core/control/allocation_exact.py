@@ -28,7 +28,7 @@ from gcs.core.types import AllocationResult, AllocationStatus, Cone, Tensions
 class ExactAllocator:
     """Exact solution of the cone-constrained allocation; the fast default."""
 
-    def __init__(self, A: np.ndarray, cones: tuple[Cone, Cone], settings: AllocationSettings = AllocationSettings()):
+    def __init__(self, A: np.ndarray, cones: tuple[Cone, Cone], settings: AllocationSettings):
         self.A = np.array(A, dtype=float)
         self.settings = settings
         self.constraints = Constraints(cones, settings.tension_max_N)

@@ -2,7 +2,8 @@
 
 Only the linear term q changes between ticks (the matrix A and the weights are fixed), so each
 call is ``update(q=...)`` followed by a warm-started ``solve``. OSQP's status is checked against
-its enum; anything but SOLVED falls back to the exact solver's answer, flagged best-effort.
+its enum; anything but SOLVED falls back to the exact solver's answer, flagged best-effort. Every
+call into osqp goes through ``OsqpProblem``, the one place that knows osqp's private attributes.
 """
 
 from __future__ import annotations
@@ -19,10 +20,66 @@ from gcs.core.control.allocation_exact import ExactAllocator
 from gcs.core.types import AllocationResult, AllocationStatus, Cone, Tensions
 
 
-class OsqpAllocator:
-    """The QP of ``gcs.core.control.allocation`` solved by OSQP (eps <= 1e-6, polish on)."""
+_SOLVED = osqp.SolverStatus.OSQP_SOLVED
 
-    def __init__(self, A: np.ndarray, cones: tuple[Cone, Cone], settings: AllocationSettings = AllocationSettings()):
+
+class OsqpProblem:
+    """An OSQP problem set up once whose linear term changes between solves (osqp 1.x).
+
+    The public ``OSQP.solve()`` builds a namespace of every info field on each call, which costs
+    more than the solve itself on a problem this small. So, when the extension object it wraps
+    (``OSQP._solver``, private) is there and has what ``solve`` uses, that is called directly; else
+    (another osqp, or ``fast=False``) the public API. Both run the same C calls: the same answers.
+    """
+
+    def __init__(self, P, q, A, l, u, fast: bool = True, **settings):
+        self.solver = osqp.OSQP()
+        self.solver.setup(P, q, A, l, u, **settings)
+        self._x0, self._y0 = np.zeros(self.solver.n), np.zeros(self.solver.m)  # a cold start's iterates
+        self._ext = self.private_extension(self.solver) if fast else None
+
+    @property
+    def fast(self) -> bool:
+        """Whether solves go through osqp's private extension object."""
+        return self._ext is not None
+
+    @staticmethod
+    def private_extension(solver):
+        """The extension object of a set-up ``osqp.OSQP`` if it has what ``solve`` calls (probed
+        without solving, which would move the warm start), else None."""
+        ext = getattr(solver, "_solver", None)
+        try:
+            usable = (all(callable(getattr(ext, f)) for f in ("update_data_vec", "warm_start", "solve"))
+                      and len(ext.solution.x) == solver.n and isinstance(ext.info.status_val, int))
+        except (AttributeError, TypeError):
+            usable = False
+        return ext if usable else None
+
+    def solve(self, q: np.ndarray, cold: bool = False) -> tuple[list[float], bool]:
+        """(x, whether OSQP reports SOLVED) with the linear term set to ``q``, warm-started from the
+        previous solution unless ``cold``."""
+        ext = self._ext
+        if ext is not None:
+            ext.update_data_vec(q, None, None)
+            if cold:
+                ext.warm_start(self._x0, self._y0)
+            ext.solve()
+            # Each .solution / .info access copies the struct: read each once.
+            return ext.solution.x.tolist(), ext.info.status_val == _SOLVED
+        self.solver.update(q=q)
+        if cold:
+            self.solver.warm_start(x=self._x0, y=self._y0)
+        result = self.solver.solve(raise_error=False)
+        return result.x.tolist(), result.info.status_val == _SOLVED
+
+
+class OsqpAllocator:
+    """The QP of ``gcs.core.control.allocation`` solved by OSQP (eps <= 1e-6, polish on).
+
+    ``fast=False`` keeps to osqp's public API (see ``OsqpProblem``).
+    """
+
+    def __init__(self, A: np.ndarray, cones: tuple[Cone, Cone], settings: AllocationSettings, fast: bool = True):
         self.A = np.array(A, dtype=float)
         self.settings = settings
         self.constraints = Constraints(cones, settings.tension_max_N)
@@ -39,8 +96,7 @@ class OsqpAllocator:
         A_c[: len(h), :4] = G
         A_c[len(h), 4] = 1.0
         infinity = 1e30  # OSQP_INFTY
-        self._solver = osqp.OSQP()
-        self._solver.setup(
+        self._qp = OsqpProblem(
             sp.triu(sp.csc_matrix(P), format="csc"),
             np.zeros(5),
             sp.csc_matrix(A_c),
@@ -52,15 +108,13 @@ class OsqpAllocator:
             polishing=True,
             max_iter=settings.max_iter,
             warm_starting=True,
+            fast=fast,
         )
         self._q = np.zeros(5)
         self._A_rows = [tuple(map(float, r)) for r in self.A]
         self._q_w = -2.0 * rho * self.A.T  # q = q_w w + q_p T_prev
         self._q_p = -2.0 * mu * np.eye(4)
         self._T_prev = [0.0] * 4
-        # The extension object directly: the wrapper's solve() rebuilds a namespace of every info
-        # field on each call, which costs more than the solve itself on this 4-variable problem.
-        self._ext = self._solver._solver
 
     def reset(self) -> None:
         self._T_prev = [0.0] * 4
@@ -80,13 +134,9 @@ class OsqpAllocator:
         np.matmul(self._q_w, w3, out=q)
         if self.settings.mu:
             q += self._q_p @ np.array(self._T_prev)
-        ext = self._ext
-        ext.update_data_vec(self._q, None, None)
-        if not warm:
-            ext.warm_start(np.zeros(5), np.zeros(len(self.constraints.h) + 1))
-        ext.solve()
-        T = ext.solution.x[:4].tolist()  # each .solution / .info access copies the struct: read once
-        if ext.info.status_val != _SOLVED or not all(math.isfinite(x) for x in T):
+        x, solved = self._qp.solve(self._q, cold=not warm)
+        T = x[:4]
+        if not solved or not all(math.isfinite(v) for v in T):
             self._fallback.set_previous(self._T_prev)
             fb = self._fallback.allocate(w)
             self._T_prev = fb.tensions.as_vector().tolist()
@@ -104,6 +154,3 @@ class OsqpAllocator:
     def tensions(self, w) -> list[float]:
         """The tensions of ``allocate(w)`` (this solver has no cheaper path)."""
         return self.allocate(w).tensions.as_vector().tolist()
-
-
-_SOLVED = osqp.SolverStatus.OSQP_SOLVED

@@ -35,11 +35,20 @@ ROBOT_OF_VEHICLE = (0, 1, 0, 1)
 
 @dataclass(frozen=True)
 class LayerGains:
-    kp_per_s2: float = 36.0  # position gain as an acceleration per metre (NOTES' PX4-like retune)
-    kv_per_s: float = 12.0
-    tilt_max_rad: float = math.radians(60.0)
-    contact_gain_per_s: float = 0.0  # contact estimator; 0 = contacts known
-    fd_step_s: float = 0.002  # central-difference step on the reference-only path
+    """Filled from [gcs] and [limits] (gcs.build), which hold the defaults."""
+
+    kp_per_s2: float  # position gain as an acceleration per metre
+    kv_per_s: float
+    tilt_max_rad: float
+    contact_gain_per_s: float  # contact estimator; 0 = contacts known
+    fd_step_s: float = 0.002  # central-difference step on the reference-only path (numerics, not tuning)
+
+
+def planar_free_length_m(cable_length_m: float, box_depth_m: float, x_offset_m: float) -> float:
+    """Planar distance from contact to each vehicle of a taut, unstretched cable: half of what is left
+    beyond the edge it runs along, less the vehicles' x offset (the GCS's layer and the plant share it)."""
+    seg_m = 0.5 * (cable_length_m - box_depth_m)
+    return math.sqrt(max(seg_m * seg_m - x_offset_m * x_offset_m, 0.0))
 
 
 @dataclass(frozen=True)
@@ -84,8 +93,8 @@ class CatenaryLayer:
         geometry: LayerGeometry,
         nominal_request: Callable[[tuple[float, ...]], Sequence[float]],
         nominal_allocator: Allocator,
-        gains: LayerGains = LayerGains(),
-        gravity_mps2: float = 9.81,
+        gains: LayerGains,
+        gravity_mps2: float,
     ):
         self.thrust, self.geometry, self.gains, self.g = list(thrust), geometry, gains, gravity_mps2
         self.nominal_request, self.nominal_allocator = nominal_request, nominal_allocator
@@ -148,7 +157,7 @@ class CatenaryLayer:
             for j in (i, i + 2):
                 vy, vz = vehicles[j].p_W_m.tolist()
                 dy, dz = vy - by - (c * py - s * pz), vz - bz - (s * py + c * pz)
-                dist = float(np.hypot(dy, dz))  # numpy's hypot, not math's: they can differ in the last bit
+                dist = math.hypot(dy, dz)
                 residual = dist - self.planar_length_m(i, 0.0)
                 if dist > 1e-6 and abs(residual) < 0.3:
                     uy, uz = dy / dist, dz / dist

@@ -19,10 +19,10 @@ from gcs.core.types import BoxState, Estimates, Reference, Wrench
 
 @dataclass(frozen=True)
 class PDGains:
-    kp_Npm: float = 4.0
-    kv_Nspm: float = 2.0
-    k_theta_Nmprad: float = 1.0
-    k_omega_Nmsprad: float = 0.1
+    kp_Npm: float
+    kv_Nspm: float
+    k_theta_Nmprad: float
+    k_omega_Nmsprad: float
 
 
 @dataclass(frozen=True)
@@ -31,9 +31,9 @@ class WrenchPD:
 
     mass_kg: float
     inertia_kgm2: float
-    gains: PDGains = PDGains()
-    feedforward: bool = True
-    gravity_mps2: float = 9.81
+    gains: PDGains
+    feedforward: bool
+    gravity_mps2: float
 
     def wrench(self, state: BoxState, ref: Reference) -> Wrench:
         fy_B, fz_B, tau = self._wrench_B(state, ref)

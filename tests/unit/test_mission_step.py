@@ -1,0 +1,181 @@
+"""The mission step in-process (pure, a kinematic world): every failsafe and every verdict, each well under 1 s.
+
+The configs are the shipped emulator mission with short phases at 50 Hz, so that a whole mission is a
+few hundred ticks.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gcs.build import mission_core, verdict_settings
+from gcs.config import load_config
+from gcs.core.mission import Phase
+from gcs.core.mission_io import CommandKind
+from gcs.core.verdict import judge
+from tests.conftest import ROOT
+from tests.kinematic_world import KinematicWorld
+
+SHORT = {"stream_s": 0.2, "slack_s": 0.4, "ramp_s": 0.4, "lift_s": 1.0, "transfer_s": 2.0, "track_s": 2.0,
+         "return_s": 2.0, "set_down_s": 1.0, "release_s": 0.4}
+GROUND = (0.0, 0.8, 0.0)
+
+
+def config(**mission):
+    cfg = load_config(ROOT / "configs/emulator.toml")
+    return cfg.model_copy(update={
+        "mission": cfg.mission.model_copy(update={**SHORT, **mission}),
+        "gcs": cfg.gcs.model_copy(update={"control_rate_hz": 50.0}),
+    })
+
+
+def world(cfg=None, **kw) -> KinematicWorld:
+    return KinematicWorld(mission_core(cfg or config(), GROUND), **kw)
+
+
+def phases(core) -> list[str]:
+    return [name for name, _ in core.phases]
+
+
+def verdict(w: KinematicWorld):
+    core = w.core
+    return judge(core.facts, core.phases, core.failsafes, verdict_settings(config()))
+
+
+def test_the_mission_flies_every_phase_and_is_completed():
+    w = world()
+    core = w.run()
+    assert phases(core) == ["stream", "offboard", "arm", "take_up_slack", "lift", "transfer", "track", "return",
+                            "set_down", "release", "land", "done"]
+    assert core.failsafes == []
+    v = verdict(w)
+    assert v.completed and v.cause is None, v.causes
+
+
+def test_a_box_that_never_lifts_is_set_down_and_landed_and_not_completed():
+    w = world(box_lifts=False)
+    core = w.run()
+    assert core.failsafes[0].startswith("box did not lift: too heavy or not held")
+    names = phases(core)
+    assert names[names.index("lift") + 1:] == ["release", "land", "done"]
+    assert "track" not in names
+    v = verdict(w)
+    assert not v.completed and v.cause.startswith("box never lifted")
+
+
+def test_the_timeout_starts_the_team_descent_and_lands_everyone():
+    w = world(config(timeout_s=4.0))
+    core = w.run()
+    assert core.failsafes == ["mission timeout (4 s): team descent"]
+    names = phases(core)
+    assert names[-4:] == ["descend", "release", "land", "done"]
+    assert not any(w.armed)
+    assert not verdict(w).completed
+
+
+def test_thrust_saturated_for_too_long_starts_the_team_descent():
+    cfg = config()
+    cfg = cfg.model_copy(update={"limits": cfg.limits.model_copy(update={"thrust_max_norm": 0.51})})
+    core = world(cfg).run()
+    assert core.failsafes and core.failsafes[0].startswith("thrust saturated: vehicle"), core.failsafes
+    assert "0.51 limit for 0.5 s" in core.failsafes[0]
+    assert phases(core)[-1] == "done"
+
+
+def test_a_stale_box_pose_stops_the_stream():
+    w = world()
+    w.run(until=lambda w: w.core.phase is Phase.TRACK)
+    w.box_age_s = 1.0
+    out = w.step()
+    assert out.phase is Phase.FAILSAFE and all(sp is None for sp in out.setpoints)
+    assert w.core.failsafes == ["stale box pose (1.00 s old); no more setpoints, PX4 takes over"]
+    assert not verdict(w).completed
+
+
+def test_a_lost_link_descends_without_that_vehicle():
+    w = world()
+    w.run(until=lambda w: w.core.phase is Phase.TRACK)
+    w.link_age_s[2] = math.inf
+    core = w.run()
+    assert core.failsafes[0].startswith("vehicle 3: link lost"), core.failsafes
+    assert 2 in core.lost and phases(core)[-4:] == ["descend", "release", "land", "done"]
+    assert all(out.setpoints[2] is None for out in w.outputs[-50:])
+
+
+def test_a_vehicle_leaving_offboard_is_sent_land_and_the_team_descends():
+    w = world()
+    w.run(until=lambda w: w.core.phase is Phase.TRACK)
+    w.modes[1] = "HOLD"
+    out = w.step()
+    assert w.core.failsafes == ["vehicle 2: left OFFBOARD (now HOLD); team descent without it"]
+    assert [(c.kind, c.vehicles) for c in out.commands] == [(CommandKind.LAND, (1,))]
+    assert out.phase is Phase.DESCEND
+
+
+def test_first_abort_descends_second_lands_at_once():
+    w = world()
+    w.run(until=lambda w: w.core.phase is Phase.TRACK)
+    w.aborts = 1
+    assert w.step().phase is Phase.DESCEND
+    w.aborts = 2
+    out = w.step()
+    assert out.phase is Phase.LAND and any(c.kind is CommandKind.LAND for c in out.commands)
+    assert phases(w.run())[-3:] == ["descend", "land", "done"]
+
+
+def test_the_pseudo_inverse_trips_the_cone_check_on_its_allocated_angles():
+    cfg = config()
+    cfg = cfg.model_copy(update={"runs": [cfg.runs[0].model_copy(update={"law": "pd", "allocator": "pinv"})]})
+    core = world(cfg).run()
+    assert core.failsafes[0].startswith("allocated cable"), core.failsafes
+    assert "outside its cone" in core.failsafes[0]
+
+
+def test_a_nan_vehicle_position_is_outside_every_limit():
+    w = world()
+    w.run(until=lambda w: w.core.phase is Phase.TRACK)
+    w.nan_vehicle = 0
+    core = w.run(until=lambda w: w.core.failsafes)
+    assert core.failsafes, "a NaN position must trip a failsafe"
+
+
+def test_preflight_refuses_a_box_too_heavy_for_the_thrust():
+    cfg = config()
+    cfg = cfg.model_copy(update={"model": cfg.model.model_copy(update={"mass_kg": 2.0})})
+    problems = mission_core(cfg, GROUND).preflight_problems()
+    assert len(problems) == 1 and problems[0].startswith("thrust margin: vehicle"), problems
+    assert "box model mass 2.00 kg" in problems[0]
+
+
+def test_preflight_refuses_a_track_below_the_rest_height():
+    cfg = config()
+    cfg = cfg.model_copy(update={"trajectory": cfg.trajectory.model_copy(update={"center_m": (0.0, 1.0)})})
+    problems = mission_core(cfg, GROUND).preflight_problems()
+    assert any(p.startswith("the planned box path dips to z") for p in problems), problems
+
+
+@pytest.mark.parametrize("omega_radps, transfer_s", [(1.5, 5.0), (1.0, 8.0), (1.0, 10.0)])
+def test_preflight_accepts_fast_circles_and_long_transfers(omega_radps, transfer_s):
+    cfg = config(transfer_s=transfer_s)
+    cfg = cfg.model_copy(update={"trajectory": cfg.trajectory.model_copy(update={"omega_radps": omega_radps})})
+    assert mission_core(cfg, GROUND).preflight_problems() == []
+
+
+def test_thrust_changes_smoothly_across_every_phase_switch_of_the_shipped_mission():
+    """At the control rate, no vehicle's thrust may jump at a phase switch more than it changes
+    elsewhere in flight (a one-tick spike is a thrust cut or kick on real PX4)."""
+    cfg = load_config(ROOT / "configs/emulator.toml")
+    cfg = cfg.model_copy(update={"mission": cfg.mission.model_copy(update={"track_s": 4.0})})
+    w = KinematicWorld(mission_core(cfg, GROUND))
+    w.run()
+    flying = [o.record for o in w.outputs if o.record is not None and o.record.phase != "land"]
+    worst_switch, worst_inside = 0.0, 0.0
+    for a, b in zip(flying, flying[1:]):
+        jump = max(abs(x.thrust_norm - y.thrust_norm) for x, y in zip(a.commanded, b.commanded))
+        if a.phase != b.phase:
+            worst_switch = max(worst_switch, jump)
+        else:
+            worst_inside = max(worst_inside, jump)
+    assert worst_switch < 0.02 and worst_inside < 0.02, (worst_switch, worst_inside)
