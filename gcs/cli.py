@@ -335,6 +335,8 @@ def cmd_connect(args) -> int:
                                          arm=args.arm))
     summary = write_run_folder(cfg, out, result, {"dry_run": args.dry_run, "mission_id": mission_id, **_observed(observers)})
     _report(summary, out)
+    if args.dry_run:  # nothing flew: the dry run succeeded if it computed through to the end without a failsafe
+        return 0 if not summary["failsafes"] and summary["phases"][-1]["name"] == "done" else 1
     return 0 if summary["completed"] else 1
 
 

@@ -63,9 +63,11 @@ SLIP_THRESHOLD_DEG = 0.1  # a box-level "slip event": a pull leaving its cone by
 
 @dataclass(frozen=True)
 class SimSettings:
-    duration_s: float = 20.0
-    physics_rate_hz: float = 1000.0
-    control_rate_hz: float = 1000.0
+    """From [sim] (sim_backend.experiments.run_experiment; the defaults live in gcs.config.SimConfig)."""
+
+    duration_s: float
+    physics_rate_hz: float
+    control_rate_hz: float
 
     def control_every(self) -> int:
         """Physics steps per control tick (the control period must be a multiple of the step)."""

@@ -74,6 +74,7 @@ def run_experiment(
 
 
 def plant_params_of(cfg: ExperimentConfig) -> PlantParams:
+    """Every field a config key sets, by keyword (the plant keeps only gear height and ground contact)."""
     b, pl, vc, cb = cfg.box, cfg.plant or PlantConfig(), cfg.vehicle or VehicleConfig(), cfg.cables or CablesConfig()
     vehicle = VehicleParams(
         mass_kg=vc.mass_kg, inertia_kgm2=vc.inertia_kgm2, thr_hover=vc.thr_hover, motor_tau_s=vc.motor_tau_s,

@@ -27,10 +27,13 @@ from sim_backend.plant import Plant
 
 @dataclass(frozen=True)
 class FullSimSettings:
-    duration_s: float = 20.0
-    physics_rate_hz: float = 1000.0
-    control_rate_hz: float = 100.0
-    delay_s: float = 0.010  # each way: measurements to the GCS, setpoints to the vehicles
+    """From [sim] and [gcs] (sim_backend.experiments.run_full_experiment; the defaults live in gcs.config's
+    SimConfig and GcsConfig)."""
+
+    duration_s: float
+    physics_rate_hz: float
+    control_rate_hz: float
+    delay_s: float  # each way: measurements to the GCS, setpoints to the vehicles
 
     def steps(self) -> tuple[int, int, int]:
         """(physics steps per control tick, delay in physics steps, total steps)."""

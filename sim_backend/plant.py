@@ -39,29 +39,34 @@ ROBOT_OF_VEHICLE = (0, 1, 0, 1)  # vehicle index -> robot index
 VEHICLES_OF_ROBOT = ((0, 2), (1, 3))  # robot index -> (front, back) vehicle indices
 
 
+# The defaults live in gcs.config (VehicleConfig, CablesConfig, PlantConfig, BoxConfig) alone:
+# sim_backend.experiments.plant_params_of fills every field below that a config key sets. The only
+# defaults kept here are physical constants that no config key sets.
+
+
 @dataclass(frozen=True)
 class VehicleParams:
     """One quadrotor and its onboard attitude controller (PX4's structure, physical units)."""
 
-    mass_kg: float = 0.5
-    inertia_kgm2: float = 0.005  # about the roll axis
-    thr_hover: float = 0.5  # MPC_THR_HOVER
-    motor_tau_s: float = 0.025  # first-order lag of collective thrust and torque
-    torque_max_Nm: float = 1.0
-    mc_roll_p: float = 12.0  # MC_ROLL_P: attitude error (rad) -> rate setpoint (rad/s)
-    rate_max_radps: float = math.radians(220.0)  # MC_ROLLRATE_MAX
-    rate_bandwidth_radps: float = 60.0  # rate P as torque = J * this * rate error
-    rate_integral_per_s2: float = 100.0  # rate I as torque = J * this * integral of rate error
-    onboard_rate_hz: float = 500.0
-    gear_height_m: float = 0.1  # landing gear below the centre of mass
+    mass_kg: float
+    inertia_kgm2: float  # about the roll axis
+    thr_hover: float  # MPC_THR_HOVER
+    motor_tau_s: float  # first-order lag of collective thrust and torque
+    torque_max_Nm: float
+    mc_roll_p: float  # MC_ROLL_P: attitude error (rad) -> rate setpoint (rad/s)
+    rate_max_radps: float  # MC_ROLLRATE_MAX
+    rate_bandwidth_radps: float  # rate P as torque = J * this * rate error
+    rate_integral_per_s2: float  # rate I as torque = J * this * integral of rate error
+    onboard_rate_hz: float
+    gear_height_m: float = 0.1  # landing gear below the centre of mass (kept: no config key sets it)
 
 
 @dataclass(frozen=True)
 class CableParams:
-    length_m: float = 2.5
-    stiffness_Npm: float = 2000.0
-    damping_Nspm: float = 10.0
-    x_offset_m: float = 0.0  # vehicles' |x| beyond the edge ends
+    length_m: float
+    stiffness_Npm: float
+    damping_Nspm: float
+    x_offset_m: float  # vehicles' |x| beyond the edge ends
 
 
 @dataclass(frozen=True)
@@ -81,12 +86,13 @@ class PlantParams:
     contacts: tuple[ContactParams, ContactParams]
     cables: tuple[CableParams, CableParams]
     vehicles: tuple[VehicleParams, VehicleParams, VehicleParams, VehicleParams]
-    friction_angle_deg: float = 0.0
-    gravity_mps2: float = 9.81
-    ground_z_m: float = 0.0
+    friction_angle_deg: float
+    gravity_mps2: float
+    ground_z_m: float
+    ground_friction: float
+    # Kept: the ground's penalty contact, which no config key sets.
     ground_stiffness_Npm: float = 2e4
     ground_damping_Nspm: float = 40.0
-    ground_friction: float = 0.6
 
     def free_length_m(self, robot: int) -> float:
         """Planar distance from contact to each vehicle of a taut, unstretched cable."""

@@ -1,3 +1,5 @@
+import dataclasses
+import functools
 import math
 from pathlib import Path
 
@@ -5,11 +7,13 @@ import numpy as np
 import pytest
 
 from gcs import build
-from gcs.config import AdaptiveConfig, AllocationConfig, load_config
+from gcs.config import AdaptiveConfig, AllocationConfig, CircleConfig, ExperimentConfig, MissionConfig, load_config
 from gcs.core.control.adaptive import AdaptiveGains, EstimateBounds
 from gcs.core.control.allocation import AllocationSettings
 from gcs.core.control.geometry import wrench_matrix
 from gcs.core.control.wrench import PDGains
+from gcs.core.mission import MissionTiming
+from gcs.core.trajectory import Circle
 from gcs.core.types import Cone
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -28,9 +32,26 @@ def estimate_bounds() -> EstimateBounds:
     return build.estimate_bounds_of(AdaptiveConfig())
 
 
+@functools.cache
+def paper_exp1() -> ExperimentConfig:
+    return load_config(ROOT / "configs/paper_exp1.toml")
+
+
 def paper_pd_gains() -> PDGains:
     """[pd] has no defaults: the paper's gains, from its Experiment 1."""
-    return build.pd_gains_of(load_config(ROOT / "configs/paper_exp1.toml").pd)
+    return build.pd_gains_of(paper_exp1().pd)
+
+
+def mission_timing(**changes) -> MissionTiming:
+    """[mission]'s defaults with ``changes`` (its keys), through gcs.build.mission_timing_of: track_s is
+    then paper_exp1's sim duration (20 s) unless given."""
+    return build.mission_timing_of(paper_exp1().model_copy(update={"mission": MissionConfig(**changes)}))
+
+
+def circle(**changes) -> Circle:
+    """[trajectory] kind = "circle" with its defaults (the paper's circle), ``changes`` in Circle's fields."""
+    cfg = paper_exp1().model_copy(update={"trajectory": CircleConfig(kind="circle")})
+    return dataclasses.replace(build.trajectory_of(cfg), **changes)
 
 
 @pytest.fixture

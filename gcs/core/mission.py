@@ -43,17 +43,20 @@ class Phase(str, enum.Enum):
 
 @dataclass(frozen=True)
 class MissionTiming:
-    stream_s: float = 1.5
-    slack_s: float = 3.0
-    ramp_s: float = 2.0
-    lift_height_m: float = 0.4
-    lift_s: float = 3.0
-    transfer_s: float = 5.0
-    track_s: float = 20.0
-    return_s: float = 5.0
-    set_down_s: float = 3.0
-    release_s: float = 2.0
-    slack_tension_fraction: float = 0.15
+    """Phase durations (s), lift height and slack tension fraction; gcs.build.mission_timing_of fills them
+    from [mission] (the defaults live in gcs.config.MissionConfig alone)."""
+
+    stream_s: float
+    slack_s: float
+    ramp_s: float
+    lift_height_m: float
+    lift_s: float
+    transfer_s: float
+    track_s: float
+    return_s: float
+    set_down_s: float
+    release_s: float
+    slack_tension_fraction: float
 
 
 @dataclass(frozen=True)
@@ -69,7 +72,7 @@ class MissionPlan:
     """The reference and the phase schedule from the moment all vehicles fly in OFFBOARD."""
 
     def __init__(self, ground_pose: tuple[float, float, float], track: Trajectory, t_start_s: float,
-                 timing: MissionTiming = MissionTiming()):
+                 timing: MissionTiming):
         self.timing, self.t_start_s = timing, t_start_s
         y, z, th = ground_pose
         k = timing

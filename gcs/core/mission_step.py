@@ -335,7 +335,7 @@ class MissionCore:
         self._lifted = self._lifted or clearance > LIFT_DETECT_M
         if self.descent is not None:
             return self.descent.step(t_s)
-        if not self._lift_judged and t_s >= plan.starts[Phase.TRANSFER]:
+        if not self._lift_judged and t_s >= plan.starts[Phase.TRANSFER] and self.settings.send_setpoints:
             self._lift_judged = True
             needed = self.settings.thresholds.lift_clearance_m
             self.facts.lift_clearance_m = clearance
@@ -406,8 +406,16 @@ class MissionCore:
                 f"{capacity:.2f} kg within the {self.settings.limits.thrust_max_norm:g} thrust limit")
 
     def _judge_flight(self, t, step, box, vehicles, raw, refs, allocation, tensions, angles) -> None:
-        """The in-flight failsafes of the plan (the descent has none but the links')."""
+        """The in-flight failsafes of the plan (the descent has none but the links'). In a dry run
+        the vehicles do not fly our setpoints: only what does not depend on their response is judged."""
         mon = self.monitor
+        if not self.settings.send_setpoints:
+            why = mon.check(allocation.status, allocated_angles_B_rad(tensions), (None, None), box.p_W_m,
+                            [v.p_W_m for v in vehicles])
+            if why is not None:
+                self._failsafe(why + "; team descent", t)
+                self._start_descent(t)
+            return
         thrusts = [None if j in self.lost else sp.thrust_norm for j, sp in enumerate(raw)]
         saturated = mon.saturated(t, thrusts)
         for j in range(len(raw)):

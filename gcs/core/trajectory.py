@@ -38,7 +38,7 @@ class SetPoint(_Floats):
 
     y_m: float
     z_m: float
-    theta_rad: float = 0.0
+    theta_rad: float
 
     def floats(self, t_s: float) -> tuple[float, ...]:
         return (self.y_m, self.z_m, 0.0, 0.0, 0.0, 0.0, self.theta_rad, 0.0, 0.0)
@@ -48,17 +48,18 @@ class SetPoint(_Floats):
 class Circle(_Floats):
     """y = cy + r cos(w t + phase), z = cz + r sin(w t + phase); theta = theta0 + a sin(w_theta t).
 
-    The paper's circle is the default: radius 1 m about the origin at 1 rad/s, constant angle.
+    The paper's circle (radius 1 m about the origin at 1 rad/s, constant angle) is gcs.config.CircleConfig's
+    default; gcs.build.trajectory_of fills every field.
     """
 
-    center_y_m: float = 0.0
-    center_z_m: float = 0.0
-    radius_m: float = 1.0
-    omega_radps: float = 1.0
-    phase_rad: float = 0.0
-    theta0_rad: float = 0.0
-    theta_amplitude_rad: float = 0.0
-    theta_omega_radps: float = 0.0
+    center_y_m: float
+    center_z_m: float
+    radius_m: float
+    omega_radps: float
+    phase_rad: float
+    theta0_rad: float
+    theta_amplitude_rad: float
+    theta_omega_radps: float
 
     def floats(self, t_s: float) -> tuple[float, ...]:
         w, r = self.omega_radps, self.radius_m
@@ -77,12 +78,12 @@ class Circle(_Floats):
 class FigureEight(_Floats):
     """Lemniscate of Gerono: y = cy + a sin(w t), z = cz + (b/2) sin(2 w t); constant angle."""
 
-    center_y_m: float = 0.0
-    center_z_m: float = 0.0
-    half_width_m: float = 1.0
-    half_height_m: float = 0.5
-    omega_radps: float = 0.5
-    theta_rad: float = 0.0
+    center_y_m: float
+    center_z_m: float
+    half_width_m: float
+    half_height_m: float
+    omega_radps: float
+    theta_rad: float
 
     def floats(self, t_s: float) -> tuple[float, ...]:
         w, a, b = self.omega_radps, self.half_width_m, self.half_height_m

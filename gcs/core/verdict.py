@@ -70,9 +70,13 @@ class Verdict:
 
 
 def judge(facts: MissionFacts, phases: list[tuple[str, float]], failsafes: list[str], settings: VerdictSettings,
-          preflight_problems: list[str] | tuple[str, ...] = (), truth: Truth | None = None) -> Verdict:
+          preflight_problems: list[str] | tuple[str, ...] = (), truth: Truth | None = None,
+          dry_run: bool = False) -> Verdict:
     if preflight_problems:
         return _verdict([f"preflight: {preflight_problems[0]}"])
+    if dry_run:  # the setpoints were computed from live state; nothing flew, so nothing was carried
+        return _verdict(["dry run: setpoints computed from live state, none sent"] +
+                        [f"failsafe: {f}" for f in failsafes[:1]])
     causes: list[str] = []
     names = [name for name, _ in phases]
     lifted = facts.lift_clearance_m

@@ -82,7 +82,8 @@ def write_run_folder(cfg: ExperimentConfig, out: Path, result: MissionResult, ex
         verdict = judge(MissionFacts(ground_z_m=math.nan), [], [], verdict_settings(cfg),
                         result.preflight_problems or ["no box pose"], truth)
     else:
-        verdict = judge(core.facts, core.phases, core.failsafes, verdict_settings(cfg), (), truth)
+        verdict = judge(core.facts, core.phases, core.failsafes, verdict_settings(cfg), (), truth,
+                        dry_run=not core.settings.send_setpoints)
     loop = loop_timing(result.compute_s, result.lateness_s, result.pose_age_at_send_s, result.overruns)
     return write_mission_folder(cfg, out, rows=result.rows, phases=result.phases, failsafes=result.failsafes,
                                 verdict=verdict, preflight_passed=result.preflight_passed,

@@ -10,9 +10,10 @@ from tests.conftest import ROOT
 from tests.integration.emulator_fixtures import emulator_config, free_port_base, running_emulator
 
 pytestmark = pytest.mark.slow
-SHORT = "\n[mission]\n" + "\n".join(f"{k} = 0.5" for k in (
-    "stream_s", "slack_s", "ramp_s", "lift_s", "transfer_s", "track_s", "return_s", "set_down_s", "release_s")) + \
-    "\nconnect_timeout_s = 2.0\n"
+# Short phases the vehicles can still fly within their thrust (preflight refuses a 0.5 s lift of 0.4 m).
+SHORT = "\n[mission]\n" + "\n".join(f"{k} = {v}" for k, v in (
+    ("stream_s", 0.5), ("slack_s", 0.5), ("ramp_s", 0.5), ("lift_s", 1.0), ("transfer_s", 2.0), ("track_s", 0.5),
+    ("return_s", 2.0), ("set_down_s", 1.0), ("release_s", 0.5))) + "\nconnect_timeout_s = 2.0\n"
 
 
 def catenary(*args, timeout=120):
@@ -52,7 +53,8 @@ def test_connect_checks_then_dry_runs_without_touching_the_vehicles(tmp_path):
         both = catenary("connect", "--config", str(gcs_cfg), "--dry-run", "--arm")
         assert both.returncode == 2 and "exclude each other" in both.stderr
     summary = json.loads((tmp_path / "dry/summary.json").read_text())
-    assert summary["completed"] and summary["dry_run"]
+    assert summary["dry_run"] and summary["failsafes"] == [] and summary["phases"][-1]["name"] == "done"
+    assert not summary["completed"] and summary["cause"].startswith("dry run: ")  # nothing was carried
     rows = (tmp_path / "dry/mission.csv").read_text().splitlines()
     assert len(rows) > 100  # setpoints were computed every tick from live state ...
     world = json.loads(truth.read_text())

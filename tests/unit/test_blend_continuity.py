@@ -9,8 +9,9 @@ only up to acceleration; the jerk jumped by up to 1.3 m/s^3 at the shipped plan'
 import numpy as np
 import pytest
 
-from gcs.core.mission import DescentPlan, MissionPlan, MissionTiming
-from gcs.core.trajectory import Circle, MinimumJerk, Piecewise, SetPoint
+from gcs.core.mission import DescentPlan, MissionPlan
+from gcs.core.trajectory import MinimumJerk, Piecewise, SetPoint
+from tests.conftest import circle, mission_timing
 
 GROUND = (0.0, 0.8, 0.0)
 H_S = 1e-4  # finite-difference step for jerk: its error is O(H^2) x the fifth derivative, ~1e-5 m/s^3
@@ -42,8 +43,8 @@ def assert_joins_through_jerk(ref: Piecewise):
 
 
 def shipped_plan(omega=1.0, transfer_s=5.0):
-    track = Circle(center_y_m=0.0, center_z_m=2.5, radius_m=1.0, omega_radps=omega)
-    return MissionPlan(GROUND, track, 0.0, MissionTiming(transfer_s=transfer_s, track_s=20.0))
+    track = circle(center_y_m=0.0, center_z_m=2.5, radius_m=1.0, omega_radps=omega)
+    return MissionPlan(GROUND, track, 0.0, mission_timing(transfer_s=transfer_s, track_s=20.0))
 
 
 @pytest.mark.parametrize("omega, transfer_s", [(1.0, 5.0), (1.5, 5.0), (1.0, 10.0)])
@@ -70,6 +71,6 @@ def test_descent_reference_joins_through_jerk(t_fail, through):
 
 def test_the_jerk_check_sees_a_jerk_step():
     """The check above is not blind: a minimum-jerk rise from rest (jerk 0.9 m/s^3 at once) fails it."""
-    step = Piecewise(((0.0, SetPoint(0.0, 1.0)), (1.0, MinimumJerk((0.0, 1.0, 0.0), (0.0, 1.4, 0.0), 1.0, 3.0))))
+    step = Piecewise(((0.0, SetPoint(0.0, 1.0, 0.0)), (1.0, MinimumJerk((0.0, 1.0, 0.0), (0.0, 1.4, 0.0), 1.0, 3.0))))
     with pytest.raises(AssertionError, match="jerk step"):
         assert_joins_through_jerk(step)

@@ -60,7 +60,7 @@ def test_force_is_applied_in_the_box_frame():
 def test_loop_logs_each_control_tick_and_applies_events():
     ctrl = BoxController(WrenchPD(0.1, 0.1, paper_pd_gains(), True, 9.8), PseudoInverseAllocator(wrench_matrix((0.5, 0.9), (-0.5, 0.9))))
     log = run_box(
-        "t", BOX, _cones(), ctrl, SetPoint(0.0, 0.0), (0.0,) * 6,
+        "t", BOX, _cones(), ctrl, SetPoint(0.0, 0.0, 0.0), (0.0,) * 6,
         SimSettings(2.0, 1000.0, 100.0), (MassStep(1.0, 0.2),),
     )
     c = log.columns

@@ -7,9 +7,9 @@ import pytest
 
 from gcs.core.control.adaptive import EstimateBounds, SlotineLiAdaptive, estimates_from_model
 from gcs.core.control.wrench import WrenchPD
-from gcs.core.trajectory import Circle, SetPoint
+from gcs.core.trajectory import SetPoint
 from gcs.core.types import BoxState, Estimates
-from tests.conftest import adaptive_gains, estimate_bounds, paper_pd_gains
+from tests.conftest import adaptive_gains, circle, estimate_bounds, paper_pd_gains
 
 
 def at_rest(y=0.0, z=0.0, theta=0.0, t=0.0):
@@ -26,7 +26,7 @@ def test_pd_hover_wrench_is_weight_in_body_frame():
 
 
 def test_feedforward_adds_m_times_reference_acceleration():
-    ref = Circle().at(0.0)  # acceleration [-1, 0]
+    ref = circle().at(0.0)  # the paper's circle (gcs.config's default): acceleration [-1, 0]
     state = BoxState(0.0, ref.p_W_m, 0.0, ref.v_W_mps, 0.0)
     with_ff = WrenchPD(0.1, 0.1, paper_pd_gains(), feedforward=True, gravity_mps2=9.8).wrench(state, ref)
     as_written = WrenchPD(0.1, 0.1, paper_pd_gains(), feedforward=False, gravity_mps2=9.8).wrench(state, ref)
@@ -48,7 +48,7 @@ def test_estimates_from_model():
 
 def test_mass_estimate_rises_when_the_box_sags():
     law = SlotineLiAdaptive(Estimates(0.05, 0.1, 1.5), adaptive_gains(), estimate_bounds(), 9.8, adapt=True)
-    ref = SetPoint(0.0, 1.0).at(0.0)
+    ref = SetPoint(0.0, 1.0, 0.0).at(0.0)
     for _ in range(10):
         law.request(at_rest(z=0.9), ref, 0.01)
     assert law.estimates.mass_kg > 0.05
@@ -65,7 +65,7 @@ def test_frozen_adaptation_keeps_the_estimates():
 def test_projection_holds_the_bounds():
     bounds = EstimateBounds((0.02, 2.0), (0.01, 5.0), (0.0, 5.0))
     law = SlotineLiAdaptive(Estimates(0.05, 0.1, 0.1), adaptive_gains(), bounds, 9.81, adapt=True)
-    ref = SetPoint(0.0, 0.0).at(0.0)
+    ref = SetPoint(0.0, 0.0, 0.0).at(0.0)
     for _ in range(2000):  # box far above the reference: the mass estimate is driven down hard
         v, est = law.request(at_rest(z=5.0, theta=0.5), ref, 0.01)
         assert bounds.mass_kg[0] <= est.mass_kg <= bounds.mass_kg[1]

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from gcs.core.mission import DescentPlan, MissionPlan, MissionTiming, Phase, lowest_point
-from gcs.core.trajectory import Circle
+from gcs.core.mission import DescentPlan, MissionPlan, Phase, lowest_point
+from tests.conftest import circle, mission_timing
 
 GROUND = (0.0, 0.8, 0.0)
-TRACK = Circle(center_y_m=0.0, center_z_m=2.5, radius_m=1.0, omega_radps=1.0)
+TRACK = circle(center_y_m=0.0, center_z_m=2.5, radius_m=1.0, omega_radps=1.0)
 
 
 def sample(traj, t0, t1, dt=0.01):
@@ -19,7 +19,7 @@ def sample(traj, t0, t1, dt=0.01):
 
 
 def test_plan_runs_through_every_phase_and_ends_on_the_ground():
-    plan = MissionPlan(GROUND, TRACK, 10.0, MissionTiming(track_s=5.0))
+    plan = MissionPlan(GROUND, TRACK, 10.0, mission_timing(track_s=5.0))
     seen = [plan.step(t, box_lifted=True).phase for t in np.arange(10.0, 60.0, 0.1)]
     order = list(dict.fromkeys(seen))
     assert order == [Phase.TAKE_UP_SLACK, Phase.LIFT, Phase.TRANSFER, Phase.TRACK, Phase.RETURN, Phase.SET_DOWN,
@@ -32,7 +32,7 @@ def test_plan_runs_through_every_phase_and_ends_on_the_ground():
 
 @pytest.mark.parametrize("t_fail", [22.0, 24.3, 26.9])
 def test_descent_is_smooth_bounded_and_sets_the_box_down(t_fail):
-    plan = MissionPlan(GROUND, TRACK, 0.0, MissionTiming(track_s=20.0))
+    plan = MissionPlan(GROUND, TRACK, 0.0, mission_timing(track_s=20.0))
     d = DescentPlan(plan.reference, t_fail, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0)
     before, now = plan.reference.at(t_fail), d.reference.at(t_fail)
     np.testing.assert_allclose(now.p_W_m, before.p_W_m, atol=1e-9)  # no jump in position ...
@@ -48,7 +48,7 @@ def test_descent_is_smooth_bounded_and_sets_the_box_down(t_fail):
 
 
 def test_descent_flies_through_a_lost_vehicles_landing_line():
-    plan = MissionPlan(GROUND, TRACK, 0.0, MissionTiming(track_s=20.0))
+    plan = MissionPlan(GROUND, TRACK, 0.0, mission_timing(track_s=20.0))
     through = (-0.4, 3.0, 25.5)  # where the box must be when the lost vehicle starts landing ...
     d = DescentPlan(plan.reference, 25.0, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0,
                     through=through)
@@ -58,7 +58,7 @@ def test_descent_flies_through_a_lost_vehicles_landing_line():
 
 
 def test_descent_before_lift_off_only_releases():
-    plan = MissionPlan(GROUND, TRACK, 0.0)
+    plan = MissionPlan(GROUND, TRACK, 0.0, mission_timing())
     d = DescentPlan(plan.reference, 1.0, GROUND, lifted=False, scale0=0.15, speed_mps=0.7, release_s=2.0)
     assert d.step(1.0).phase is Phase.RELEASE and d.step(1.0).tension_scale == pytest.approx(0.15)
     assert d.step(3.1).phase is Phase.LAND
@@ -71,9 +71,9 @@ def test_the_plan_never_goes_below_the_hover_point_before_set_down(omega, transf
     """The transfer and the return blend between the hover point and the moving circle: never below
     the lower of the two. The quintic they replaced dipped to z = 0.65 m (1.5 rad/s), 0.56 m and
     0.19 m (1 rad/s, 8 and 10 s) with the box resting at 0.8 m: into the ground."""
-    hover_z = GROUND[1] + MissionTiming().lift_height_m
-    track = Circle(center_y_m=0.0, center_z_m=2.5, radius_m=1.0, omega_radps=omega)
-    plan = MissionPlan(GROUND, track, 3.0, MissionTiming(transfer_s=transfer_s, track_s=10.0))
+    hover_z = GROUND[1] + mission_timing().lift_height_m
+    track = circle(center_y_m=0.0, center_z_m=2.5, radius_m=1.0, omega_radps=omega)
+    plan = MissionPlan(GROUND, track, 3.0, mission_timing(transfer_s=transfer_s, track_s=10.0))
     z_min, t_min = lowest_point(plan)
     assert z_min >= GROUND[1] - 1e-12 and plan.t_start_s <= t_min < plan.starts[Phase.SET_DOWN]
     assert plan.reference.at(t_min).p_W_m[1] == z_min
@@ -84,8 +84,8 @@ def test_the_plan_never_goes_below_the_hover_point_before_set_down(omega, transf
 
 
 def test_lowest_point_finds_a_plan_that_flies_into_the_ground():
-    low = Circle(center_y_m=0.0, center_z_m=1.0, radius_m=1.0, omega_radps=1.0)  # bottom at z = 0
-    plan = MissionPlan(GROUND, low, 0.0, MissionTiming(track_s=10.0))
+    low = circle(center_y_m=0.0, center_z_m=1.0, radius_m=1.0, omega_radps=1.0)  # bottom at z = 0
+    plan = MissionPlan(GROUND, low, 0.0, mission_timing(track_s=10.0))
     z_min, t_min = lowest_point(plan, dt_s=0.01)
     assert z_min == pytest.approx(0.0, abs=1e-3) and plan.starts[Phase.TRACK] <= t_min < plan.starts[Phase.RETURN]
 
@@ -96,8 +96,8 @@ def test_descent_from_any_moment_stays_above_the_ground_and_within_its_speed(ome
     goes below the resting pose (the quintic dipped up to 0.47 m below it from low failures: its line
     started below the ground), never faster down than asked (or than the reference was already
     going), and ends at rest."""
-    track = Circle(center_y_m=0.0, center_z_m=2.5, radius_m=1.0, omega_radps=omega)
-    plan = MissionPlan(GROUND, track, 0.0, MissionTiming(track_s=8.0))
+    track = circle(center_y_m=0.0, center_z_m=2.5, radius_m=1.0, omega_radps=omega)
+    plan = MissionPlan(GROUND, track, 0.0, mission_timing(track_s=8.0))
     rest_z = GROUND[1] - 0.01
     for t_fail in np.arange(plan.starts[Phase.LIFT] + 2.05, plan.starts[Phase.RELEASE], 0.25):
         d = DescentPlan(plan.reference, t_fail, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0)
@@ -111,7 +111,7 @@ def test_descent_from_any_moment_stays_above_the_ground_and_within_its_speed(ome
 def test_descent_too_low_for_the_lost_vehicles_line_descends_on_its_own():
     """A line through the lost vehicle's point that reaches the ground before a slow-down fits cannot
     be followed: the box descends on its own line and still ends at rest, never below it."""
-    plan = MissionPlan(GROUND, TRACK, 0.0, MissionTiming(track_s=20.0))
+    plan = MissionPlan(GROUND, TRACK, 0.0, mission_timing(track_s=20.0))
     through = (0.3, 1.0, 25.0)  # at t1 = 26 the line is at 0.3 m, under the ground
     d = DescentPlan(plan.reference, 25.0, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0,
                     through=through)

@@ -163,11 +163,14 @@ def test_preflight_accepts_fast_circles_and_long_transfers(omega_radps, transfer
     assert mission_core(cfg, GROUND).preflight_problems() == []
 
 
-def test_thrust_changes_smoothly_across_every_phase_switch_of_the_shipped_mission():
-    """At the control rate, no vehicle's thrust may jump at a phase switch more than it changes
-    elsewhere in flight (a one-tick spike is a thrust cut or kick on real PX4)."""
+@pytest.mark.parametrize("omega_radps", [1.0, 1.5])
+def test_thrust_changes_smoothly_across_every_phase_switch_of_the_shipped_mission(omega_radps):
+    """At the control rate, no vehicle's thrust may jump by more than 0.02 from one tick to the next,
+    at a phase switch or inside a phase (a one-tick spike is a thrust cut or kick on real PX4). At
+    1.5 rad/s the nominal allocation also changes its active set during the track."""
     cfg = load_config(ROOT / "configs/emulator.toml")
-    cfg = cfg.model_copy(update={"mission": cfg.mission.model_copy(update={"track_s": 4.0})})
+    cfg = cfg.model_copy(update={"mission": cfg.mission.model_copy(update={"track_s": 4.0}),
+                                 "trajectory": cfg.trajectory.model_copy(update={"omega_radps": omega_radps})})
     w = KinematicWorld(mission_core(cfg, GROUND))
     w.run()
     flying = [o.record for o in w.outputs if o.record is not None and o.record.phase != "land"]

@@ -6,18 +6,27 @@ import math
 import numpy as np
 import pytest
 
+from gcs.config import VehicleConfig
 from gcs.core.frames import planar_angle_to_q_ned_frd, q_ned_frd_to_planar_angle, thrust_axis
 from gcs.core.thrust import ThrustModel
 from gcs.core.types import BoxState, VehicleSetpoint, VehicleState
+from sim_backend.experiments import plant_params_of
 from sim_backend.plant import CableParams, ContactParams, Plant, PlantParams, PlantState, VehicleParams
+from tests.conftest import paper_exp1
 
 CONTACTS = (ContactParams((0.5, -0.75), (90.0, 180.0)), ContactParams((-0.5, -0.75), (0.0, 90.0)))
 
 
+def vehicle_params(**changes) -> VehicleParams:
+    """[vehicle]'s defaults (gcs.config.VehicleConfig) through plant_params_of, with ``changes`` in its fields."""
+    vehicle = plant_params_of(paper_exp1().model_copy(update={"vehicle": VehicleConfig()})).vehicles[0]
+    return dataclasses.replace(vehicle, **changes)
+
+
 def params(gravity=9.81, damping=10.0, ground_z=-10.0, **vehicle):
     return PlantParams(
-        0.1, 0.1, 1.5, 1.0, CONTACTS, (CableParams(2.5, 2000.0, damping, 0.0),) * 2, (VehicleParams(**vehicle),) * 4,
-        gravity_mps2=gravity, ground_z_m=ground_z,
+        0.1, 0.1, 1.5, 1.0, CONTACTS, (CableParams(2.5, 2000.0, damping, 0.0),) * 2, (vehicle_params(**vehicle),) * 4,
+        friction_angle_deg=0.0, gravity_mps2=gravity, ground_z_m=ground_z, ground_friction=0.6,
     )
 
 

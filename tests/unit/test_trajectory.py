@@ -16,9 +16,10 @@ from gcs.core.trajectory import (
     SetPoint,
     VerticalLine,
 )
+from tests.conftest import circle
 
 TRAJECTORIES = [
-    Circle(),
+    circle(),  # the paper's, from gcs.config
     Circle(0.2, 1.5, 0.7, 0.8, 0.3, 0.1, 0.2, 1.3),
     FigureEight(0.0, 2.0, 1.0, 0.6, 0.7, 0.1),
     MinimumJerk((0.0, 0.0, 0.0), (1.5, 2.0, 0.4), 1.0, 3.0),
@@ -53,7 +54,7 @@ def test_derivatives_match_finite_differences(traj, t):
 
 
 def test_paper_circle():
-    r = Circle().at(math.pi / 2)
+    r = circle().at(math.pi / 2)  # gcs.config's default circle
     assert np.allclose(r.p_W_m, [0.0, 1.0])
     assert np.allclose(r.a_W_mps2, [0.0, -1.0])
 
@@ -68,7 +69,7 @@ def test_minimum_jerk_starts_and_ends_at_rest():
 
 
 def test_reference_values_are_read_only():
-    r = Circle().at(0.0)
+    r = circle().at(0.0)
     with pytest.raises(ValueError):
         r.p_W_m[0] = 5.0
 
@@ -76,8 +77,8 @@ def test_reference_values_are_read_only():
 # Pairs that move during the blend, far apart (a hover point and a circle, as in the transfer) or
 # crossing each other (two circles of different speeds and phases).
 PAIRS = [
-    (SetPoint(0.0, 1.2), Circle(0.0, 2.5, 1.0, 1.5)),
-    (Circle(0.0, 2.5, 1.0, 1.0), SetPoint(0.3, 1.2, 0.2)),
+    (SetPoint(0.0, 1.2, 0.0), Circle(0.0, 2.5, 1.0, 1.5, 0.0, 0.0, 0.0, 0.0)),
+    (Circle(0.0, 2.5, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0), SetPoint(0.3, 1.2, 0.2)),
     (Circle(0.2, 1.5, 0.7, 0.8, 0.3, 0.1, 0.2, 1.3), Circle(-0.1, 1.8, 1.1, -1.7, 2.0, -0.2, 0.3, 0.9)),
     (FigureEight(0.0, 2.0, 1.0, 0.6, 0.7, 0.1), VerticalLine(0.4, 3.0, -0.7, 2.0, -0.1)),
 ]
@@ -124,4 +125,4 @@ def test_blend_is_the_degree_7_smoothstep_between_two_setpoints():
 @pytest.mark.parametrize("kind", [Blend, Handover])
 def test_blends_need_a_positive_duration(kind):
     with pytest.raises(ValueError):
-        kind(SetPoint(0.0, 1.0), SetPoint(1.0, 1.0), 0.0, 0.0)
+        kind(SetPoint(0.0, 1.0, 0.0), SetPoint(1.0, 1.0, 0.0), 0.0, 0.0)

@@ -41,7 +41,10 @@ class LayerGains:
     kv_per_s: float
     tilt_max_rad: float
     contact_gain_per_s: float  # contact estimator; 0 = contacts known
-    fd_step_s: float = 0.002  # central-difference step on the reference-only path (numerics, not tuning)
+    # Central-difference step on the reference-only path: wide enough that a kink of the nominal
+    # allocation (its active set changing) gives a bounded acceleration step over 2h, not a spike of
+    # (velocity jump) / h; on a smooth reference its error is about (omega h)^2 / 12, 0.05 % at 1.5 rad/s.
+    fd_step_s: float = 0.05
 
 
 def planar_free_length_m(cable_length_m: float, box_depth_m: float, x_offset_m: float) -> float:

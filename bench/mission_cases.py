@@ -1,0 +1,100 @@
+"""The mission's verdict on the cases of the mission-core issue: in-process, and with --launch also over MAVLink.
+
+    python bench/mission_cases.py [--launch] [--out bench/results/mission_cases.json]
+
+Each case is configs/emulator.toml with a few keys changed: the shipped mission, heavy boxes (the GCS
+still believes 0.05 kg), a mission timeout, a fast circle and long transfers. For each: the
+verdict (completed, cause), the failsafes, the tracking RMS, what the plant says happened to the
+box (slips, final height) and the wall time. In-process and over MAVLink should agree.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+CASES = {
+    "shipped": {},
+    "box 1.5 kg": {"box": {"mass_kg": 1.5}},
+    "box 2.0 kg": {"box": {"mass_kg": 2.0}},
+    "box 2.5 kg": {"box": {"mass_kg": 2.5}},
+    "box 3.0 kg": {"box": {"mass_kg": 3.0}},
+    "timeout 30 s": {"mission": {"timeout_s": 30.0}},
+    "circle 1.5 rad/s": {"trajectory": {"omega_radps": 1.5}},
+    "transfer 8 s": {"mission": {"transfer_s": 8.0}},
+    "transfer 10 s": {"mission": {"transfer_s": 10.0}},
+}
+
+
+def toml_value(v) -> str:
+    return json.dumps(v) if not isinstance(v, bool) else str(v).lower()
+
+
+def write_case(changes: dict, path: Path) -> Path:
+    """configs/emulator.toml with ``changes`` merged in, as a new TOML file."""
+    cfg = tomllib.loads((ROOT / "configs/emulator.toml").read_text())
+    for section, keys in changes.items():
+        cfg.setdefault(section, {}).update(keys)
+    lines = []
+    for key, value in cfg.items():
+        if not isinstance(value, (dict, list)):
+            lines.append(f"{key} = {toml_value(value)}")
+    for key, value in cfg.items():
+        if isinstance(value, dict):
+            lines.append(f"\n[{key}]")
+            lines += [f"{k} = {toml_value(v)}" for k, v in value.items() if not isinstance(v, list) or
+                      not v or not isinstance(v[0], dict)]
+        elif isinstance(value, list) and value and isinstance(value[0], dict):
+            for item in value:
+                lines.append(f"\n[[{key}]]")
+                lines += [f"{k} = {toml_value(v)}" for k, v in item.items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def run(mode: str, config: Path, out: Path) -> dict:
+    args = ["simulate", "--plant", "full", "--mission"] if mode == "in-process" else ["launch", "--lockstep"]
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "gcs.cli", *args, "--config", str(config), "--out", str(out)],
+                          capture_output=True, text=True, cwd=ROOT, timeout=900)
+    wall = time.perf_counter() - t0
+    s = json.loads((out / "summary.json").read_text())
+    truth = s["plant"]["truth"] if mode == "in-process" and s.get("plant") else s.get("emulator") or {}
+    box_z = truth.get("box_z_m", (truth.get("box") or {}).get("z_m"))
+    return {"exit": proc.returncode, "completed": s["completed"], "cause": s["cause"], "failsafes": s["failsafes"],
+            "tracking_rms_mm": (s["tracking"].get("rms_pos_m") or float("nan")) * 1e3,
+            "slips": truth.get("slips"), "box_final_z_m": box_z, "wall_s": round(wall, 1)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--launch", action="store_true", help="also fly each case over MAVLink against the emulator")
+    ap.add_argument("--out", default=str(ROOT / "bench/results/mission_cases.json"))
+    args = ap.parse_args()
+    modes = ["in-process"] + (["launch"] if args.launch else [])
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, changes in CASES.items():
+            config = write_case(changes, Path(tmp) / f"{len(results)}.toml")
+            results[name] = {}
+            for mode in modes:
+                r = results[name][mode] = run(mode, config, Path(tmp) / f"{len(results)}-{mode}")
+                print(f"{name:<18} {mode:<10} completed={r['completed']!s:<5} slips={r['slips']} "
+                      f"rms={r['tracking_rms_mm']:.2f} mm  {r['wall_s']:5.1f} s  cause: {r['cause']}", flush=True)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
