@@ -3,7 +3,7 @@
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gcs.core.control.allocation_exact import ExactAllocator
@@ -28,8 +28,11 @@ fraction = st.floats(0.0, 1.0)
 magnitude = st.floats(0.05, 5.0)
 
 
-def violation_deg(T):
-    return max(math.degrees(cone_violation_rad(T[2 * i : 2 * i + 2], CONES[i])) for i in range(2))
+def violation_deg(T, ignore_below_N: float = 0.0):
+    """The worst cable's angle outside its cone; a pull shorter than ``ignore_below_N`` has no direction
+    worth judging (OSQP's absolute tolerance is 1e-7 N: a 6e-8 N answer may point anywhere)."""
+    return max([math.degrees(cone_violation_rad(T[2 * i : 2 * i + 2], CONES[i])) for i in range(2)
+                if np.linalg.norm(T[2 * i : 2 * i + 2]) >= ignore_below_N] or [0.0])
 
 
 @st.composite
@@ -63,6 +66,7 @@ def test_exact_and_osqp_agree_on_feasible_requests(case):
 
 @settings(max_examples=300, deadline=None)
 @given(st.sampled_from(sorted(MATRICES)), st.lists(st.floats(-50, 50), min_size=3, max_size=3))
+@example("adaptive", [-5.960464477539063e-08, -1.0, 1.0])  # an answer of 6e-8 N: no direction to judge
 def test_any_request_gives_a_finite_bounded_in_cone_answer(key, w):
     w = np.array(w)
     bound = CAP / math.cos(d(25)) + 1e-3  # cap along the axis, half width 25 deg
@@ -71,7 +75,7 @@ def test_any_request_gives_a_finite_bounded_in_cone_answer(key, w):
         res = alloc.allocate(w)
         T = res.tensions.as_vector()
         assert np.all(np.isfinite(T))
-        assert violation_deg(T) <= 1e-3
+        assert violation_deg(T, ignore_below_N=1e-6) <= 1e-3
         assert np.linalg.norm(T[:2]) <= bound and np.linalg.norm(T[2:]) <= bound
         if res.status is AllocationStatus.OPTIMAL:
             assert res.residual_N <= SETTINGS.residual_tol
