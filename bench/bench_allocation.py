@@ -54,7 +54,7 @@ def main() -> None:
     args = ap.parse_args()
 
     cfg = load_config(ROOT / "configs/paper_exp2.toml")
-    (log, _), = run_experiment(cfg)
+    ((log, _),) = run_experiment(cfg)
     c = log.columns
     requests = [(np.array([a, b, t]),) for a, b, t in zip(c["req_0"], c["req_1"], c["req_2"])]
     relaxed_share = float(np.mean(c["alloc_status"] == "relaxed"))
@@ -73,33 +73,60 @@ def main() -> None:
     best("pinv", lambda: PseudoInverseAllocator(D), lambda a: a.allocate, requests)
     best("exact", lambda: ExactAllocator(D, cones, settings), lambda a: a.allocate, requests)
     best("osqp_warm", lambda: OsqpAllocator(D, cones, settings), lambda a: a.allocate, requests)
-    best("osqp_cold_start", lambda: OsqpAllocator(D, cones, settings), lambda a: (lambda w: a.allocate(w, warm=False)), requests)
-    best("osqp_construct_and_solve", lambda: None, lambda _: (lambda w: OsqpAllocator(D, cones, settings).allocate(w)), requests[::40])
+    best(
+        "osqp_cold_start",
+        lambda: OsqpAllocator(D, cones, settings),
+        lambda a: lambda w: a.allocate(w, warm=False),
+        requests,
+    )
+    best(
+        "osqp_construct_and_solve",
+        lambda: None,
+        lambda _: lambda w: OsqpAllocator(D, cones, settings).allocate(w),
+        requests[::40],
+    )
 
     # A whole controller tick: reference, wrench law, allocation (on the logged states).
     traj = trajectory_of(cfg)
     states = [
         (BoxState(t, [y, z], th, [vy, vz], om), t)
-        for t, y, z, th, vy, vz, om in zip(c["t_s"], c["y_m"], c["z_m"], c["theta_rad"], c["vy_mps"], c["vz_mps"], c["omega_radps"])
+        for t, y, z, th, vy, vz, om in zip(
+            c["t_s"], c["y_m"], c["z_m"], c["theta_rad"], c["vy_mps"], c["vz_mps"], c["omega_radps"]
+        )
     ]
     run_cfg = {r.name: r for r in cfg.runs}["qp"]
     for name, allocator in (("tick_pd_osqp", "qp"), ("tick_pd_exact", "exact")):
         run = run_cfg.model_copy(update={"allocator": allocator})
-        best(name, lambda run=run: build_controller(cfg, run), lambda ctl: (lambda s, t: ctl.tick(s, traj.at(t), 1e-3)), states)
+        best(
+            name,
+            lambda run=run: build_controller(cfg, run),
+            lambda ctl: lambda s, t: ctl.tick(s, traj.at(t), 1e-3),
+            states,
+        )
     adaptive_cfg = load_config(ROOT / "configs/paper_exp3.toml")
     ad_run = {r.name: r for r in adaptive_cfg.runs}["adaptive"]
-    best("tick_adaptive_osqp", lambda: build_controller(adaptive_cfg, ad_run),
-         lambda ctl: (lambda s, t: ctl.tick(s, traj.at(t), 1e-3)), states)
+    best(
+        "tick_adaptive_osqp",
+        lambda: build_controller(adaptive_cfg, ad_run),
+        lambda ctl: lambda s, t: ctl.tick(s, traj.at(t), 1e-3),
+        states,
+    )
 
     report = {
         "benchmark": "allocation",
         "sequence": f"Experiment 2 requests, {len(requests)} ticks, {relaxed_share:.2%} outside the cones",
-        "machine": {"python": platform.python_version(), "processor": platform.machine(), "numpy": np.__version__,
-                    "osqp": osqp.__version__, "cores": __import__("os").cpu_count()},
+        "machine": {
+            "python": platform.python_version(),
+            "processor": platform.machine(),
+            "numpy": np.__version__,
+            "osqp": osqp.__version__,
+            "cores": __import__("os").cpu_count(),
+        },
         "results": results,
         "ratios": {
             "osqp_warm / exact": results["osqp_warm"]["median_us"] / results["exact"]["median_us"],
-            "osqp_construct_and_solve / osqp_warm": results["osqp_construct_and_solve"]["median_us"] / results["osqp_warm"]["median_us"],
+            "osqp_construct_and_solve / osqp_warm": results["osqp_construct_and_solve"]["median_us"]
+            / results["osqp_warm"]["median_us"],
         },
         "targets_us": {k: {"target_median": v, "met": results[k]["median_us"] <= v} for k, v in TARGETS_US.items()},
     }

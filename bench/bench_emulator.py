@@ -46,8 +46,13 @@ def main() -> None:
             sim_s, wall_s, _ = team.fly(periods=args.periods, thrust=0.55, arm_after=0)
             cpu = cpu_s(proc.pid) - cpu0
             report["lockstep"] = {
-                "periods": args.periods, "simulated_s": sim_s, "wall_s": wall_s, "real_time_factor": sim_s / wall_s,
-                "target": 10.0, "emulator_cpu_s": cpu, "emulator_cpu_per_simulated_s": cpu / sim_s,
+                "periods": args.periods,
+                "simulated_s": sim_s,
+                "wall_s": wall_s,
+                "real_time_factor": sim_s / wall_s,
+                "target": 10.0,
+                "emulator_cpu_s": cpu,
+                "emulator_cpu_per_simulated_s": cpu / sim_s,
                 "telemetry_hz_per_vehicle_api_link": {k: v / sim_s / 4 for k, v in sorted(team.telemetry.items())},
             }
         finally:
@@ -68,7 +73,9 @@ def main() -> None:
             wall = time.perf_counter() - wall0
             cpu = cpu_s(proc.pid) - cpu0
             report["real_time"] = {
-                "wall_s": wall, "emulator_cpu_fraction": cpu / wall, "cpu_fraction_per_vehicle": cpu / wall / 4,
+                "wall_s": wall,
+                "emulator_cpu_fraction": cpu / wall,
+                "cpu_fraction_per_vehicle": cpu / wall / 4,
                 "telemetry_hz_per_vehicle_api_link": {k: v / wall / 4 for k, v in sorted(team.telemetry.items())},
             }
         finally:
@@ -77,12 +84,19 @@ def main() -> None:
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
     ls, rt = report["lockstep"], report["real_time"]
-    print(f"lockstep: {ls['simulated_s']:.1f} s simulated in {ls['wall_s']:.2f} s -> {ls['real_time_factor']:.1f}x real time "
-          f"(emulator CPU {ls['emulator_cpu_per_simulated_s'] * 1e3:.0f} ms per simulated s)")
-    print(f"real time: emulator uses {rt['emulator_cpu_fraction'] * 100:.1f} % of a core, "
-          f"{rt['cpu_fraction_per_vehicle'] * 100:.1f} % per vehicle")
-    print("telemetry per vehicle (API link, real time): " + ", ".join(
-        f"{k} {v:.1f} Hz" for k, v in rt["telemetry_hz_per_vehicle_api_link"].items()))
+    print(
+        f"lockstep: {ls['simulated_s']:.1f} s simulated in {ls['wall_s']:.2f} s"
+        f" -> {ls['real_time_factor']:.1f}x real time "
+        f"(emulator CPU {ls['emulator_cpu_per_simulated_s'] * 1e3:.0f} ms per simulated s)"
+    )
+    print(
+        f"real time: emulator uses {rt['emulator_cpu_fraction'] * 100:.1f} % of a core, "
+        f"{rt['cpu_fraction_per_vehicle'] * 100:.1f} % per vehicle"
+    )
+    print(
+        "telemetry per vehicle (API link, real time): "
+        + ", ".join(f"{k} {v:.1f} Hz" for k, v in rt["telemetry_hz_per_vehicle_api_link"].items())
+    )
     print(f"wrote {args.out}")
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tests.integration.emulator_fixtures import emulator_config
+from tests.integration.emulator_fixtures import emulator_config  # noqa: E402
 
 BACKENDS = ("pymavlink", "mavsdk")
 
@@ -35,12 +35,24 @@ def run(tmp: Path, backend: str, lockstep: bool, duration_s: float) -> dict:
     cfg, _ = emulator_config(d, extra=f'\n[links]\nbackend = "{backend}"\n', duration_s=duration_s)
     cmd = [sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--out", str(d / "run")]
     cpu0, t0 = children_cpu_s(), time.monotonic()
-    proc = subprocess.run(cmd + (["--lockstep"] if lockstep else []), capture_output=True, text=True, cwd=ROOT,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=600)
+    proc = subprocess.run(
+        cmd + (["--lockstep"] if lockstep else []),
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        timeout=600,
+    )
     wall, cpu = time.monotonic() - t0, children_cpu_s() - cpu0
     summary = json.loads((d / "run/summary.json").read_text()) if (d / "run/summary.json").exists() else {}
-    return {"exit": proc.returncode, "completed": summary.get("completed", False), "wall_s": wall, "cpu_s": cpu,
-            "rms_pos_m": summary.get("tracking", {}).get("rms_pos_m"), "failsafes": summary.get("failsafes")}
+    return {
+        "exit": proc.returncode,
+        "completed": summary.get("completed", False),
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "rms_pos_m": summary.get("tracking", {}).get("rms_pos_m"),
+        "failsafes": summary.get("failsafes"),
+    }
 
 
 def main() -> None:
@@ -61,9 +73,15 @@ def main() -> None:
     report["summary"] = {
         f"{b}/{'lockstep' if ls else 'realtime'}": {
             k: statistics.median(r[k] for r in rs) for k in ("wall_s", "cpu_s", "rms_pos_m")
-        } | {"completed": all(r["completed"] for r in rs)}
-        for b in BACKENDS for ls in (True, False)
-        if (rs := [r for r in report["runs"] if r["backend"] == b and r["lockstep"] == ls and r["rms_pos_m"] is not None])
+        }
+        | {"completed": all(r["completed"] for r in rs)}
+        for b in BACKENDS
+        for ls in (True, False)
+        if (
+            rs := [
+                r for r in report["runs"] if r["backend"] == b and r["lockstep"] == ls and r["rms_pos_m"] is not None
+            ]
+        )
     }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(report, indent=2) + "\n")

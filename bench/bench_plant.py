@@ -33,6 +33,7 @@ def measure(experiment: int, duration_s: float, plant_steps: int) -> dict:
     Uses only what every revision has (run_full_experiment, Plant.step), so a baseline can run it.
     """
     from gcs.config import load_config
+
     try:
         from gcs.build import build_controller, build_layer, trajectory_of
         from sim_backend.experiments import initial_plant_state, plant_params_of, run_full_experiment
@@ -48,6 +49,7 @@ def measure(experiment: int, duration_s: float, plant_steps: int) -> dict:
 
         def build_layer(cfg, run, controller):
             return build_layer_of_params(cfg, run, controller, plant_params_of(cfg))
+
     from gcs.core.frames import planar_angle_to_q_ned_frd
     from gcs.core.types import VehicleSetpoint
     from sim_backend.plant import Plant
@@ -70,6 +72,7 @@ def measure(experiment: int, duration_s: float, plant_steps: int) -> dict:
             t = time.perf_counter()
             method(self, *args)
             in_plant_s[0] += time.perf_counter() - t
+
         return run
 
     for name, method in originals.items():
@@ -99,7 +102,9 @@ def measure(experiment: int, duration_s: float, plant_steps: int) -> dict:
         "plant_start_s": plant_start_s,
         # The plant's own share of the closed loop (the rest is the GCS core and the logging).
         "plant_in_loop_real_time_factor": duration_s * len(results) / in_plant_s[0],
-        "gcs_us_per_tick": (closed_loop_wall_s - in_plant_s[0]) / (duration_s * len(results) * cfg.gcs.control_rate_hz) * 1e6,
+        "gcs_us_per_tick": (closed_loop_wall_s - in_plant_s[0])
+        / (duration_s * len(results) * cfg.gcs.control_rate_hz)
+        * 1e6,
         "plant_step_us": step_us,
         "plant_only_real_time_factor": 1e6 * plant.dt_s / step_us,
         "plant_advance_us": advance_us,
@@ -120,8 +125,15 @@ def measure_in(tree: Path, experiment: int, duration_s: float, plant_steps: int)
 
 def summarise(samples: list[dict]) -> dict:
     out = {}
-    for key in ("closed_loop_real_time_factor", "plant_in_loop_real_time_factor", "gcs_us_per_tick", "plant_step_us",
-                "plant_only_real_time_factor", "plant_advance_us", "plant_start_s"):
+    for key in (
+        "closed_loop_real_time_factor",
+        "plant_in_loop_real_time_factor",
+        "gcs_us_per_tick",
+        "plant_step_us",
+        "plant_only_real_time_factor",
+        "plant_advance_us",
+        "plant_start_s",
+    ):
         values = [s[key] for s in samples if s.get(key) is not None]
         if not values:
             continue
@@ -139,8 +151,14 @@ def rotorpy_step_us(steps: int, method: str) -> float | None:
         return None
     quad = Multirotor(quad_params, integrator_kwargs={"method": method}) if method else Multirotor(quad_params)
     hover = float(np.sqrt(quad_params["mass"] * 9.81 / (4 * quad_params["k_eta"])))
-    state = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0, 0, 0, 1.0]), "w": np.zeros(3),
-             "wind": np.zeros(3), "rotor_speeds": np.full(4, hover)}
+    state = {
+        "x": np.zeros(3),
+        "v": np.zeros(3),
+        "q": np.array([0, 0, 0, 1.0]),
+        "w": np.zeros(3),
+        "wind": np.zeros(3),
+        "rotor_speeds": np.full(4, hover),
+    }
     control = {"cmd_motor_speeds": np.full(4, hover)}
     samples = []
     for _ in range(3):
@@ -180,8 +198,11 @@ def main() -> None:
     report = {
         "benchmark": "plant",
         "machine": {"python": platform.python_version(), "processor": platform.machine(), "cores": os.cpu_count()},
-        "config": f"configs/full_exp{args.experiment}.toml", "simulated_s": args.duration, "repeats": args.repeats,
-        "physics_hz": 1000, "target_real_time_factor": TARGET_REAL_TIME_FACTOR,
+        "config": f"configs/full_exp{args.experiment}.toml",
+        "simulated_s": args.duration,
+        "repeats": args.repeats,
+        "physics_hz": 1000,
+        "target_real_time_factor": TARGET_REAL_TIME_FACTOR,
         "trees": figures,
         "per_vehicle_step_us": per_vehicle_us,
         "rotorpy_multirotor_step_us": {"RK45 (its default)": rotorpy_us, "RK23": rotorpy_step_us(2000, "RK23")},
@@ -199,21 +220,35 @@ def main() -> None:
     for name, f in figures.items():
         c, p = f["closed_loop_real_time_factor"], f["plant_only_real_time_factor"]
         adv = f", {f['plant_advance_us']['median']:.1f} us in advance(10)" if "plant_advance_us" in f else ""
-        inside = (f"; inside it the plant {f['plant_in_loop_real_time_factor']['median']:.0f}x, the GCS and logging "
-                  f"{f['gcs_us_per_tick']['median']:.0f} us per tick" if "gcs_us_per_tick" in f else "")
-        start = f"; first plant of the process {f['plant_start_s']['median'] * 1e3:.0f} ms" if "plant_start_s" in f else ""
-        print(f"  {name:>10}: closed loop {c['median']:.1f}x ({c['min']:.1f}..{c['max']:.1f}){inside}; plant alone "
-              f"{p['median']:.0f}x ({f['plant_step_us']['median']:.1f} us per step(){adv}){start}")
+        inside = (
+            f"; inside it the plant {f['plant_in_loop_real_time_factor']['median']:.0f}x, the GCS and logging "
+            f"{f['gcs_us_per_tick']['median']:.0f} us per tick"
+            if "gcs_us_per_tick" in f
+            else ""
+        )
+        start = (
+            f"; first plant of the process {f['plant_start_s']['median'] * 1e3:.0f} ms" if "plant_start_s" in f else ""
+        )
+        print(
+            f"  {name:>10}: closed loop {c['median']:.1f}x ({c['min']:.1f}..{c['max']:.1f}){inside}; plant alone "
+            f"{p['median']:.0f}x ({f['plant_step_us']['median']:.1f} us per step(){adv}){start}"
+        )
     if args.baseline:
         s = report["speedup_over_baseline"]
-        print(f"  speed-up over {args.baseline}: closed loop {s['closed_loop_real_time_factor']:.2f}x, "
-              f"plant alone {s['plant_only_real_time_factor']:.2f}x")
+        print(
+            f"  speed-up over {args.baseline}: closed loop {s['closed_loop_real_time_factor']:.2f}x, "
+            f"plant alone {s['plant_only_real_time_factor']:.2f}x"
+        )
     inside, whole = ours["plant_in_loop_real_time_factor"]["median"], ours["closed_loop_real_time_factor"]["median"]
-    print(f"  target >= {TARGET_REAL_TIME_FACTOR:g}x: the plant inside the closed loop {inside:.0f}x, "
-          f"the whole closed loop (plant, GCS core, log) {whole:.1f}x")
+    print(
+        f"  target >= {TARGET_REAL_TIME_FACTOR:g}x: the plant inside the closed loop {inside:.0f}x, "
+        f"the whole closed loop (plant, GCS core, log) {whole:.1f}x"
+    )
     if rotorpy_us:
-        print(f"per vehicle-step: ours {per_vehicle_us:.1f} us, RotorPy RK45 {rotorpy_us:.1f} us "
-              f"(ratio {rotorpy_us / per_vehicle_us:.1f}x)")
+        print(
+            f"per vehicle-step: ours {per_vehicle_us:.1f} us, RotorPy RK45 {rotorpy_us:.1f} us "
+            f"(ratio {rotorpy_us / per_vehicle_us:.1f}x)"
+        )
     else:
         print(f"per vehicle-step: ours {per_vehicle_us:.1f} us (RotorPy not installed: pip install -e '.[bench]')")
     print(f"wrote {args.out}")

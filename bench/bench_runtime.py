@@ -51,8 +51,9 @@ def mission_config(tmp: Path, name: str, rate_hz: float = 100.0) -> Path:
 def fly(paths: list[Path], lockstep: bool = False) -> list[dict]:
     """Fly one mission per config concurrently in this process; one summary each."""
     with contextlib.ExitStack() as stack:
-        emulators = [stack.enter_context(emulator_process(p, *(["--lockstep"] if lockstep else []), cwd=ROOT))
-                     for p in paths]
+        emulators = [
+            stack.enter_context(emulator_process(p, *(["--lockstep"] if lockstep else []), cwd=ROOT)) for p in paths
+        ]
         cfgs = [load_config(p) for p in paths]
 
         async def all_missions():
@@ -66,9 +67,17 @@ def fly(paths: list[Path], lockstep: bool = False) -> list[dict]:
     out = []
     for cfg, p, r in zip(cfgs, paths, results):
         s = write_run_folder(cfg, p.parent, r, {})
-        out.append({"completed": s["completed"], "failsafes": s["failsafes"], "wall_s": wall,
-                    "gcs_cpu_cores": gcs_cpu, "emulator_cpu_cores": emu_cpu,
-                    "rms_pos_mm": s["tracking"].get("rms_pos_m", float("nan")) * 1e3, "loop": loop_timing(r)})
+        out.append(
+            {
+                "completed": s["completed"],
+                "failsafes": s["failsafes"],
+                "wall_s": wall,
+                "gcs_cpu_cores": gcs_cpu,
+                "emulator_cpu_cores": emu_cpu,
+                "rms_pos_mm": s["tracking"].get("rms_pos_m", float("nan")) * 1e3,
+                "loop": loop_timing(r),
+            }
+        )
     return out
 
 
@@ -86,9 +95,12 @@ def main() -> None:
         [r] = fly([mission_config(tmp, f"rate{rate:g}", rate)])
         report["rates"][f"{rate:g}"] = r
         lt, ct, age = r["loop"]["lateness_ms"], r["loop"]["compute_ms"], r["loop"]["pose_age_at_send_ms"]
-        print(f"{rate:5g} Hz: lateness p50 {lt['p50']:.2f} / p99 {lt['p99']:.2f} / max {lt['max']:.2f} ms; compute p50 "
-              f"{ct['p50']:.2f} / p99 {ct['p99']:.2f} ms; pose age at send p50 {age['p50']:.2f} / p99 {age['p99']:.2f} ms; "
-              f"overruns {r['loop']['overruns']}; rms {r['rms_pos_mm']:.1f} mm; completed {r['completed']}")
+        print(
+            f"{rate:5g} Hz: lateness p50 {lt['p50']:.2f} / p99 {lt['p99']:.2f} / max {lt['max']:.2f} ms; compute p50 "
+            f"{ct['p50']:.2f} / p99 {ct['p99']:.2f} ms; "
+            f"pose age at send p50 {age['p50']:.2f} / p99 {age['p99']:.2f} ms; "
+            f"overruns {r['loop']['overruns']}; rms {r['rms_pos_mm']:.1f} mm; completed {r['completed']}"
+        )
     [r] = fly([mission_config(tmp, "lockstep")], lockstep=True)
     report["lockstep_pose_to_setpoints"] = r
     age = r["loop"]["pose_age_at_send_ms"]
@@ -99,12 +111,19 @@ def main() -> None:
         p99 = max(x["loop"]["lateness_ms"]["p99"] for x in rs)
         overrun_frac = sum(x["loop"]["overruns"] for x in rs) / max(1, sum(x["loop"]["ticks"] for x in rs))
         ok = all(x["completed"] for x in rs)
-        report["teams"][str(n)] = {"lateness_p99_ms_worst": p99, "overrun_fraction": overrun_frac,
-                                   "gcs_cpu_cores": rs[0]["gcs_cpu_cores"], "emulator_cpu_cores": rs[0]["emulator_cpu_cores"],
-                                   "all_completed": ok, "rms_pos_mm": [x["rms_pos_mm"] for x in rs],
-                                   "failsafes": [x["failsafes"] for x in rs]}
-        print(f"{n} team(s): worst lateness p99 {p99:.2f} ms, overruns {100 * overrun_frac:.2f} %, all completed {ok}; "
-              f"GCS {rs[0]['gcs_cpu_cores']:.2f} cores, emulators {sum(rs[0]['emulator_cpu_cores']):.2f} cores")
+        report["teams"][str(n)] = {
+            "lateness_p99_ms_worst": p99,
+            "overrun_fraction": overrun_frac,
+            "gcs_cpu_cores": rs[0]["gcs_cpu_cores"],
+            "emulator_cpu_cores": rs[0]["emulator_cpu_cores"],
+            "all_completed": ok,
+            "rms_pos_mm": [x["rms_pos_mm"] for x in rs],
+            "failsafes": [x["failsafes"] for x in rs],
+        }
+        print(
+            f"{n} team(s): worst lateness p99 {p99:.2f} ms, overruns {100 * overrun_frac:.2f} %, all completed {ok}; "
+            f"GCS {rs[0]['gcs_cpu_cores']:.2f} cores, emulators {sum(rs[0]['emulator_cpu_cores']):.2f} cores"
+        )
         if not ok or p99 > 10.0:
             break
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -40,8 +40,11 @@ FAST = {g: 100.0 for g in schema.GROUPS}
 def bench_encoding(n: int = 2000) -> dict:
     """Building the payload bodies of every key from a tick, and encoding them (JSON)."""
     r = sample_record()
-    docs = [{"schema": 1, "seq": 1, "t_s": r.t_s, "wall_s": time.time(), **body}
-            for g in schema.GROUPS for _, body in schema.bodies(r, g, "adaptive", BOUNDS, 1.5)]
+    docs = [
+        {"schema": 1, "seq": 1, "t_s": r.t_s, "wall_s": time.time(), **body}
+        for g in schema.GROUPS
+        for _, body in schema.bodies(r, g, "adaptive", BOUNDS, 1.5)
+    ]
     t0 = time.perf_counter()
     for _ in range(n):
         for g in schema.GROUPS:
@@ -52,8 +55,12 @@ def bench_encoding(n: int = 2000) -> dict:
         for d in docs:
             encode(d)
     enc = (time.perf_counter() - t0) / n * 1e6
-    return {"payloads_all_keys": len(docs), "bytes_all_keys": sum(len(encode(d)) for d in docs),
-            "build_us_all_keys": round(build, 1), "encode_us_all_keys": round(enc, 1)}
+    return {
+        "payloads_all_keys": len(docs),
+        "bytes_all_keys": sum(len(encode(d)) for d in docs),
+        "build_us_all_keys": round(build, 1),
+        "encode_us_all_keys": round(enc, 1),
+    }
 
 
 def subscriber(endpoint: str, key: str, seconds: float, out: str) -> None:
@@ -96,8 +103,12 @@ async def _loop(pub: TelemetryPublisher | None, seconds: float, period_s: float 
 
 
 def spawn_subscriber(endpoint: str, key: str, seconds: float, out: Path) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, __file__, "--subscriber", endpoint, key, str(seconds), str(out)],
-                            stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    proc = subprocess.Popen(
+        [sys.executable, __file__, "--subscriber", endpoint, key, str(seconds), str(out)],
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.stdout.readline().strip() == "ready"
     time.sleep(0.5)  # the subscription reaches the publisher
     return proc
@@ -110,16 +121,25 @@ def bench_tick(rates: dict | None, with_subscriber: bool, seconds: float, tmp: P
     with TelemetryPublisher(tcfg, sample_info("bench")) as pub:
         proc = None
         if with_subscriber:
-            proc = spawn_subscriber(f"tcp/127.0.0.1:{port}", "catenary/bench/box/state", seconds + 1.0, tmp / "lat.json")
+            proc = spawn_subscriber(
+                f"tcp/127.0.0.1:{port}", "catenary/bench/box/state", seconds + 1.0, tmp / "lat.json"
+            )
         res = asyncio.run(_loop(pub, seconds))
         s = pub.summary()["telemetry"]
         if proc is not None:
             proc.wait(30)
-    out = {"ticks": s["ticks"], "samples_per_tick": round(s["samples"] / s["ticks"], 2),
-           "bytes_per_tick": round(s["bytes"] / s["ticks"], 1), "on_tick_us": s["on_tick_us"],
-           "publish_thread_cpu_us_per_tick": s["publish_thread_us_per_tick"],
-           "process_cpu_us_per_tick_above_idle": round(res["process_cpu_us_per_tick"] - idle["process_cpu_us_per_tick"], 1),
-           "tick_interval_ms": s["tick_interval_ms"], "queue_dropped": s["queue_dropped"]}
+    out = {
+        "ticks": s["ticks"],
+        "samples_per_tick": round(s["samples"] / s["ticks"], 2),
+        "bytes_per_tick": round(s["bytes"] / s["ticks"], 1),
+        "on_tick_us": s["on_tick_us"],
+        "publish_thread_cpu_us_per_tick": s["publish_thread_us_per_tick"],
+        "process_cpu_us_per_tick_above_idle": round(
+            res["process_cpu_us_per_tick"] - idle["process_cpu_us_per_tick"], 1
+        ),
+        "tick_interval_ms": s["tick_interval_ms"],
+        "queue_dropped": s["queue_dropped"],
+    }
     if with_subscriber:
         ms = json.loads((tmp / "lat.json").read_text())
         out["latency_ms"] = percentiles(ms)
@@ -139,23 +159,33 @@ def main() -> None:
         return
     import tempfile
 
-    results = {"platform": platform.platform(), "python": platform.python_version(), "encoding": bench_encoding(),
-               "runs": []}
+    results = {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "encoding": bench_encoding(),
+        "runs": [],
+    }
     print(json.dumps(results["encoding"], indent=1))
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(args.repeat):
-            for name, rates, sub in (("default rates, no subscriber", None, False),
-                                     ("default rates, subscriber", None, True),
-                                     ("every key at 100 Hz, no subscriber", FAST, False),
-                                     ("every key at 100 Hz, subscriber", FAST, True)):
+            for name, rates, sub in (
+                ("default rates, no subscriber", None, False),
+                ("default rates, subscriber", None, True),
+                ("every key at 100 Hz, no subscriber", FAST, False),
+                ("every key at 100 Hz, subscriber", FAST, True),
+            ):
                 r = bench_tick(rates, sub, args.seconds, Path(tmp))
                 r["name"], r["repeat"] = name, rep
                 results["runs"].append(r)
                 lat = r.get("latency_ms", {})
-                print(f"{name:<40} on_tick p50 {r['on_tick_us']['p50']:6.1f} p99 {r['on_tick_us']['p99']:7.1f} us; "
-                      f"thread {r['publish_thread_cpu_us_per_tick']:6.1f} us/tick; process +{r['process_cpu_us_per_tick_above_idle']:6.1f} us/tick; "
-                      f"{r['bytes_per_tick']:7.0f} B/tick" + (f"; latency p50 {lat['p50']:.2f} p99 {lat['p99']:.2f} ms" if lat else ""),
-                      flush=True)
+                print(
+                    f"{name:<40} on_tick p50 {r['on_tick_us']['p50']:6.1f} p99 {r['on_tick_us']['p99']:7.1f} us; "
+                    f"thread {r['publish_thread_cpu_us_per_tick']:6.1f} us/tick; "
+                    f"process +{r['process_cpu_us_per_tick_above_idle']:6.1f} us/tick; "
+                    f"{r['bytes_per_tick']:7.0f} B/tick"
+                    + (f"; latency p50 {lat['p50']:.2f} p99 {lat['p99']:.2f} ms" if lat else ""),
+                    flush=True,
+                )
     out = ROOT / "bench/results/telemetry.json"
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(results, indent=2) + "\n")

@@ -33,8 +33,18 @@ IGNORED_COLUMNS = {"alloc_solve_us"}  # wall time of each allocation: never the 
 
 def simulate(tree: Path, experiment: int, out: Path) -> None:
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    cmd = [sys.executable, "-m", "gcs.cli", "simulate", "--experiment", str(experiment), "--plant", "full",
-           "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "gcs.cli",
+        "simulate",
+        "--experiment",
+        str(experiment),
+        "--plant",
+        "full",
+        "--out",
+        str(out),
+    ]
     proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{tree}: experiment {experiment} failed:\n{proc.stderr}")
@@ -144,7 +154,11 @@ def main() -> int:
         print(
             f"{name}: {'within' if within else 'outside'} rtol; max relative difference: metrics "
             f"{r['max_rel_diff_metrics']:.3g}, columns {r['max_rel_diff_columns']:.3g}"
-            + (f"; columns not identical: {', '.join(r['columns_not_identical'])}" if r["columns_not_identical"] else "")
+            + (
+                f"; columns not identical: {', '.join(r['columns_not_identical'])}"
+                if r["columns_not_identical"]
+                else ""
+            )
         )
         for d in r["differences"]:
             print(f"  {d}")

@@ -50,7 +50,9 @@ class LockstepTeam:
 
     def send_all(self, thrust: float) -> None:
         for i, (s, addr) in enumerate(self.links):
-            s.sendto(pack(self.mav, self.mav.set_attitude_target_encode(0, i + 1, 1, 0x07, list(Q0), 0, 0, 0, thrust)), addr)
+            s.sendto(
+                pack(self.mav, self.mav.set_attitude_target_encode(0, i + 1, 1, 0x07, list(Q0), 0, 0, 0, thrust)), addr
+            )
 
     def command_all(self, cmd: int, *params: float) -> None:
         p = list(params) + [0.0] * (7 - len(params))

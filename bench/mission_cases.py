@@ -51,8 +51,11 @@ def write_case(changes: dict, path: Path) -> Path:
     for key, value in cfg.items():
         if isinstance(value, dict):
             lines.append(f"\n[{key}]")
-            lines += [f"{k} = {toml_value(v)}" for k, v in value.items() if not isinstance(v, list) or
-                      not v or not isinstance(v[0], dict)]
+            lines += [
+                f"{k} = {toml_value(v)}"
+                for k, v in value.items()
+                if not isinstance(v, list) or not v or not isinstance(v[0], dict)
+            ]
         elif isinstance(value, list) and value and isinstance(value[0], dict):
             for item in value:
                 lines.append(f"\n[[{key}]]")
@@ -64,15 +67,27 @@ def write_case(changes: dict, path: Path) -> Path:
 def run(mode: str, config: Path, out: Path) -> dict:
     args = ["simulate", "--plant", "full", "--mission"] if mode == "in-process" else ["launch", "--lockstep"]
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "gcs.cli", *args, "--config", str(config), "--out", str(out)],
-                          capture_output=True, text=True, cwd=ROOT, timeout=900)
+    proc = subprocess.run(
+        [sys.executable, "-m", "gcs.cli", *args, "--config", str(config), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=900,
+    )
     wall = time.perf_counter() - t0
     s = json.loads((out / "summary.json").read_text())
     truth = s["plant"]["truth"] if mode == "in-process" and s.get("plant") else s.get("emulator") or {}
     box_z = truth.get("box_z_m", (truth.get("box") or {}).get("z_m"))
-    return {"exit": proc.returncode, "completed": s["completed"], "cause": s["cause"], "failsafes": s["failsafes"],
-            "tracking_rms_mm": (s["tracking"].get("rms_pos_m") or float("nan")) * 1e3,
-            "slips": truth.get("slips"), "box_final_z_m": box_z, "wall_s": round(wall, 1)}
+    return {
+        "exit": proc.returncode,
+        "completed": s["completed"],
+        "cause": s["cause"],
+        "failsafes": s["failsafes"],
+        "tracking_rms_mm": (s["tracking"].get("rms_pos_m") or float("nan")) * 1e3,
+        "slips": truth.get("slips"),
+        "box_final_z_m": box_z,
+        "wall_s": round(wall, 1),
+    }
 
 
 def main() -> int:
@@ -88,8 +103,11 @@ def main() -> int:
             results[name] = {}
             for mode in modes:
                 r = results[name][mode] = run(mode, config, Path(tmp) / f"{len(results)}-{mode}")
-                print(f"{name:<18} {mode:<10} completed={r['completed']!s:<5} slips={r['slips']} "
-                      f"rms={r['tracking_rms_mm']:.2f} mm  {r['wall_s']:5.1f} s  cause: {r['cause']}", flush=True)
+                print(
+                    f"{name:<18} {mode:<10} completed={r['completed']!s:<5} slips={r['slips']} "
+                    f"rms={r['tracking_rms_mm']:.2f} mm  {r['wall_s']:5.1f} s  cause: {r['cause']}",
+                    flush=True,
+                )
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
     print(f"wrote {args.out}")

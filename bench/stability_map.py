@@ -31,11 +31,13 @@ def cell(args: tuple[float, float, float]) -> dict:
 
     rate, delay, roll_p = args
     cfg = load_config(ROOT / "configs/full_exp2.toml")
-    cfg = cfg.model_copy(update={
-        "gcs": cfg.gcs.model_copy(update={"control_rate_hz": rate, "delay_s": delay}),
-        "vehicle": cfg.vehicle.model_copy(update={"mc_roll_p": roll_p}),
-    })
-    (log, m), = run_full_experiment(cfg)
+    cfg = cfg.model_copy(
+        update={
+            "gcs": cfg.gcs.model_copy(update={"control_rate_hz": rate, "delay_s": delay}),
+            "vehicle": cfg.vehicle.model_copy(update={"mc_roll_p": roll_p}),
+        }
+    )
+    ((log, m),) = run_full_experiment(cfg)
     rms = m["rms_pos_m"]
     if m["released"] or not math.isfinite(rms):
         verdict = "lost"
@@ -43,9 +45,17 @@ def cell(args: tuple[float, float, float]) -> dict:
         verdict = "degraded"
     else:
         verdict = "holds"
-    return {"control_rate_hz": rate, "delay_s": delay, "mc_roll_p": roll_p, "verdict": verdict,
-            "rms_pos_m": rms, "rms_theta_deg": m["rms_theta_deg"], "slack_fraction_after_1s": m["slack_fraction_after_1s"],
-            "slip_events": m["slip_events"], "release_time_s": m["release_time_s"]}
+    return {
+        "control_rate_hz": rate,
+        "delay_s": delay,
+        "mc_roll_p": roll_p,
+        "verdict": verdict,
+        "rms_pos_m": rms,
+        "rms_theta_deg": m["rms_theta_deg"],
+        "slack_fraction_after_1s": m["slack_fraction_after_1s"],
+        "slip_events": m["slip_events"],
+        "release_time_s": m["release_time_s"],
+    }
 
 
 def main() -> None:
@@ -58,7 +68,9 @@ def main() -> None:
     with ProcessPoolExecutor(args.workers) as pool:
         cells = list(pool.map(cell, grid))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps({"benchmark": "stability_map", "cells": cells}, indent=2, allow_nan=True) + "\n")
+    Path(args.out).write_text(
+        json.dumps({"benchmark": "stability_map", "cells": cells}, indent=2, allow_nan=True) + "\n"
+    )
     print(f"{'rate':>6} {'delay':>6} " + " ".join(f"{'P=' + format(p, 'g'):>16}" for p in ROLL_P))
     for rate, delay in itertools.product(RATES_HZ, DELAYS_S):
         row = [c for c in cells if c["control_rate_hz"] == rate and c["delay_s"] == delay]

@@ -52,19 +52,30 @@ def trajectory_of(cfg: ExperimentConfig) -> traj.Trajectory:
     t = cfg.trajectory
     if t.kind == "circle":
         return traj.Circle(
-            center_y_m=t.center_m[0], center_z_m=t.center_m[1], radius_m=t.radius_m, omega_radps=t.omega_radps,
-            phase_rad=r(t.phase_deg), theta0_rad=r(t.theta_deg), theta_amplitude_rad=r(t.theta_amplitude_deg),
+            center_y_m=t.center_m[0],
+            center_z_m=t.center_m[1],
+            radius_m=t.radius_m,
+            omega_radps=t.omega_radps,
+            phase_rad=r(t.phase_deg),
+            theta0_rad=r(t.theta_deg),
+            theta_amplitude_rad=r(t.theta_amplitude_deg),
             theta_omega_radps=t.theta_omega_radps,
         )
     if t.kind == "setpoint":
         return traj.SetPoint(y_m=t.pose[0], z_m=t.pose[1], theta_rad=r(t.pose[2]))
     if t.kind == "figure_eight":
         return traj.FigureEight(
-            center_y_m=t.center_m[0], center_z_m=t.center_m[1], half_width_m=t.half_width_m,
-            half_height_m=t.half_height_m, omega_radps=t.omega_radps, theta_rad=r(t.theta_deg),
+            center_y_m=t.center_m[0],
+            center_z_m=t.center_m[1],
+            half_width_m=t.half_width_m,
+            half_height_m=t.half_height_m,
+            omega_radps=t.omega_radps,
+            theta_rad=r(t.theta_deg),
         )
     return traj.MinimumJerk(
-        start=(t.start[0], t.start[1], r(t.start[2])), end=(t.end[0], t.end[1], r(t.end[2])), t0_s=t.t0_s,
+        start=(t.start[0], t.start[1], r(t.start[2])),
+        end=(t.end[0], t.end[1], r(t.end[2])),
+        t0_s=t.t0_s,
         duration_s=t.duration_s,
     )
 
@@ -80,14 +91,21 @@ def allocation_settings(cfg: ExperimentConfig) -> AllocationSettings:
 
 
 def pd_gains_of(p: PDConfig) -> PDGains:
-    return PDGains(kp_Npm=p.kp_Npm, kv_Nspm=p.kv_Nspm, k_theta_Nmprad=p.k_theta_Nmprad, k_omega_Nmsprad=p.k_omega_Nmsprad)
+    return PDGains(
+        kp_Npm=p.kp_Npm, kv_Nspm=p.kv_Nspm, k_theta_Nmprad=p.k_theta_Nmprad, k_omega_Nmsprad=p.k_omega_Nmsprad
+    )
 
 
 def adaptive_gains_of(a: AdaptiveConfig) -> AdaptiveGains:
     gamma_mass, gamma_beta1, gamma_beta2 = a.gamma
     return AdaptiveGains(
-        lam_radps=a.lam_radps, k_d_Nspm=a.k_d_Nspm, lam_theta_radps=a.lam_theta_radps, k3=a.k3,
-        gamma_mass=gamma_mass, gamma_beta1=gamma_beta1, gamma_beta2=gamma_beta2,
+        lam_radps=a.lam_radps,
+        k_d_Nspm=a.k_d_Nspm,
+        lam_theta_radps=a.lam_theta_radps,
+        k3=a.k3,
+        gamma_mass=gamma_mass,
+        gamma_beta1=gamma_beta1,
+        gamma_beta2=gamma_beta2,
     )
 
 
@@ -100,14 +118,19 @@ def build_controller(cfg: ExperimentConfig, run: RunConfig) -> BoxController:
     model, g = cfg.model, cfg.box.gravity_mps2
     if run.law == "pd":
         law = WrenchPD(
-            mass_kg=model.mass_kg, inertia_kgm2=model.inertia_kgm2, gains=pd_gains_of(cfg.pd),
-            feedforward=run.feedforward, gravity_mps2=g,
+            mass_kg=model.mass_kg,
+            inertia_kgm2=model.inertia_kgm2,
+            gains=pd_gains_of(cfg.pd),
+            feedforward=run.feedforward,
+            gravity_mps2=g,
         )
         A = wrench_matrix(np.array(model.p1_B_m), np.array(model.p2_B_m))
     else:
         law = SlotineLiAdaptive(
             initial=estimates_from_model(model.mass_kg, model.inertia_kgm2, model.p1_B_m),
-            gains=adaptive_gains_of(cfg.adaptive), bounds=estimate_bounds_of(cfg.adaptive), gravity_mps2=g,
+            gains=adaptive_gains_of(cfg.adaptive),
+            bounds=estimate_bounds_of(cfg.adaptive),
+            gravity_mps2=g,
             adapt=run.adapt,
         )
         A = ADAPTIVE_MAP
@@ -163,12 +186,18 @@ def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController
     # The GCS converts newtons with the vehicles' own mass and MPC_THR_HOVER (all four alike).
     thrust = [ThrustModel(mass_kg=vc.mass_kg, thr_hover=vc.thr_hover, gravity_mps2=g)] * 4
     gains = LayerGains(
-        kp_per_s2=gc.kp_per_s2, kv_per_s=gc.kv_per_s, tilt_max_rad=r(cfg.limits.tilt_max_deg),
+        kp_per_s2=gc.kp_per_s2,
+        kv_per_s=gc.kv_per_s,
+        tilt_max_rad=r(cfg.limits.tilt_max_deg),
         contact_gain_per_s=gc.contact_gain_per_s,
     )
     return CatenaryLayer(
-        thrust=thrust, geometry=layer_geometry_of(cfg), nominal_request=nominal, nominal_allocator=nominal_allocator,
-        gains=gains, gravity_mps2=g,
+        thrust=thrust,
+        geometry=layer_geometry_of(cfg),
+        nominal_request=nominal,
+        nominal_allocator=nominal_allocator,
+        gains=gains,
+        gravity_mps2=g,
     )
 
 
@@ -178,23 +207,39 @@ def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController
 def mission_timing_of(cfg: ExperimentConfig) -> MissionTiming:
     m = cfg.mission
     return MissionTiming(
-        stream_s=m.stream_s, slack_s=m.slack_s, ramp_s=m.ramp_s, lift_height_m=m.lift_height_m, lift_s=m.lift_s,
-        transfer_s=m.transfer_s, track_s=m.track_s or cfg.sim.duration_s, return_s=m.return_s,
-        set_down_s=m.set_down_s, release_s=m.release_s, slack_tension_fraction=m.slack_tension_fraction,
+        stream_s=m.stream_s,
+        slack_s=m.slack_s,
+        ramp_s=m.ramp_s,
+        lift_height_m=m.lift_height_m,
+        lift_s=m.lift_s,
+        transfer_s=m.transfer_s,
+        track_s=m.track_s or cfg.sim.duration_s,
+        return_s=m.return_s,
+        set_down_s=m.set_down_s,
+        release_s=m.release_s,
+        slack_tension_fraction=m.slack_tension_fraction,
     )
 
 
 def limits_of(cfg: ExperimentConfig) -> Limits:
     lim = cfg.limits
-    return Limits(geofence_y_m=tuple(lim.geofence_y_m), geofence_z_m=tuple(lim.geofence_z_m),
-                  thrust_max_norm=lim.thrust_max_norm, tilt_max_rad=r(lim.tilt_max_deg))
+    return Limits(
+        geofence_y_m=tuple(lim.geofence_y_m),
+        geofence_z_m=tuple(lim.geofence_z_m),
+        thrust_max_norm=lim.thrust_max_norm,
+        tilt_max_rad=r(lim.tilt_max_deg),
+    )
 
 
 def thresholds_of(cfg: ExperimentConfig) -> Thresholds:
     m = cfg.mission
     return Thresholds(
-        infeasible_ticks=m.infeasible_ticks, cone_margin_rad=r(m.cone_margin_deg), cone_ticks=m.cone_ticks,
-        deviation_m=m.deviation_m, deviation_ticks=m.deviation_ticks, saturation_s=m.saturation_s,
+        infeasible_ticks=m.infeasible_ticks,
+        cone_margin_rad=r(m.cone_margin_deg),
+        cone_ticks=m.cone_ticks,
+        deviation_m=m.deviation_m,
+        deviation_ticks=m.deviation_ticks,
+        saturation_s=m.saturation_s,
         lift_clearance_m=m.lift_clearance_m,
     )
 
@@ -206,25 +251,48 @@ def control_rate_hz(cfg: ExperimentConfig) -> float:
 def mission_settings(cfg: ExperimentConfig, *, send_setpoints: bool = True, arm: bool = True) -> MissionSettings:
     m = cfg.mission
     return MissionSettings(
-        rate_hz=control_rate_hz(cfg), timing=mission_timing_of(cfg), limits=limits_of(cfg),
-        thresholds=thresholds_of(cfg), stale_s=m.stale_s, heartbeat_timeout_s=m.heartbeat_timeout_s,
-        descent_speed_mps=m.descent_speed_mps, offboard_loss_timeout_s=m.offboard_loss_timeout_s,
-        timeout_s=m.timeout_s, failsafe_wait_s=m.failsafe_wait_s, send_setpoints=send_setpoints, arm=arm,
+        rate_hz=control_rate_hz(cfg),
+        timing=mission_timing_of(cfg),
+        limits=limits_of(cfg),
+        thresholds=thresholds_of(cfg),
+        stale_s=m.stale_s,
+        heartbeat_timeout_s=m.heartbeat_timeout_s,
+        descent_speed_mps=m.descent_speed_mps,
+        offboard_loss_timeout_s=m.offboard_loss_timeout_s,
+        timeout_s=m.timeout_s,
+        failsafe_wait_s=m.failsafe_wait_s,
+        send_setpoints=send_setpoints,
+        arm=arm,
     )
 
 
 def verdict_settings(cfg: ExperimentConfig) -> VerdictSettings:
     m = cfg.mission
-    return VerdictSettings(lift_clearance_m=m.lift_clearance_m, track_tolerance_m=m.track_tolerance_m,
-                           set_down_tolerance_m=m.set_down_tolerance_m, level_tolerance_rad=r(m.level_tolerance_deg))
+    return VerdictSettings(
+        lift_clearance_m=m.lift_clearance_m,
+        track_tolerance_m=m.track_tolerance_m,
+        set_down_tolerance_m=m.set_down_tolerance_m,
+        level_tolerance_rad=r(m.level_tolerance_deg),
+    )
 
 
-def mission_core(cfg: ExperimentConfig, ground_pose: tuple[float, float, float], *, send_setpoints: bool = True,
-                 arm: bool = True, sysids: tuple[int, ...] | None = None) -> MissionCore:
+def mission_core(
+    cfg: ExperimentConfig,
+    ground_pose: tuple[float, float, float],
+    *,
+    send_setpoints: bool = True,
+    arm: bool = True,
+    sysids: tuple[int, ...] | None = None,
+) -> MissionCore:
     """The mission step of the config's first run, from the box's resting pose (y_m, z_m, theta_rad)."""
     run = cfg.runs[0]
     controller = build_controller(cfg, run)
     return MissionCore(
-        mission_settings(cfg, send_setpoints=send_setpoints, arm=arm), controller, build_layer(cfg, run, controller),
-        trajectory_of(cfg), cones_of(cfg), ground_pose, tuple(sysids or cfg.links.sysids),
+        mission_settings(cfg, send_setpoints=send_setpoints, arm=arm),
+        controller,
+        build_layer(cfg, run, controller),
+        trajectory_of(cfg),
+        cones_of(cfg),
+        ground_pose,
+        tuple(sysids or cfg.links.sysids),
     )

@@ -45,7 +45,9 @@ class Progress:
         if self.tty:
             if pct != self._last:
                 bar = "#" * (pct // 5) + "." * (20 - pct // 5)
-                self.stream.write(f"\r{self.label} {run:<18} [{bar}] {pct:3d}%  {time.perf_counter() - self._t0:5.1f} s")
+                self.stream.write(
+                    f"\r{self.label} {run:<18} [{bar}] {pct:3d}%  {time.perf_counter() - self._t0:5.1f} s"
+                )
                 self.stream.flush()
                 if pct == 100:
                     self.stream.write("\n")
@@ -60,7 +62,10 @@ def _fmt(v, scale=1.0, digits=3) -> str:
 
 
 def summary_table(runs: list[dict]) -> str:
-    head = f"{'run':<18} {'rms pos':>10} {'rms theta':>10} {'max err':>10} {'cone viol':>10} {'tension':>15} {'slips':>5}  notes"
+    head = (
+        f"{'run':<18} {'rms pos':>10} {'rms theta':>10} {'max err':>10} {'cone viol':>10} {'tension':>15} {'slips':>5}"
+        "  notes"
+    )
     units = f"{'':<18} {'[mm]':>10} {'[deg]':>10} {'[mm]':>10} {'[deg]':>10} {'[N]':>15} {'':>5}"
     lines = [head, units]
     for r in runs:
@@ -128,13 +133,29 @@ def simulate_mission(args) -> int:
         raise CliError(str(exc)) from None
     phases = [("preflight", 0.0)] + (core.phases if sim is not None else [("done", 0.0)])
     failsafes = [f"preflight: {p}" for p in problems] + core.failsafes
-    verdict = judge(core.facts, core.phases, core.failsafes, verdict_settings(cfg), problems,
-                    sim.truth if sim is not None else None)
-    extra = {"plant": {"truth": dataclasses.asdict(sim.truth), "events": [{"t_s": t, "text": x} for t, x in sim.events],
-                       "ticks": sim.ticks} if sim is not None else None}
-    summary = write_mission_folder(cfg, out, rows=sim.rows if sim else [], phases=phases, failsafes=failsafes,
-                                   verdict=verdict, preflight_passed=not problems,
-                                   title=f"{cfg.title}: the mission in-process", extra=extra)
+    verdict = judge(
+        core.facts, core.phases, core.failsafes, verdict_settings(cfg), problems, sim.truth if sim is not None else None
+    )
+    extra = {
+        "plant": {
+            "truth": dataclasses.asdict(sim.truth),
+            "events": [{"t_s": t, "text": x} for t, x in sim.events],
+            "ticks": sim.ticks,
+        }
+        if sim is not None
+        else None
+    }
+    summary = write_mission_folder(
+        cfg,
+        out,
+        rows=sim.rows if sim else [],
+        phases=phases,
+        failsafes=failsafes,
+        verdict=verdict,
+        preflight_passed=not problems,
+        title=f"{cfg.title}: the mission in-process",
+        extra=extra,
+    )
     _report(summary, out)
     return 0 if summary["completed"] else 1
 
@@ -149,11 +170,17 @@ def write_outputs(out: Path, cfg: ExperimentConfig, plant: str, config_path: str
         summary["runs"].append(
             {"name": run_log.name, "metrics": metrics, "events": [{"t_s": t, "text": s} for t, s in run_log.events]}
         )
-        plots.tensions_figure(out / f"tensions_{run_log.name}.png", run_log, (cfg.cones.cable1_deg, cfg.cones.cable2_deg))
+        plots.tensions_figure(
+            out / f"tensions_{run_log.name}.png", run_log, (cfg.cones.cable1_deg, cfg.cones.cable2_deg)
+        )
     logs = [r[0] for r in results]
     steps = [e.t_s for e in cfg.events if e.kind == "mass_step"]
-    plots.tracking_figure(out / "tracking.png", logs, cfg.title or f"Experiment {cfg.experiment}", steps[0] if steps else None)
-    adaptive = [log for log in logs if log.columns["mass_hat_kg"].size and not all(map(_isnan, log.columns["mass_hat_kg"]))]
+    plots.tracking_figure(
+        out / "tracking.png", logs, cfg.title or f"Experiment {cfg.experiment}", steps[0] if steps else None
+    )
+    adaptive = [
+        log for log in logs if log.columns["mass_hat_kg"].size and not all(map(_isnan, log.columns["mass_hat_kg"]))
+    ]
     if adaptive:
         plots.estimates_figure(out / "estimates.png", adaptive)
     if plant == "full":
@@ -211,6 +238,7 @@ def cmd_emulate(args) -> int:
         f"port {e.mocap_send_port}; {'lockstep' if args.lockstep else f'{args.speed:g}x real time'}. Ctrl-C stops.",
         flush=True,
     )
+
     async def run_until_stopped():
         # SIGTERM (how `launch` stops its emulator) ends the run cleanly, like Ctrl-C.
         asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, emulator.stopped.set)
@@ -228,9 +256,17 @@ def cmd_emulate(args) -> int:
     print(f"stopped at t = {emulator.t_s:.2f} s", flush=True)
     if args.report:
         Path(args.report).write_text(json.dumps(emulator.report(), indent=2) + "\n")
-    columns = {"rx_messages": "in", "tx_messages": "out", "rx_bad": "malformed", "rx_rejected_signature": "bad-sig",
-               "rx_other_system": "not-for-us", "rx_bad_setpoint": "bad-setpoint", "rx_unhandled": "unhandled",
-               "rx_dropped_fault": "lost-in", "tx_dropped_fault": "lost-out"}
+    columns = {
+        "rx_messages": "in",
+        "tx_messages": "out",
+        "rx_bad": "malformed",
+        "rx_rejected_signature": "bad-sig",
+        "rx_other_system": "not-for-us",
+        "rx_bad_setpoint": "bad-setpoint",
+        "rx_unhandled": "unhandled",
+        "rx_dropped_fault": "lost-in",
+        "tx_dropped_fault": "lost-out",
+    }
     print("link   " + " ".join(f"{title:>12}" for title in columns.values()))
     for name, st in emulator.stats().items():
         print(f"{name:<6} " + " ".join(f"{st.get(k, 0):>12}" for k in columns))
@@ -248,7 +284,10 @@ def _announce(cfg: ExperimentConfig, mission_id: str, observers) -> None:
     if observers:
         from gcs.telemetry.session import reader_endpoints
 
-        print(f"mission {mission_id}: telemetry on {', '.join(reader_endpoints(cfg.telemetry))} (catenary monitor)", flush=True)
+        print(
+            f"mission {mission_id}: telemetry on {', '.join(reader_endpoints(cfg.telemetry))} (catenary monitor)",
+            flush=True,
+        )
 
 
 def _observed(observers) -> dict:
@@ -276,9 +315,12 @@ def cmd_launch(args) -> int:
     truth = out / "emulator.json"
     truth.unlink(missing_ok=True)
     try:
-        with mission_telemetry(cfg, path, mission_id) as observers, \
-                emulator_process(path, "--mission-id", mission_id, *(["--lockstep"] if args.lockstep else []),
-                                 "--report", str(truth)):
+        with (
+            mission_telemetry(cfg, path, mission_id) as observers,
+            emulator_process(
+                path, "--mission-id", mission_id, *(["--lockstep"] if args.lockstep else []), "--report", str(truth)
+            ),
+        ):
             _announce(cfg, mission_id, observers)
             result = asyncio.run(fly_mission(cfg, out, lockstep=args.lockstep, observers=observers))
     except EmulatorDidNotStart as exc:
@@ -313,8 +355,15 @@ def cmd_connect(args) -> int:
                 await link.open()
             await box.open()
             try:
-                return await run_preflight(links, box, period_s=1.0 / s.rate_hz, connect_timeout_s=s.connect_timeout_s,
-                                           stale_s=s.stale_s, min_battery_pct=s.min_battery_pct, offboard_loss_action=None)
+                return await run_preflight(
+                    links,
+                    box,
+                    period_s=1.0 / s.rate_hz,
+                    connect_timeout_s=s.connect_timeout_s,
+                    stale_s=s.stale_s,
+                    min_battery_pct=s.min_battery_pct,
+                    offboard_loss_action=None,
+                )
             finally:
                 for link in links:
                     await link.close()
@@ -323,7 +372,11 @@ def cmd_connect(args) -> int:
         problems = asyncio.run(check())
         for p in problems:
             print(f"preflight: {p}")
-        print("preflight " + ("FAILED" if problems else "passed") + "; --dry-run computes setpoints without sending, --arm flies")
+        print(
+            "preflight "
+            + ("FAILED" if problems else "passed")
+            + "; --dry-run computes setpoints without sending, --arm flies"
+        )
         return 1 if problems else 0
     from gcs.telemetry import mission_telemetry
     from gcs.telemetry.session import default_mission_id
@@ -331,9 +384,12 @@ def cmd_connect(args) -> int:
     mission_id = cfg.telemetry.mission_id or default_mission_id(args.config)
     with mission_telemetry(cfg, Path(args.config), mission_id) as observers:
         _announce(cfg, mission_id, observers)
-        result = asyncio.run(fly_mission(cfg, out, lockstep=False, observers=observers, send_setpoints=not args.dry_run,
-                                         arm=args.arm))
-    summary = write_run_folder(cfg, out, result, {"dry_run": args.dry_run, "mission_id": mission_id, **_observed(observers)})
+        result = asyncio.run(
+            fly_mission(cfg, out, lockstep=False, observers=observers, send_setpoints=not args.dry_run, arm=args.arm)
+        )
+    summary = write_run_folder(
+        cfg, out, result, {"dry_run": args.dry_run, "mission_id": mission_id, **_observed(observers)}
+    )
     _report(summary, out)
     if args.dry_run:  # nothing flew: the dry run succeeded if it computed through to the end without a failsafe
         return 0 if not summary["failsafes"] and summary["phases"][-1]["name"] == "done" else 1
@@ -349,17 +405,26 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--config", help="experiment TOML (default: configs/paper_exp<N>.toml)")
     s.add_argument("--out", help="output folder (default: runs/exp<N>-<plant>)")
     s.add_argument(
-        "--plant", choices=["box", "full"], default="box",
-        help="box: the box on ideal tensions; full: four quadrotors, cables, contacts (default config full_exp<N>.toml)",
+        "--plant",
+        choices=["box", "full"],
+        default="box",
+        help="box: the box on ideal tensions; full: four quadrotors, cables, contacts"
+        " (default config full_exp<N>.toml)",
     )
-    s.add_argument("--mission", action="store_true",
-                   help="with --plant full: fly the whole mission of `launch` in-process (default config configs/emulator.toml)")
+    s.add_argument(
+        "--mission",
+        action="store_true",
+        help="with --plant full: fly the whole mission of `launch` in-process (default config configs/emulator.toml)",
+    )
     s.set_defaults(func=cmd_simulate)
     e = sub.add_parser("emulate", help="run the full plant behind four PX4-like MAVLink endpoints (and a box mocap)")
     e.add_argument("--config", help="TOML with the plant and an [emulator] section (default: configs/emulator.toml)")
     e.add_argument("--speed", type=float, default=1.0, help="run this many times faster than real time")
-    e.add_argument("--lockstep", action="store_true",
-                   help="advance one control period when every flying vehicle has its setpoint (deterministic, fast)")
+    e.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="advance one control period when every flying vehicle has its setpoint (deterministic, fast)",
+    )
     e.add_argument("--duration", type=float, help="stop after this many simulated seconds")
     e.add_argument("--report", help="on exit, write what really happened (events, final states) to this JSON file")
     e.add_argument("--mission-id", help="publish the plant's ground truth under catenary/<ID>/truth/ ([telemetry])")
@@ -370,8 +435,12 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("--lockstep", action="store_true", help="run as fast as the loop allows, deterministically")
     la.add_argument("--mission-id", help="telemetry key prefix catenary/<ID>/ (default: <config stem>-<MMDD-HHMMSS>)")
     la.set_defaults(func=cmd_launch)
-    co = sub.add_parser("connect", help="the same GCS against real PX4 vehicles (preflight only unless --dry-run or --arm)")
-    co.add_argument("--config", required=True, help="mission TOML with [links] vehicle_urls (see configs/px4_real.toml)")
+    co = sub.add_parser(
+        "connect", help="the same GCS against real PX4 vehicles (preflight only unless --dry-run or --arm)"
+    )
+    co.add_argument(
+        "--config", required=True, help="mission TOML with [links] vehicle_urls (see configs/px4_real.toml)"
+    )
     co.add_argument("--out", help="run folder (default: runs/connect)")
     co.add_argument("--dry-run", action="store_true", help="connect and compute setpoints; never arm, command or send")
     co.add_argument("--arm", action="store_true", help="arm the vehicles and fly the mission")

@@ -298,8 +298,9 @@ class MissionConfig(Strict):
     @model_validator(mode="after")
     def _clearance_below_lift(self):
         if self.lift_clearance_m >= self.lift_height_m:
-            raise ValueError(f"lift_clearance_m ({self.lift_clearance_m:g}) must be below lift_height_m "
-                             f"({self.lift_height_m:g})")
+            raise ValueError(
+                f"lift_clearance_m ({self.lift_clearance_m:g}) must be below lift_height_m ({self.lift_height_m:g})"
+            )
         return self
 
 
@@ -331,7 +332,9 @@ class TelemetryConfig(Strict):
     """Telemetry over Zenoh under catenary/<mission_id>/ (keys and payloads: docs/telemetry.md)."""
 
     enabled: bool = True
-    mission_id: Annotated[str, Field(pattern=r"^[A-Za-z0-9_.-]+$")] | None = None  # default: <config stem>-<MMDD-HHMMSS>
+    mission_id: Annotated[str, Field(pattern=r"^[A-Za-z0-9_.-]+$")] | None = (
+        None  # default: <config stem>-<MMDD-HHMMSS>
+    )
     truth: bool = True  # the emulator publishes its ground truth under truth/
     mode: Literal["peer", "client"] = "peer"  # client: through a zenohd router (several machines)
     listen: list[str] = ["tcp/127.0.0.1:7447"]  # peer mode: where monitors connect
@@ -408,7 +411,9 @@ class ExperimentConfig(Strict):
 def _location(err: dict) -> str:
     parts = [str(p) for p in err.get("loc", ()) if not (isinstance(p, str) and p.endswith("Config"))]
     # Drop the discriminator tags pydantic inserts for tagged unions.
-    parts = [p for p in parts if p not in ("circle", "setpoint", "figure_eight", "minimum_jerk", "mass_step", "inertia_step")]
+    parts = [
+        p for p in parts if p not in ("circle", "setpoint", "figure_eight", "minimum_jerk", "mass_step", "inertia_step")
+    ]
     return ".".join(parts) or "(top level)"
 
 
@@ -434,8 +439,11 @@ def _describe(e: ValidationError) -> str:
     where = _location(first)
     if first["type"] == "extra_forbidden":
         section = where.rsplit(".", 1)[0] if "." in where else ""
-        missing = [_location(err).rsplit(".", 1)[-1] for err in errors if err["type"] == "missing"
-                   and _location(err).rsplit(".", 1)[0] == section]
+        missing = [
+            _location(err).rsplit(".", 1)[-1]
+            for err in errors
+            if err["type"] == "missing" and _location(err).rsplit(".", 1)[0] == section
+        ]
         close = difflib.get_close_matches(where.rsplit(".", 1)[-1], missing, n=1, cutoff=0.5)
         msg = "unknown key" + (f" (did you mean {close[0]}?)" if close else " (check its spelling)")
     elif first["type"] == "missing":

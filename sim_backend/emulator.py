@@ -35,27 +35,55 @@ log = logging.getLogger("catenary.emulator")
 # Default rates (Hz) per link; SET_MESSAGE_INTERVAL changes them per link. The ground-station link
 # uses PX4's "normal" mode rates (src/modules/mavlink/mavlink_main.cpp, configure_streams_to_default);
 # the API link is PX4's "onboard" mode, with attitude at 50 Hz rather than its 100-250 Hz.
-API_RATES = {"HEARTBEAT": 1.0, "ATTITUDE": 50.0, "ATTITUDE_QUATERNION": 50.0, "LOCAL_POSITION_NED": 30.0,
-             "GLOBAL_POSITION_INT": 10.0, "SYS_STATUS": 2.0, "EXTENDED_SYS_STATE": 5.0, "BATTERY_STATUS": 1.0,
-             "GPS_RAW_INT": 5.0, "HOME_POSITION": 0.5}
-GCS_RATES = {"HEARTBEAT": 1.0, "ATTITUDE": 15.0, "ATTITUDE_QUATERNION": 10.0, "LOCAL_POSITION_NED": 1.0,
-             "GLOBAL_POSITION_INT": 5.0, "SYS_STATUS": 1.0, "EXTENDED_SYS_STATE": 1.0, "BATTERY_STATUS": 0.5,
-             "GPS_RAW_INT": 1.0, "HOME_POSITION": 0.5}
+API_RATES = {
+    "HEARTBEAT": 1.0,
+    "ATTITUDE": 50.0,
+    "ATTITUDE_QUATERNION": 50.0,
+    "LOCAL_POSITION_NED": 30.0,
+    "GLOBAL_POSITION_INT": 10.0,
+    "SYS_STATUS": 2.0,
+    "EXTENDED_SYS_STATE": 5.0,
+    "BATTERY_STATUS": 1.0,
+    "GPS_RAW_INT": 5.0,
+    "HOME_POSITION": 0.5,
+}
+GCS_RATES = {
+    "HEARTBEAT": 1.0,
+    "ATTITUDE": 15.0,
+    "ATTITUDE_QUATERNION": 10.0,
+    "LOCAL_POSITION_NED": 1.0,
+    "GLOBAL_POSITION_INT": 5.0,
+    "SYS_STATUS": 1.0,
+    "EXTENDED_SYS_STATE": 1.0,
+    "BATTERY_STATUS": 0.5,
+    "GPS_RAW_INT": 1.0,
+    "HOME_POSITION": 0.5,
+}
 MSG_IDS = {name: getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in API_RATES}
 MSG_IDS["AUTOPILOT_VERSION"] = mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 AUTOPILOT = mavlink2.MAV_COMP_ID_AUTOPILOT1  # each vehicle's, and the mocap source's, component
-SENSORS_OK = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-              | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-              | mavlink2.MAV_SYS_STATUS_SENSOR_GPS | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-              | mavlink2.MAV_SYS_STATUS_GEOFENCE | mavlink2.MAV_SYS_STATUS_AHRS | mavlink2.MAV_SYS_STATUS_PREARM_CHECK)
+SENSORS_OK = (
+    mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | mavlink2.MAV_SYS_STATUS_SENSOR_GPS
+    | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mavlink2.MAV_SYS_STATUS_GEOFENCE
+    | mavlink2.MAV_SYS_STATUS_AHRS
+    | mavlink2.MAV_SYS_STATUS_PREARM_CHECK
+)
 MAX_CATCH_UP_S = 0.02  # real time: how far the plant may fall behind before it slows down instead
 # What PX4 declares: PARAM_ENCODE_BYTEWISE is its INT32 parameters' bytes in the float field.
-CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-                | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+CAPABILITIES = (
+    mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+)
 PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | mavlink2.FIRMWARE_VERSION_TYPE_OFFICIAL  # v1.14.0 release
 EARTH_RADIUS_M = 6378137.0
 
@@ -87,8 +115,17 @@ class LinkFaults:
 class Link(asyncio.DatagramProtocol):
     """One UDP socket speaking MAVLink 2 as (sysid, compid); replies to whoever wrote last."""
 
-    def __init__(self, emulator: "Emulator", name: str, sysid: int, compid: int, peer, vehicle: int | None,
-                 faults: LinkFaults, key: bytes | None):
+    def __init__(
+        self,
+        emulator: "Emulator",
+        name: str,
+        sysid: int,
+        compid: int,
+        peer,
+        vehicle: int | None,
+        faults: LinkFaults,
+        key: bytes | None,
+    ):
         self.emulator, self.name, self.vehicle, self.peer, self.faults = emulator, name, vehicle, peer, faults
         self.mav = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
@@ -153,7 +190,9 @@ class Link(asyncio.DatagramProtocol):
         if self.faults.loss and self.emulator.rng.random() < self.faults.loss:
             self.stats["tx_dropped_fault"] += 1
             return
-        delay = self.faults.latency_s + (self.emulator.rng.random() * self.faults.jitter_s if self.faults.jitter_s else 0.0)
+        delay = self.faults.latency_s + (
+            self.emulator.rng.random() * self.faults.jitter_s if self.faults.jitter_s else 0.0
+        )
         self.stats["tx_messages"] += 1
         if delay > 0:
             asyncio.get_running_loop().call_later(delay, self._sendto, buf)
@@ -179,8 +218,9 @@ class VehicleSlot:
 class Emulator:
     """Owns the flight stacks (plant and PX4 models) and the links; ``run()`` is the one asyncio task."""
 
-    def __init__(self, cfg: ExperimentConfig, plant: Plant, speed: float = 1.0, lockstep: bool = False, seed: int = 0,
-                 truth=None):
+    def __init__(
+        self, cfg: ExperimentConfig, plant: Plant, speed: float = 1.0, lockstep: bool = False, seed: int = 0, truth=None
+    ):
         self.cfg, self.ecfg = cfg, cfg.emulator or EmulatorConfig()
         self.truth = truth  # sim_backend.emulator_truth.TruthPublisher: ground truth over Zenoh
         self.stacks = FlightStacks(plant)
@@ -206,8 +246,16 @@ class Emulator:
                 Link(self, f"gcs{i + 1}", i + 1, AUTOPILOT, (h, self.ecfg.gcs_send_port), i, faults, key),
             ]
             self.vehicles.append(slot)
-        self.world = Link(self, "mocap", self.ecfg.mocap_sysid, AUTOPILOT, (self.ecfg.host, self.ecfg.mocap_send_port),
-                          None, LinkFaults(), key)
+        self.world = Link(
+            self,
+            "mocap",
+            self.ecfg.mocap_sysid,
+            AUTOPILOT,
+            (self.ecfg.host, self.ecfg.mocap_send_port),
+            None,
+            LinkFaults(),
+            key,
+        )
         self._mocap_next = 0.0
         self._world_hb_next = 0.0
         self.stopped = asyncio.Event()
@@ -230,9 +278,16 @@ class Emulator:
             for link, port in zip(slot.links, ports):
                 await loop.create_datagram_endpoint(lambda link=link: link, local_addr=(e.host, port))
         await loop.create_datagram_endpoint(lambda: self.world, local_addr=(e.host, e.mocap_bind_port))
-        log.info("emulating 4 vehicles: API ports %d-%d, GCS ports %d-%d, mocap sysid %d -> %s:%d",
-                 e.api_bind_base, e.api_bind_base + 3, e.gcs_bind_base, e.gcs_bind_base + 3,
-                 e.mocap_sysid, e.host, e.mocap_send_port)
+        log.info(
+            "emulating 4 vehicles: API ports %d-%d, GCS ports %d-%d, mocap sysid %d -> %s:%d",
+            e.api_bind_base,
+            e.api_bind_base + 3,
+            e.gcs_bind_base,
+            e.gcs_bind_base + 3,
+            e.mocap_sysid,
+            e.host,
+            e.mocap_send_port,
+        )
 
     def close(self) -> None:
         for link in [lk for s in self.vehicles for lk in s.links] + [self.world]:
@@ -245,7 +300,9 @@ class Emulator:
         if link.vehicle is None:
             if kind == "COMMAND_LONG" and msg.target_system in (0, self.ecfg.mocap_sysid):
                 result = self._runtime_fault(msg)
-                link.send(link.mav.command_ack_encode(msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+                link.send(
+                    link.mav.command_ack_encode(msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+                )
             return
         slot = self.vehicles[link.vehicle]
         model, sysid = slot.px4, slot.index + 1
@@ -256,7 +313,9 @@ class Emulator:
         if kind == "COMMAND_LONG":
             params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
             ack = self.stacks.command(slot.index, msg.command, params)
-            link.send(link.mav.command_ack_encode(msg.command, ack.result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+            link.send(
+                link.mav.command_ack_encode(msg.command, ack.result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+            )
             if ack.result == mavlink2.MAV_RESULT_ACCEPTED:
                 self._command_side_effects(slot, link, msg.command, params)
         elif kind == "SET_ATTITUDE_TARGET":
@@ -266,7 +325,9 @@ class Emulator:
                 link.stats["rx_bad_setpoint"] += 1
                 self.badlog.warn("setpoint", f"{link.name}: dropped an invalid attitude setpoint")
         elif kind == "SET_POSITION_TARGET_LOCAL_NED":
-            if msg.coordinate_frame == mavlink2.MAV_FRAME_LOCAL_NED and model.position_target(msg.y, msg.z, msg.type_mask, self.t_s):
+            if msg.coordinate_frame == mavlink2.MAV_FRAME_LOCAL_NED and model.position_target(
+                msg.y, msg.z, msg.type_mask, self.t_s
+            ):
                 self._got_setpoint(slot)
             else:
                 link.stats["rx_bad_setpoint"] += 1
@@ -337,7 +398,10 @@ class Emulator:
 
         def value(name):
             if name in px4.INT_PARAMS:
-                wire, ptype = struct.unpack("<f", struct.pack("<i", int(params[name])))[0], mavlink2.MAV_PARAM_TYPE_INT32
+                wire, ptype = (
+                    struct.unpack("<f", struct.pack("<i", int(params[name])))[0],
+                    mavlink2.MAV_PARAM_TYPE_INT32,
+                )
             else:
                 wire, ptype = params[name], mavlink2.MAV_PARAM_TYPE_REAL32
             return link.mav.param_value_encode(name.encode(), wire, ptype, len(names), names.index(name))
@@ -402,10 +466,20 @@ class Emulator:
             self._mocap_next = max(self._mocap_next + 1.0 / self.ecfg.mocap_rate_hz, t)
             b = self.plant.state.box
             q = planar_angle_to_q_ned_frd(b[2])
-            self.world.send(self.world.mav.att_pos_mocap_encode(int(t * 1e6), list(q), 0.0, b[0], -b[1], [math.nan] + [0.0] * 20))
+            self.world.send(
+                self.world.mav.att_pos_mocap_encode(int(t * 1e6), list(q), 0.0, b[0], -b[1], [math.nan] + [0.0] * 20)
+            )
         if t >= self._world_hb_next:
             self._world_hb_next = t + 1.0
-            self.world.send(self.world.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE))
+            self.world.send(
+                self.world.mav.heartbeat_encode(
+                    mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
+                    mavlink2.MAV_AUTOPILOT_INVALID,
+                    0,
+                    0,
+                    mavlink2.MAV_STATE_ACTIVE,
+                )
+            )
         for slot in self.vehicles:
             for link in slot.links:
                 for name, rate in link.rates.items():
@@ -422,8 +496,13 @@ class Emulator:
             alt_mm = int((e.home_alt_m + z - self.plant.params.ground_z_m) * 1000)
             rel_mm = int((z - self.plant.params.ground_z_m) * 1000)
         if name == "HEARTBEAT":
-            return m.heartbeat_encode(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4, model.base_mode,
-                                      model.custom_mode_word(), model.system_status)
+            return m.heartbeat_encode(
+                mavlink2.MAV_TYPE_QUADROTOR,
+                mavlink2.MAV_AUTOPILOT_PX4,
+                model.base_mode,
+                model.custom_mode_word(),
+                model.system_status,
+            )
         if name == "ATTITUDE":
             return m.attitude_encode(boot_ms, -phi, 0.0, 0.0, -om, 0.0, 0.0)
         if name == "ATTITUDE_QUATERNION":
@@ -438,17 +517,39 @@ class Emulator:
             landed_state = model.landed_state(self.landed(slot.index))
             return m.extended_sys_state_encode(mavlink2.MAV_VTOL_STATE_UNDEFINED, landed_state)
         if name == "BATTERY_STATUS":
-            return m.battery_status_encode(0, mavlink2.MAV_BATTERY_FUNCTION_UNKNOWN, mavlink2.MAV_BATTERY_TYPE_LION, 32767,
-                                           [16000] + [65535] * 9, 500, -1, -1, 90)
+            return m.battery_status_encode(
+                0,
+                mavlink2.MAV_BATTERY_FUNCTION_UNKNOWN,
+                mavlink2.MAV_BATTERY_TYPE_LION,
+                32767,
+                [16000] + [65535] * 9,
+                500,
+                -1,
+                -1,
+                90,
+            )
         if name == "GPS_RAW_INT":
-            return m.gps_raw_int_encode(int(self.t_s * 1e6), mavlink2.GPS_FIX_TYPE_3D_FIX, lat, lon, alt_mm, 80, 120,
-                                        int(abs(vy) * 100), 0, 14)
+            return m.gps_raw_int_encode(
+                int(self.t_s * 1e6), mavlink2.GPS_FIX_TYPE_3D_FIX, lat, lon, alt_mm, 80, 120, int(abs(vy) * 100), 0, 14
+            )
         if name == "HOME_POSITION":
             hlat, hlon = _geodetic(e.home_lat_deg, e.home_lon_deg, slot.x_north_m, 0.0)
-            return m.home_position_encode(hlat, hlon, int(e.home_alt_m * 1000), slot.x_north_m, 0.0,
-                                          -self.plant.params.ground_z_m, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
+            return m.home_position_encode(
+                hlat,
+                hlon,
+                int(e.home_alt_m * 1000),
+                slot.x_north_m,
+                0.0,
+                -self.plant.params.ground_z_m,
+                [1.0, 0.0, 0.0, 0.0],
+                0.0,
+                0.0,
+                0.0,
+            )
         if name == "AUTOPILOT_VERSION":
-            return m.autopilot_version_encode(CAPABILITIES, PX4_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x0011, slot.index + 1)
+            return m.autopilot_version_encode(
+                CAPABILITIES, PX4_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x0011, slot.index + 1
+            )
         raise KeyError(name)
 
     # -- the loop -------------------------------------------------------------------------------
@@ -493,8 +594,11 @@ class Emulator:
         deadline = loop.time() + self.ecfg.lockstep_timeout_s
         window_s = 2.0 * self.ecfg.lockstep_period_s + 1e-9
         while True:
-            required = [s for s in self.vehicles if self.t_s - s.px4.last_setpoint_s <= window_s
-                        and not any(link.cut() for link in s.links)]
+            required = [
+                s
+                for s in self.vehicles
+                if self.t_s - s.px4.last_setpoint_s <= window_s and not any(link.cut() for link in s.links)
+            ]
             if required and all(s.setpoint_since_advance for s in required):
                 break
             remaining = deadline - loop.time()
@@ -523,9 +627,17 @@ class Emulator:
             "slips": sum("slipped" in e["text"] for e in events),
             "cables_attached": list(st.attached),
             "box": {"y_m": st.box[0], "z_m": st.box[1], "theta_rad": st.box[2]},
-            "vehicles": [{"sysid": s.index + 1, "armed": s.px4.armed, "mode": s.px4.mode.name,
-                          "landed": self.landed(s.index), "y_m": st.vehicles[s.index][0], "z_m": st.vehicles[s.index][1]}
-                         for s in self.vehicles],
+            "vehicles": [
+                {
+                    "sysid": s.index + 1,
+                    "armed": s.px4.armed,
+                    "mode": s.px4.mode.name,
+                    "landed": self.landed(s.index),
+                    "y_m": st.vehicles[s.index][0],
+                    "z_m": st.vehicles[s.index][1],
+                }
+                for s in self.vehicles
+            ],
             "events": events,
         }
 
@@ -533,7 +645,9 @@ class Emulator:
         out = {}
         for link in [lk for s in self.vehicles for lk in s.links] + [self.world]:
             sg = link.mav.signing
-            out[link.name] = dict(link.stats, goodsig=sg.goodsig_count, badsig=sg.badsig_count, rejected=sg.reject_count)
+            out[link.name] = dict(
+                link.stats, goodsig=sg.goodsig_count, badsig=sg.badsig_count, rejected=sg.reject_count
+            )
         return out
 
 

@@ -18,9 +18,14 @@ class EmulatorDidNotStart(RuntimeError):
 @contextlib.contextmanager
 def emulator_process(config: Path, *args: str, cwd: Path | None = None):
     """Run the emulator for the duration of a ``with`` block; yields the Popen once it is ready."""
-    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "emulate", "--config", str(config), *args],
-                            cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)  # the operator's Ctrl-C is for the GCS, not the world
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", "emulate", "--config", str(config), *args],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )  # the operator's Ctrl-C is for the GCS, not the world
     try:
         seen = []
         for _ in range(20):  # it prints its ready line once every port is bound (logs may come first)

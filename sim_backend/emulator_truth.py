@@ -36,14 +36,34 @@ def truth_bodies(snapshot) -> list[tuple[str, dict]]:
     _, box, attached, tension, pull_deg, mass, inertia, contacts, cones = snapshot
     p1y, p1z = contacts[0]
     return [
-        ("truth/box", {"p_W_m": schema.vec(box[0:2]), "theta_rad": schema.num(box[2]), "v_W_mps": schema.vec(box[3:5]),
-                       "omega_radps": schema.num(box[5])}),
-        ("truth/estimates", {"mass_kg": schema.num(mass), "beta1_kgm": schema.num(inertia / p1y),
-                             "beta2": schema.num(p1z / p1y), "inertia_kgm2": schema.num(inertia),
-                             "contacts_B_m": [schema.vec(c) for c in contacts]}),
-        ("truth/cables", {"attached": list(attached), "tension_N": schema.vec(tension),
-                          "pull_angle_B_rad": [schema.num(math.radians(a)) for a in pull_deg],
-                          "edge_cones_B_rad": cones}),
+        (
+            "truth/box",
+            {
+                "p_W_m": schema.vec(box[0:2]),
+                "theta_rad": schema.num(box[2]),
+                "v_W_mps": schema.vec(box[3:5]),
+                "omega_radps": schema.num(box[5]),
+            },
+        ),
+        (
+            "truth/estimates",
+            {
+                "mass_kg": schema.num(mass),
+                "beta1_kgm": schema.num(inertia / p1y),
+                "beta2": schema.num(p1z / p1y),
+                "inertia_kgm2": schema.num(inertia),
+                "contacts_B_m": [schema.vec(c) for c in contacts],
+            },
+        ),
+        (
+            "truth/cables",
+            {
+                "attached": list(attached),
+                "tension_N": schema.vec(tension),
+                "pull_angle_B_rad": [schema.num(math.radians(a)) for a in pull_deg],
+                "edge_cones_B_rad": cones,
+            },
+        ),
     ]
 
 
@@ -80,11 +100,27 @@ class TruthPublisher:
         self._next = max(self._next + self._period, now)
         if self._cones is None:
             phi = math.radians(plant.params.friction_angle_deg)
-            self._cones = [[math.radians(c.edge_cone_deg[0]) - phi, math.radians(c.edge_cone_deg[1]) + phi]
-                           for c in plant.params.contacts]
-        self._q.put((None, st.t_s, (st.t_s, list(st.box), list(st.attached), list(st.tension_N),
-                                      list(st.pull_angle_B_deg), plant.mass_kg, plant.params.box_inertia_kgm2,
-                                      [tuple(c) for c in st.contact_p_B_m], self._cones)))
+            self._cones = [
+                [math.radians(c.edge_cone_deg[0]) - phi, math.radians(c.edge_cone_deg[1]) + phi]
+                for c in plant.params.contacts
+            ]
+        self._q.put(
+            (
+                None,
+                st.t_s,
+                (
+                    st.t_s,
+                    list(st.box),
+                    list(st.attached),
+                    list(st.tension_N),
+                    list(st.pull_angle_B_deg),
+                    plant.mass_kg,
+                    plant.params.box_inertia_kgm2,
+                    [tuple(c) for c in st.contact_p_B_m],
+                    self._cones,
+                ),
+            )
+        )
 
     # -- the thread ---------------------------------------------------------------------------------
     def _run(self) -> None:
@@ -104,8 +140,9 @@ class TruthPublisher:
                 wall_s = time.time()
                 for k, body in [(key, data)] if key is not None else truth_bodies(data):
                     if k not in pubs:
-                        pubs[k] = session.declare_publisher(f"{self.prefix}/{k}", encoding=encoding,
-                                                            congestion_control=zenoh.CongestionControl.DROP)
+                        pubs[k] = session.declare_publisher(
+                            f"{self.prefix}/{k}", encoding=encoding, congestion_control=zenoh.CongestionControl.DROP
+                        )
                     seq = self._seq[k] = self._seq.get(k, 0) + 1
                     doc = {**schema.envelope(seq, t_s, wall_s), **body}
                     pubs[k].put(encode(doc))

@@ -33,7 +33,8 @@ def events_of(cfg: ExperimentConfig) -> tuple[Event, ...]:
     out = []
     for e in cfg.events:
         out.append(
-            MassStep(t_s=e.t_s, mass_kg=e.mass_kg) if e.kind == "mass_step"
+            MassStep(t_s=e.t_s, mass_kg=e.mass_kg)
+            if e.kind == "mass_step"
             else InertiaStep(t_s=e.t_s, inertia_kgm2=e.inertia_kgm2)
         )
     return tuple(out)
@@ -45,7 +46,10 @@ def run_experiment(
     """Run every configured run on the box plant; returns (log, metrics) per run."""
     b = cfg.box
     truth = BoxTruth(
-        mass_kg=b.mass_kg, inertia_kgm2=b.inertia_kgm2, p1_B_m=tuple(b.p1_B_m), p2_B_m=tuple(b.p2_B_m),
+        mass_kg=b.mass_kg,
+        inertia_kgm2=b.inertia_kgm2,
+        p1_B_m=tuple(b.p1_B_m),
+        p2_B_m=tuple(b.p2_B_m),
         gravity_mps2=b.gravity_mps2,
     )
     y0, z0, th0 = cfg.sim.initial_pose
@@ -59,8 +63,15 @@ def run_experiment(
     for run in cfg.runs:
         progress = (lambda f, n=run.name: on_progress(n, f)) if on_progress else None
         log = run_box(
-            run.name, truth, cones_of(cfg), build_controller(cfg, run), trajectory_of(cfg),
-            initial, settings, events, progress,
+            run.name,
+            truth,
+            cones_of(cfg),
+            build_controller(cfg, run),
+            trajectory_of(cfg),
+            initial,
+            settings,
+            events,
+            progress,
         )
         slips = sum(1 for _, text in log.events if "left its cone" in text)
         metrics = run_metrics(
@@ -77,23 +88,36 @@ def plant_params_of(cfg: ExperimentConfig) -> PlantParams:
     """Every field a config key sets, by keyword (the plant keeps only gear height and ground contact)."""
     b, pl, vc, cb = cfg.box, cfg.plant or PlantConfig(), cfg.vehicle or VehicleConfig(), cfg.cables or CablesConfig()
     vehicle = VehicleParams(
-        mass_kg=vc.mass_kg, inertia_kgm2=vc.inertia_kgm2, thr_hover=vc.thr_hover, motor_tau_s=vc.motor_tau_s,
-        torque_max_Nm=vc.torque_max_Nm, mc_roll_p=vc.mc_roll_p, rate_max_radps=r(vc.rate_max_deg_s),
-        rate_bandwidth_radps=vc.rate_bandwidth_radps, rate_integral_per_s2=vc.rate_integral_per_s2,
+        mass_kg=vc.mass_kg,
+        inertia_kgm2=vc.inertia_kgm2,
+        thr_hover=vc.thr_hover,
+        motor_tau_s=vc.motor_tau_s,
+        torque_max_Nm=vc.torque_max_Nm,
+        mc_roll_p=vc.mc_roll_p,
+        rate_max_radps=r(vc.rate_max_deg_s),
+        rate_bandwidth_radps=vc.rate_bandwidth_radps,
+        rate_integral_per_s2=vc.rate_integral_per_s2,
         onboard_rate_hz=vc.onboard_rate_hz,
     )
     return PlantParams(
-        box_mass_kg=b.mass_kg, box_inertia_kgm2=b.inertia_kgm2, box_height_m=pl.box_height_m, box_depth_m=pl.box_depth_m,
+        box_mass_kg=b.mass_kg,
+        box_inertia_kgm2=b.inertia_kgm2,
+        box_height_m=pl.box_height_m,
+        box_depth_m=pl.box_depth_m,
         contacts=(
             ContactParams(p_B_m=tuple(b.p1_B_m), edge_cone_deg=tuple(pl.edge1_cone_deg)),
             ContactParams(p_B_m=tuple(b.p2_B_m), edge_cone_deg=tuple(pl.edge2_cone_deg)),
         ),
         cables=tuple(
-            CableParams(length_m=cb.length_m, stiffness_Npm=cb.stiffness_Npm, damping_Nspm=cb.damping_Nspm, x_offset_m=dx)
+            CableParams(
+                length_m=cb.length_m, stiffness_Npm=cb.stiffness_Npm, damping_Nspm=cb.damping_Nspm, x_offset_m=dx
+            )
             for dx in cb.x_offset_m
         ),
         vehicles=(vehicle,) * 4,
-        friction_angle_deg=pl.friction_angle_deg, gravity_mps2=b.gravity_mps2, ground_z_m=pl.ground_z_m,
+        friction_angle_deg=pl.friction_angle_deg,
+        gravity_mps2=b.gravity_mps2,
+        ground_z_m=pl.ground_z_m,
         ground_friction=pl.ground_friction,
     )
 
@@ -151,8 +175,10 @@ def run_full_experiment(
     if gcs is not None:
         cfg = cfg.model_copy(update={"gcs": gcs})
     settings = FullSimSettings(
-        duration_s=duration_s or cfg.sim.duration_s, physics_rate_hz=cfg.sim.physics_rate_hz,
-        control_rate_hz=gc.control_rate_hz, delay_s=gc.delay_s,
+        duration_s=duration_s or cfg.sim.duration_s,
+        physics_rate_hz=cfg.sim.physics_rate_hz,
+        control_rate_hz=gc.control_rate_hz,
+        delay_s=gc.delay_s,
     )
     mass_steps = [e.t_s for e in cfg.events if e.kind == "mass_step"]
     results = []
@@ -164,7 +190,9 @@ def run_full_experiment(
         progress = (lambda f, n=run.name: on_progress(n, f)) if on_progress else None
         log = run_full(run.name, plant, controller, layer, traj, cones_of(cfg), settings, full_events(cfg), progress)
         slips = sum(1 for _, text in log.events if "slipped" in text)
-        metrics = run_metrics(log.columns, tuple(cfg.sim.metrics_window_s), slips, mass_steps[0] if mass_steps else None)
+        metrics = run_metrics(
+            log.columns, tuple(cfg.sim.metrics_window_s), slips, mass_steps[0] if mass_steps else None
+        )
         metrics.update(full_metrics(log.columns))
         results.append((log, metrics))
     return results
@@ -188,7 +216,7 @@ def ground_plant_state(params: PlantParams) -> PlantState:
 def mission_world_events(cfg: ExperimentConfig) -> tuple[WorldEvent, ...]:
     """[[emulator.world_events]] as in-process events (the ones that need no MAVLink link)."""
     out = []
-    for e in (cfg.emulator.world_events if cfg.emulator else []):
+    for e in cfg.emulator.world_events if cfg.emulator else []:
         if e.kind == "wind":
             apply = lambda s, f=tuple(e.force_W_N): s.plant.set_wind(f)  # noqa: E731
         elif e.kind == "mass_step":
@@ -203,8 +231,9 @@ def mission_world_events(cfg: ExperimentConfig) -> tuple[WorldEvent, ...]:
     return tuple(out)
 
 
-def run_full_mission(cfg: ExperimentConfig, on_progress: Callable[[float], None] | None = None
-                     ) -> tuple[MissionSimResult | None, list[str], MissionCore]:
+def run_full_mission(
+    cfg: ExperimentConfig, on_progress: Callable[[float], None] | None = None
+) -> tuple[MissionSimResult | None, list[str], MissionCore]:
     """The mission of ``catenary launch``, in-process on the full plant from the ground start.
 
     Returns (the run, or None when the plan checks refused it; the refusals; the mission step)."""
@@ -216,11 +245,22 @@ def run_full_mission(cfg: ExperimentConfig, on_progress: Callable[[float], None]
     if problems:
         return None, problems, core
     gc = cfg.gcs or GcsConfig()
-    settings = MissionSimSettings(control_rate_hz=gc.control_rate_hz, delay_s=gc.delay_s,
-                                  max_duration_s=cfg.mission.timeout_s + MISSION_GRACE_S)
+    settings = MissionSimSettings(
+        control_rate_hz=gc.control_rate_hz, delay_s=gc.delay_s, max_duration_s=cfg.mission.timeout_s + MISSION_GRACE_S
+    )
     k = core.settings.timing
-    planned_s = k.stream_s + k.slack_s + k.ramp_s + k.lift_s + k.transfer_s + k.track_s + k.return_s + k.set_down_s \
-        + k.release_s + LANDING_S
+    planned_s = (
+        k.stream_s
+        + k.slack_s
+        + k.ramp_s
+        + k.lift_s
+        + k.transfer_s
+        + k.track_s
+        + k.return_s
+        + k.set_down_s
+        + k.release_s
+        + LANDING_S
+    )
     progress = (lambda t_s: on_progress(min(0.99, t_s / planned_s))) if on_progress else None
     sim = run_mission(core, stacks, settings, mission_world_events(cfg), progress)
     if on_progress is not None:

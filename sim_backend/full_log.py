@@ -18,24 +18,32 @@ from sim_backend.plant import Plant, snapshot_fields
 
 FULL_LOG_COLUMNS: dict[str, str] = {
     **{k: v for k, v in LOG_COLUMNS.items() if not k.startswith(("tension", "angle", "cone_violation"))},
-    **{k.format(n=n): v.format(n=n) for n in (1, 2) for k, v in (
-        ("tension{n}_N", "robot {n}'s actual pull on the box (both segments), N; negative would be a push"),
-        ("angle{n}_deg", "direction of robot {n}'s actual pull in {{B}}, deg"),
-        ("cone_violation{n}_deg", "how far robot {n}'s actual pull is outside its allocation cone, deg"),
-        ("cable{n}_N", "tension in cable {n} (one value along the whole cable), N"),
-        ("attached{n}", "1 while cable {n} holds on its edge, 0 after it came free"),
-        ("contact{n}_y_B_m", "GCS estimate of contact {n} in {{B}}, y, m"),
-        ("contact{n}_z_B_m", "GCS estimate of contact {n} in {{B}}, z, m"),
-    )},
-    **{f"v{j}_{q}": d.format(j=j) for j in range(1, 5) for q, d in (
-        ("y_m", "vehicle {j} position y, m"),
-        ("z_m", "vehicle {j} position z, m"),
-        ("phi_deg", "vehicle {j} planar tilt, deg"),
-        ("phi_sp_deg", "vehicle {j} tilt setpoint as applied onboard, deg"),
-        ("thrust_norm", "vehicle {j} normalized thrust setpoint as applied onboard, 0..1"),
-        ("ref_y_m", "vehicle {j} reference position y, m"),
-        ("ref_z_m", "vehicle {j} reference position z, m"),
-    )},
+    **{
+        k.format(n=n): v.format(n=n)
+        for n in (1, 2)
+        for k, v in (
+            ("tension{n}_N", "robot {n}'s actual pull on the box (both segments), N; negative would be a push"),
+            ("angle{n}_deg", "direction of robot {n}'s actual pull in {{B}}, deg"),
+            ("cone_violation{n}_deg", "how far robot {n}'s actual pull is outside its allocation cone, deg"),
+            ("cable{n}_N", "tension in cable {n} (one value along the whole cable), N"),
+            ("attached{n}", "1 while cable {n} holds on its edge, 0 after it came free"),
+            ("contact{n}_y_B_m", "GCS estimate of contact {n} in {{B}}, y, m"),
+            ("contact{n}_z_B_m", "GCS estimate of contact {n} in {{B}}, z, m"),
+        )
+    },
+    **{
+        f"v{j}_{q}": d.format(j=j)
+        for j in range(1, 5)
+        for q, d in (
+            ("y_m", "vehicle {j} position y, m"),
+            ("z_m", "vehicle {j} position z, m"),
+            ("phi_deg", "vehicle {j} planar tilt, deg"),
+            ("phi_sp_deg", "vehicle {j} tilt setpoint as applied onboard, deg"),
+            ("thrust_norm", "vehicle {j} normalized thrust setpoint as applied onboard, 0..1"),
+            ("ref_y_m", "vehicle {j} reference position y, m"),
+            ("ref_z_m", "vehicle {j} reference position z, m"),
+        )
+    },
 }
 TEXT_COLUMNS = ("alloc_status", "alloc_active")
 
@@ -50,8 +58,15 @@ class FullLog:
         """One row at the plant's current state (the reference is the box's at that time)."""
         onboard = self._plant.onboard
         self._states.append(self._plant.snapshot())
-        self._ticks.append((ref, cmd, refs.p_flat_W_m, tuple(self._layer.contacts_B_m),
-                            (onboard[0].setpoint, onboard[1].setpoint, onboard[2].setpoint, onboard[3].setpoint)))
+        self._ticks.append(
+            (
+                ref,
+                cmd,
+                refs.p_flat_W_m,
+                tuple(self._layer.contacts_B_m),
+                (onboard[0].setpoint, onboard[1].setpoint, onboard[2].setpoint, onboard[3].setpoint),
+            )
+        )
 
     def columns(self) -> dict[str, np.ndarray]:
         """Every column of ``FULL_LOG_COLUMNS``, one value per recorded row."""
@@ -68,9 +83,16 @@ class FullLog:
         estimates = [c.estimates for c in cmds]
         p1 = self._plant.params.contacts[0].p_B_m
         out = {
-            "t_s": s["t_s"], "y_m": y, "z_m": z, "theta_rad": th,
-            "vy_mps": box[:, 3], "vz_mps": box[:, 4], "omega_radps": box[:, 5],
-            "ref_y_m": ref_p[:, 0], "ref_z_m": ref_p[:, 1], "ref_theta_rad": ref_th,
+            "t_s": s["t_s"],
+            "y_m": y,
+            "z_m": z,
+            "theta_rad": th,
+            "vy_mps": box[:, 3],
+            "vz_mps": box[:, 4],
+            "omega_radps": box[:, 5],
+            "ref_y_m": ref_p[:, 0],
+            "ref_z_m": ref_p[:, 1],
+            "ref_theta_rad": ref_th,
             "pos_err_m": np.hypot(y - ref_p[:, 0], z - ref_p[:, 1]),
             "theta_err_deg": np.degrees(th - ref_th),
         }
@@ -130,11 +152,15 @@ class FullLog:
         axis_y, axis_z = cone_axis(self._cones[i]).tolist()
         magnitude = np.hypot(uy, uz)
         cone = self._cones[i]
-        violation = [math.degrees(cone_violation_rad((u, w), cone)) if p else 0.0
-                     for u, w, p in zip(uy.tolist(), uz.tolist(), pulling.tolist())]
+        violation = [
+            math.degrees(cone_violation_rad((u, w), cone)) if p else 0.0
+            for u, w, p in zip(uy.tolist(), uz.tolist(), pulling.tolist())
+        ]
         number = i + 1
         return {
-            f"tension{number}_N": np.where(pulling, np.where(axis_y * uy + axis_z * uz >= 0.0, magnitude, -magnitude), 0.0),
+            f"tension{number}_N": np.where(
+                pulling, np.where(axis_y * uy + axis_z * uz >= 0.0, magnitude, -magnitude), 0.0
+            ),
             f"angle{number}_deg": np.where(pulling, angle, math.nan),
             f"cone_violation{number}_deg": np.array(violation),
         }

@@ -65,12 +65,23 @@ def _command_params(cmd: Command) -> tuple[int, list[float]]:
 def truth_of(stacks: FlightStacks) -> Truth:
     plant, st = stacks.plant, stacks.plant.state
     slips = sum("slipped" in text for _, text in plant.events)
-    return Truth(float(st.box[1]), float(st.box[2]), slips, tuple(bool(a) for a in st.attached),
-                 tuple(stacks.landed(j) for j in range(4)), tuple(v.armed for v in stacks.vehicles))
+    return Truth(
+        float(st.box[1]),
+        float(st.box[2]),
+        slips,
+        tuple(bool(a) for a in st.attached),
+        tuple(stacks.landed(j) for j in range(4)),
+        tuple(v.armed for v in stacks.vehicles),
+    )
 
 
-def run_mission(core: MissionCore, stacks: FlightStacks, settings: MissionSimSettings,
-                world: Sequence[WorldEvent] = (), on_progress: Callable[[float], None] | None = None) -> MissionSimResult:
+def run_mission(
+    core: MissionCore,
+    stacks: FlightStacks,
+    settings: MissionSimSettings,
+    world: Sequence[WorldEvent] = (),
+    on_progress: Callable[[float], None] | None = None,
+) -> MissionSimResult:
     """Fly ``core`` against ``stacks`` until the mission is done (or ``max_duration_s``); ``on_progress``
     gets the simulated time (s) every hundred ticks."""
     dt = stacks.plant.dt_s
@@ -143,8 +154,10 @@ def run_mission(core: MissionCore, stacks: FlightStacks, settings: MissionSimSet
 def _measure(stacks: FlightStacks):
     """What the GCS would receive now: the box pose and each vehicle's state, mode and flags."""
     box, *states = stacks.plant.measured()
-    vehicles = tuple(VehicleInput(j + 1, st, 0.0, 0.0, v.mode.name, v.armed, stacks.landed(j))
-                     for j, (st, v) in enumerate(zip(states, stacks.vehicles)))
+    vehicles = tuple(
+        VehicleInput(j + 1, st, 0.0, 0.0, v.mode.name, v.armed, stacks.landed(j))
+        for j, (st, v) in enumerate(zip(states, stacks.vehicles))
+    )
     return box, vehicles
 
 

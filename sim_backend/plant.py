@@ -121,7 +121,7 @@ class LiveState:
 
     def __init__(self, s: np.ndarray, contacts: list[tuple[float, float]]):
         self._m, self._contacts = memoryview(s), contacts
-        self._vehicles = s[K.VEHICLES:K.VEHICLES + 4 * K.VEHICLE_SIZE].reshape(4, K.VEHICLE_SIZE)
+        self._vehicles = s[K.VEHICLES : K.VEHICLES + 4 * K.VEHICLE_SIZE].reshape(4, K.VEHICLE_SIZE)
 
     @property
     def t_s(self) -> float:
@@ -129,7 +129,7 @@ class LiveState:
 
     @property
     def box(self) -> list[float]:
-        return self._m[K.BOX:K.BOX + 6].tolist()
+        return self._m[K.BOX : K.BOX + 6].tolist()
 
     @property
     def vehicles(self) -> list[list[float]]:
@@ -137,7 +137,7 @@ class LiveState:
 
     @property
     def attached(self) -> list[bool]:
-        return [a != 0.0 for a in self._m[K.ATTACHED:K.ATTACHED + 2].tolist()]
+        return [a != 0.0 for a in self._m[K.ATTACHED : K.ATTACHED + 2].tolist()]
 
     @property
     def contact_p_B_m(self) -> list[tuple[float, float]]:
@@ -145,11 +145,11 @@ class LiveState:
 
     @property
     def tension_N(self) -> list[float]:
-        return self._m[K.TENSION_N:K.TENSION_N + 2].tolist()
+        return self._m[K.TENSION_N : K.TENSION_N + 2].tolist()
 
     @property
     def pull_angle_B_deg(self) -> list[float]:
-        return self._m[K.PULL_ANGLE_B_DEG:K.PULL_ANGLE_B_DEG + 2].tolist()
+        return self._m[K.PULL_ANGLE_B_DEG : K.PULL_ANGLE_B_DEG + 2].tolist()
 
 
 # Where the arrays of the measured values sit in the state: box position and velocity, then each vehicle's.
@@ -205,12 +205,12 @@ class Plant:
         self._m = memoryview(s)
         self._c = np.zeros(K.CONSTS_SIZE)
         s[K.T_S] = state.t_s
-        s[K.BOX:K.BOX + 6] = state.box
-        s[K.VEHICLES:K.VEHICLES + 4 * K.VEHICLE_SIZE] = [x for v in state.vehicles for x in v]
-        s[K.ATTACHED:K.ATTACHED + 2] = state.attached
-        s[K.TENSION_N:K.TENSION_N + 2] = state.tension_N
-        s[K.PULL_ANGLE_B_DEG:K.PULL_ANGLE_B_DEG + 2] = state.pull_angle_B_deg
-        s[K.SLIP_T_S:K.SLIP_T_S + 2] = math.nan
+        s[K.BOX : K.BOX + 6] = state.box
+        s[K.VEHICLES : K.VEHICLES + 4 * K.VEHICLE_SIZE] = [x for v in state.vehicles for x in v]
+        s[K.ATTACHED : K.ATTACHED + 2] = state.attached
+        s[K.TENSION_N : K.TENSION_N + 2] = state.tension_N
+        s[K.PULL_ANGLE_B_DEG : K.PULL_ANGLE_B_DEG + 2] = state.pull_angle_B_deg
+        s[K.SLIP_T_S : K.SLIP_T_S + 2] = math.nan
         contacts = list(state.contact_p_B_m) or [c.p_B_m for c in params.contacts]
         self.state = LiveState(s, contacts)
         self.thrust = [ThrustModel(v.mass_kg, v.thr_hover, params.gravity_mps2) for v in params.vehicles]
@@ -221,12 +221,16 @@ class Plant:
         self.mass_kg = params.box_mass_kg
         c = self._c
         c[K.DT_S], c[K.GRAVITY], c[K.BOX_INERTIA] = dt_s, params.gravity_mps2, params.box_inertia_kgm2
-        c[K.GROUND_Z], c[K.GROUND_K], c[K.GROUND_C] = params.ground_z_m, params.ground_stiffness_Npm, params.ground_damping_Nspm
+        c[K.GROUND_Z], c[K.GROUND_K], c[K.GROUND_C] = (
+            params.ground_z_m,
+            params.ground_stiffness_Npm,
+            params.ground_damping_Nspm,
+        )
         c[K.GROUND_MU] = params.ground_friction
         (p1y, p1z), (p2y, p2z) = (cp.p_B_m for cp in params.contacts)
         h = params.box_height_m
         corners_B = ((p1y, p1z), (p2y, p2z), (p1y, p1z + h), (p2y, p2z + h))
-        c[K.CORNERS_B:K.CORNERS_B + 8] = [x for corner in corners_B for x in corner]
+        c[K.CORNERS_B : K.CORNERS_B + 8] = [x for corner in corners_B for x in corner]
         # No corner is lower than this below the centre of mass, whatever the angle (1 um spare
         # for rounding): above it the ground cannot touch the box.
         c[K.CORNER_REACH] = max(math.hypot(by, bz) for by, bz in corners_B) + 1e-6
@@ -234,8 +238,15 @@ class Plant:
         for i, (cb, cp, p_B) in enumerate(zip(params.cables, params.contacts, contacts)):
             lo, hi = math.radians(cp.edge_cone_deg[0]) - phi, math.radians(cp.edge_cone_deg[1]) + phi
             b = K.CABLES + K.CABLE_SIZE * i
-            c[b:b + K.CABLE_SIZE] = (cb.stiffness_Npm, cb.damping_Nspm, cb.x_offset_m**2, cb.length_m - params.box_depth_m,
-                                     0.5 * (lo + hi), 0.5 * (hi - lo), *p_B)
+            c[b : b + K.CABLE_SIZE] = (
+                cb.stiffness_Npm,
+                cb.damping_Nspm,
+                cb.x_offset_m**2,
+                cb.length_m - params.box_depth_m,
+                0.5 * (lo + hi),
+                0.5 * (hi - lo),
+                *p_B,
+            )
         self._refresh_constants()
         for j, vs in enumerate(state.vehicles):  # motors start at whatever force the state holds
             ob = self.onboard[j]
@@ -252,11 +263,11 @@ class Plant:
 
     @property
     def external_force_W_N(self) -> tuple[float, float]:
-        return tuple(self._m[K.WIND_W_N:K.WIND_W_N + 2].tolist())
+        return tuple(self._m[K.WIND_W_N : K.WIND_W_N + 2].tolist())
 
     @external_force_W_N.setter
     def external_force_W_N(self, force_W_N: tuple[float, float]) -> None:
-        self._s[K.WIND_W_N:K.WIND_W_N + 2] = force_W_N
+        self._s[K.WIND_W_N : K.WIND_W_N + 2] = force_W_N
 
     # -- inputs ------------------------------------------------------------------------------
     def set_setpoint(self, vehicle: int, setpoint: VehicleSetpoint) -> None:
@@ -307,12 +318,16 @@ class Plant:
         by every later one): their arrays are rows of one read-only copy of the state."""
         frozen = self._s[_MEASURED_ROWS]
         frozen.setflags(write=False)
-        rows, f = list(frozen), self._m[:K.T_S + 1].tolist()
+        rows, f = list(frozen), self._m[: K.T_S + 1].tolist()
         t, phi = f[K.T_S], K.VEHICLES + 2  # where vehicle 0's phi is; its omega is 3 floats on
         self._measured = (
             BoxState.from_rows(t, rows[0], f[K.BOX + 2], rows[1], f[K.BOX + 5]),
-            *(VehicleState.from_rows(t, rows[2 + 2 * j], rows[3 + 2 * j], f[phi + K.VEHICLE_SIZE * j],
-                                     f[phi + 3 + K.VEHICLE_SIZE * j]) for j in range(4)),
+            *(
+                VehicleState.from_rows(
+                    t, rows[2 + 2 * j], rows[3 + 2 * j], f[phi + K.VEHICLE_SIZE * j], f[phi + 3 + K.VEHICLE_SIZE * j]
+                )
+                for j in range(4)
+            ),
         )
         self._measured_at = self._m[K.STEPS]
         return self._measured
@@ -328,9 +343,18 @@ class Plant:
         self.onboard_every = [max(1, round(1.0 / (v.onboard_rate_hz * dt))) for v in self.params.vehicles]
         for j, (n, v) in enumerate(zip(self.onboard_every, self.params.vehicles)):
             b = K.VEHICLE_CONSTS + K.VEHICLE_CONSTS_SIZE * j
-            self._c[b:b + K.VEHICLE_CONSTS_SIZE] = (
-                n, n * dt, v.mc_roll_p, v.rate_max_radps, v.rate_bandwidth_radps, v.rate_integral_per_s2,
-                v.torque_max_Nm, v.mass_kg, v.inertia_kgm2, v.gear_height_m, dt / v.motor_tau_s,
+            self._c[b : b + K.VEHICLE_CONSTS_SIZE] = (
+                n,
+                n * dt,
+                v.mc_roll_p,
+                v.rate_max_radps,
+                v.rate_bandwidth_radps,
+                v.rate_integral_per_s2,
+                v.torque_max_Nm,
+                v.mass_kg,
+                v.inertia_kgm2,
+                v.gear_height_m,
+                dt / v.motor_tau_s,
             )
 
     def step(self) -> None:
@@ -359,14 +383,14 @@ def snapshot_fields(snapshots: np.ndarray) -> dict[str, np.ndarray]:
     theta, vy, vz, omega), ``vehicles`` (n, 4, 8: as ``PlantState.vehicles``), ``tension_N``,
     ``pull_angle_B_deg`` and ``attached`` (n, 2: 1.0 or 0.0), ``box_mass_kg`` (n,), ``tilt_sp_rad`` (n, 4)."""
     n = len(snapshots)
-    onboard = snapshots[:, K.ONBOARD:K.ONBOARD + 4 * K.ONBOARD_SIZE].reshape(n, 4, K.ONBOARD_SIZE)
+    onboard = snapshots[:, K.ONBOARD : K.ONBOARD + 4 * K.ONBOARD_SIZE].reshape(n, 4, K.ONBOARD_SIZE)
     return {
         "t_s": snapshots[:, K.T_S],
-        "box": snapshots[:, K.BOX:K.BOX + 6],
-        "vehicles": snapshots[:, K.VEHICLES:K.VEHICLES + 4 * K.VEHICLE_SIZE].reshape(n, 4, K.VEHICLE_SIZE),
-        "tension_N": snapshots[:, K.TENSION_N:K.TENSION_N + 2],
-        "pull_angle_B_deg": snapshots[:, K.PULL_ANGLE_B_DEG:K.PULL_ANGLE_B_DEG + 2],
-        "attached": snapshots[:, K.ATTACHED:K.ATTACHED + 2],
+        "box": snapshots[:, K.BOX : K.BOX + 6],
+        "vehicles": snapshots[:, K.VEHICLES : K.VEHICLES + 4 * K.VEHICLE_SIZE].reshape(n, 4, K.VEHICLE_SIZE),
+        "tension_N": snapshots[:, K.TENSION_N : K.TENSION_N + 2],
+        "pull_angle_B_deg": snapshots[:, K.PULL_ANGLE_B_DEG : K.PULL_ANGLE_B_DEG + 2],
+        "attached": snapshots[:, K.ATTACHED : K.ATTACHED + 2],
         "box_mass_kg": snapshots[:, K.BOX_MASS_KG],
         "tilt_sp_rad": onboard[:, :, K.TILT_SP_RAD],
     }

@@ -4,10 +4,10 @@ An adapter, like I/O: the physics is sim_backend/plant_kernel.py, pure and runna
 Compiled, it gives the same bits as in CPython: fastmath stays off (no reassociation, no fused
 multiply-add), and every ``math`` function it calls is the C library's, as CPython's are, or
 exact (sqrt, copysign), or the same multiplication (degrees). numba has no ``math.remainder``: it
-gets libm's ``remainder`` (exact in IEEE 754, as CPython's own implementation is). The machine code is cached next to the source
-(numba falls back to a user cache directory when that is not writable, and to no cache when
-neither is), so that only the first process compiles (4-6 s) and later ones, such as each
-emulator, load it (about 0.5 s, at the first Plant).
+gets libm's ``remainder`` (exact in IEEE 754, as CPython's own implementation is). The machine code
+is cached next to the source (numba falls back to a user cache directory when that is not writable,
+and to no cache when neither is), so that only the first process compiles (4-6 s) and later ones,
+such as each emulator, load it (about 0.5 s, at the first Plant).
 
 ``CATENARY_PLANT_PURE=1`` in the environment skips numba: the fallback, e.g. to compare the two.
 """

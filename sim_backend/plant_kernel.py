@@ -55,11 +55,19 @@ def run(steps, initial, s, c):
     several times cheaper than a list element), written back at the end. Its inner functions only
     spell out fixed-size tuples (numba inlines them; its list comprehensions grow lists).
     """
-    sqrt, sin, cos, atan2, remainder, copysign = math.sqrt, math.sin, math.cos, math.atan2, math.remainder, math.copysign
+    sqrt, sin, cos, atan2, remainder, copysign = (
+        math.sqrt,
+        math.sin,
+        math.cos,
+        math.atan2,
+        math.remainder,
+        math.copysign,
+    )
     degrees = math.degrees
     dt = c[DT_S]
     half_dt = 0.5 * dt
     y, z, th, vy, vz, om = s[BOX], s[BOX + 1], s[BOX + 2], s[BOX + 3], s[BOX + 4], s[BOX + 5]
+
     # Fixed-size lists and tuples, spelled out: numba builds those without growing them.
     def vehicle(j):
         b = VEHICLES + VEHICLE_SIZE * j
@@ -127,8 +135,9 @@ def run(steps, initial, s, c):
                 if stretch <= 0.0:
                     tension[i] = 0.0
                     continue
-                rate = ((dyF * (vyF - cvy) + dzF * (vzF - cvz)) / segF
-                        + (dyB * (vyB - cvy) + dzB * (vzB - cvz)) / segB)  # stretch rate, m/s
+                rate = (dyF * (vyF - cvy) + dzF * (vzF - cvz)) / segF + (
+                    dyB * (vyB - cvy) + dzB * (vzB - cvz)
+                ) / segB  # stretch rate, m/s
                 T = k_c * stretch + c_c * rate
                 if T <= 0.0:
                     tension[i] = 0.0

@@ -42,7 +42,9 @@ class KinematicWorld:
 
     def _box(self, t: float) -> BoxState:
         ref = self._reference()
-        carried = self.core.plan is not None and t >= self.core.plan.starts[Phase.LIFT] + self.core.settings.timing.ramp_s
+        carried = (
+            self.core.plan is not None and t >= self.core.plan.starts[Phase.LIFT] + self.core.settings.timing.ramp_s
+        )
         if ref is None or not self.box_lifts or not carried:
             return dataclasses.replace(self.box, t_s=t)
         r = ref.at(t)
@@ -60,8 +62,17 @@ class KinematicWorld:
             if j == self.nan_vehicle:
                 p = (math.nan, math.nan)
             landed = self.modes[j] == "LAND" and self.landing_since[j] is not None
-            out.append(VehicleInput(j + 1, VehicleState(t, p, v, 0.0, 0.0), self.link_age_s[j], self.link_age_s[j],
-                                    self.modes[j], self.armed[j], landed or not self.armed[j]))
+            out.append(
+                VehicleInput(
+                    j + 1,
+                    VehicleState(t, p, v, 0.0, 0.0),
+                    self.link_age_s[j],
+                    self.link_age_s[j],
+                    self.modes[j],
+                    self.armed[j],
+                    landed or not self.armed[j],
+                )
+            )
         return tuple(out)
 
     def step(self) -> StepOutput:

@@ -13,9 +13,11 @@ from vehicle_bridge.link import CommandError
 # Shared by both links: the component commands and setpoints go to, and SET_ATTITUDE_TARGET's
 # type_mask (attitude and thrust flown, body rates ignored).
 AUTOPILOT = mavlink2.MAV_COMP_ID_AUTOPILOT1
-RATES_IGNORED = (mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
-                 | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
-                 | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+RATES_IGNORED = (
+    mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+    | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+    | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+)
 
 
 class CommandVerbs:

@@ -13,26 +13,41 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from vehicle_bridge.link import VehicleTelemetry
 
-TELEMETRY_KINDS = frozenset({"HEARTBEAT", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "EXTENDED_SYS_STATE",
-                             "SYS_STATUS"})
+TELEMETRY_KINDS = frozenset(
+    {"HEARTBEAT", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "EXTENDED_SYS_STATE", "SYS_STATUS"}
+)
 
 
 def apply_message(t: VehicleTelemetry, kind: str, msg, now_mono_s: float) -> VehicleTelemetry:
     """``t`` updated with one message that arrived at ``now_mono_s`` (unchanged for other kinds)."""
     if kind == "HEARTBEAT":
         armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
-        return dataclasses.replace(t, heartbeat_mono_s=now_mono_s, armed=armed,
-                                   custom_mode=msg.custom_mode, system_status=msg.system_status)
+        return dataclasses.replace(
+            t, heartbeat_mono_s=now_mono_s, armed=armed, custom_mode=msg.custom_mode, system_status=msg.system_status
+        )
     if kind == "LOCAL_POSITION_NED":
-        return dataclasses.replace(t, position_mono_s=now_mono_s, time_boot_ms=msg.time_boot_ms,
-                                   p_NED_m=(msg.x, msg.y, msg.z), v_NED_mps=(msg.vx, msg.vy, msg.vz))
+        return dataclasses.replace(
+            t,
+            position_mono_s=now_mono_s,
+            time_boot_ms=msg.time_boot_ms,
+            p_NED_m=(msg.x, msg.y, msg.z),
+            v_NED_mps=(msg.vx, msg.vy, msg.vz),
+        )
     if kind == "ATTITUDE_QUATERNION":
-        return dataclasses.replace(t, attitude_mono_s=now_mono_s, q_NED_FRD=(msg.q1, msg.q2, msg.q3, msg.q4),
-                                   rates_FRD_radps=(msg.rollspeed, msg.pitchspeed, msg.yawspeed))
+        return dataclasses.replace(
+            t,
+            attitude_mono_s=now_mono_s,
+            q_NED_FRD=(msg.q1, msg.q2, msg.q3, msg.q4),
+            rates_FRD_radps=(msg.rollspeed, msg.pitchspeed, msg.yawspeed),
+        )
     if kind == "EXTENDED_SYS_STATE":
         return dataclasses.replace(t, landed_state=msg.landed_state)
     if kind == "SYS_STATUS":
         enabled = msg.onboard_control_sensors_enabled
-        return dataclasses.replace(t, battery_V=msg.voltage_battery / 1000.0, battery_remaining_pct=msg.battery_remaining,
-                                   sensors_healthy=(msg.onboard_control_sensors_health & enabled) == enabled)
+        return dataclasses.replace(
+            t,
+            battery_V=msg.voltage_battery / 1000.0,
+            battery_remaining_pct=msg.battery_remaining,
+            sensors_healthy=(msg.onboard_control_sensors_health & enabled) == enabled,
+        )
     return t

@@ -33,8 +33,14 @@ def _param_name(raw) -> str:
 
 def _param_float(value: float, param_type: int) -> float:
     """A PARAM_VALUE's value as a number (bytewise-decoded for PX4's integer types)."""
-    if param_type in (mavlink2.MAV_PARAM_TYPE_INT32, mavlink2.MAV_PARAM_TYPE_UINT32, mavlink2.MAV_PARAM_TYPE_INT8,
-                      mavlink2.MAV_PARAM_TYPE_UINT8, mavlink2.MAV_PARAM_TYPE_INT16, mavlink2.MAV_PARAM_TYPE_UINT16):
+    if param_type in (
+        mavlink2.MAV_PARAM_TYPE_INT32,
+        mavlink2.MAV_PARAM_TYPE_UINT32,
+        mavlink2.MAV_PARAM_TYPE_INT8,
+        mavlink2.MAV_PARAM_TYPE_UINT8,
+        mavlink2.MAV_PARAM_TYPE_INT16,
+        mavlink2.MAV_PARAM_TYPE_UINT16,
+    ):
         return float(struct.unpack("<i", struct.pack("<f", value))[0])
     return float(value)
 
@@ -42,8 +48,15 @@ def _param_float(value: float, param_type: int) -> float:
 class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
     """A ``VehicleLink`` for one vehicle (sysid) reached at ``url``."""
 
-    def __init__(self, url: str, sysid: int, gcs_sysid: int = 255, gcs_compid: int = mavlink2.MAV_COMP_ID_MISSIONPLANNER,
-                 key: bytes | None = None, tlog_path=None):
+    def __init__(
+        self,
+        url: str,
+        sysid: int,
+        gcs_sysid: int = 255,
+        gcs_compid: int = mavlink2.MAV_COMP_ID_MISSIONPLANNER,
+        key: bytes | None = None,
+        tlog_path=None,
+    ):
         self.url, self.sysid = parse_url(url), sysid
         # A .tlog: every frame in and out, each after its 8-byte big-endian time in us since the epoch
         # (the format pymavlink, MAVProxy, MAVExplorer and QGroundControl read).
@@ -164,7 +177,11 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
 
     async def _heartbeats(self) -> None:
         while True:
-            self._send(self.mav.heartbeat_encode(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE))
+            self._send(
+                self.mav.heartbeat_encode(
+                    mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE
+                )
+            )
             await asyncio.sleep(1.0)
 
     # -- decoding -------------------------------------------------------------------------------
@@ -209,8 +226,9 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
                 self._acks.pop(command, None)
         raise CommandError(command, None)
 
-    async def set_param(self, name: str, value: float, integer: bool = False, timeout_s: float = 0.5,
-                        retries: int = 3) -> None:
+    async def set_param(
+        self, name: str, value: float, integer: bool = False, timeout_s: float = 0.5, retries: int = 3
+    ) -> None:
         """PARAM_SET until the vehicle echoes the value in PARAM_VALUE. PX4 encodes INT32 parameters
         bytewise: the int's four bytes travel in the float field."""
         ptype = mavlink2.MAV_PARAM_TYPE_INT32 if integer else mavlink2.MAV_PARAM_TYPE_REAL32
@@ -231,7 +249,11 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
         raise CommandError(f"PARAM_SET {name}", None)
 
     def send_attitude(self, q_NED_FRD, thrust_norm: float) -> None:
-        self._send(self.mav.set_attitude_target_encode(0, self.sysid, AUTOPILOT, RATES_IGNORED, list(q_NED_FRD), 0.0, 0.0, 0.0, thrust_norm))
+        self._send(
+            self.mav.set_attitude_target_encode(
+                0, self.sysid, AUTOPILOT, RATES_IGNORED, list(q_NED_FRD), 0.0, 0.0, 0.0, thrust_norm
+            )
+        )
 
     def telemetry(self) -> VehicleTelemetry:
         return self._telemetry
@@ -244,5 +266,7 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
             now - t.heartbeat_mono_s if t.heartbeat_mono_s is not None else math.inf,
             now - t.position_mono_s if t.position_mono_s is not None else math.inf,
             self._lost / total if total else 0.0,
-            self._received, self._malformed, len(recent) > 1,
+            self._received,
+            self._malformed,
+            len(recent) > 1,
         )

@@ -54,8 +54,12 @@ from vehicle_bridge.urls import mavsdk_url, parse_url
 
 log = logging.getLogger("catenary.link")
 _mavsdk_log = logging.getLogger("catenary.mavsdk")
-_LEVELS = {LogLevel.DEBUG: logging.DEBUG, LogLevel.INFO: logging.INFO, LogLevel.WARN: logging.WARNING,
-           LogLevel.ERROR: logging.ERROR}
+_LEVELS = {
+    LogLevel.DEBUG: logging.DEBUG,
+    LogLevel.INFO: logging.INFO,
+    LogLevel.WARN: logging.WARNING,
+    LogLevel.ERROR: logging.ERROR,
+}
 _logs_routed = _tlog_warned = False
 
 
@@ -63,7 +67,9 @@ def _route_mavsdk_logs() -> None:
     """MAVSDK's log lines into Python logging (``catenary.mavsdk``) instead of its own stdout."""
     global _logs_routed
     if not _logs_routed:
-        log_subscribe(lambda level, message, file, line: _mavsdk_log.log(_LEVELS.get(level, logging.INFO), "%s", message) or True)
+        log_subscribe(
+            lambda level, message, file, line: _mavsdk_log.log(_LEVELS.get(level, logging.INFO), "%s", message) or True
+        )
         _logs_routed = True
 
 
@@ -75,17 +81,28 @@ def _settle(fut: asyncio.Future, value) -> None:
 class MavsdkLink(CommandVerbs):
     """A ``VehicleLink`` for one vehicle (sysid) reached at ``url`` (mavutil style), through MAVSDK."""
 
-    def __init__(self, url: str, sysid: int, gcs_sysid: int = 255, gcs_compid: int = mavlink2.MAV_COMP_ID_MISSIONPLANNER,
-                 key: bytes | None = None, tlog_path=None):
+    def __init__(
+        self,
+        url: str,
+        sysid: int,
+        gcs_sysid: int = 255,
+        gcs_compid: int = mavlink2.MAV_COMP_ID_MISSIONPLANNER,
+        key: bytes | None = None,
+        tlog_path=None,
+    ):
         if key:
-            raise ValueError("the MAVSDK link cannot sign: mavsdk 4.x has no MAVLink 2 signing API "
-                             '(use [links] backend = "pymavlink", or a vehicle that does not enforce signing)')
+            raise ValueError(
+                "the MAVSDK link cannot sign: mavsdk 4.x has no MAVLink 2 signing API "
+                '(use [links] backend = "pymavlink", or a vehicle that does not enforce signing)'
+            )
         self.url, self.sysid = parse_url(url), sysid
         self._gcs_ids = (gcs_sysid, gcs_compid)
         global _tlog_warned
         if tlog_path is not None and not _tlog_warned:  # once: launch asks for one per vehicle
-            log.warning("the MAVSDK link records no .tlog (MAVSDK hands out no raw frames): %s and the like are not written",
-                        tlog_path)
+            log.warning(
+                "the MAVSDK link records no .tlog (MAVSDK hands out no raw frames): %s and the like are not written",
+                tlog_path,
+            )
             _tlog_warned = True
         self._telemetry = VehicleTelemetry(sysid)
         self._heartbeat = asyncio.Event()
@@ -174,20 +191,26 @@ class MavsdkLink(CommandVerbs):
         def done(result, ack, _user_data):  # on MAVSDK's callback thread
             self._loop.call_soon_threadsafe(_settle, fut, (result, ack.fields_json))
 
-        self._direct.send_command_async(MavlinkMessage("COMMAND_LONG", 0, 0, self.sysid, AUTOPILOT, json.dumps(fields)), done)
+        self._direct.send_command_async(
+            MavlinkMessage("COMMAND_LONG", 0, 0, self.sysid, AUTOPILOT, json.dumps(fields)), done
+        )
         try:
             result, ack_json = await asyncio.wait_for(fut, max(timeout_s * (retries + 1), 2.5))
         except asyncio.TimeoutError:
             raise CommandError(command, None) from None
         if result != MavlinkDirectResult.SUCCESS:
-            raise CommandError(command, None, None if result == MavlinkDirectResult.TIMEOUT else f"MAVSDK {result.name}")
+            raise CommandError(
+                command, None, None if result == MavlinkDirectResult.TIMEOUT else f"MAVSDK {result.name}"
+            )
         return int(json.loads(ack_json)["result"])
 
     async def set_param(self, name: str, value: float, integer: bool = False) -> None:
         """PARAM_SET through MAVSDK's parameter protocol (it waits for the vehicle's PARAM_VALUE)."""
         if self._param is None:
             raise CommandError(f"PARAM_SET {name}", None, f"vehicle {self.sysid} not discovered on {self.url} yet")
-        setter, wire = (self._param.set_param_int, int(value)) if integer else (self._param.set_param_float, float(value))
+        setter, wire = (
+            (self._param.set_param_int, int(value)) if integer else (self._param.set_param_float, float(value))
+        )
         call = self._loop.run_in_executor(None, setter, name, wire)
         self._param_calls.add(call)
         call.add_done_callback(self._param_calls.discard)
@@ -200,10 +223,19 @@ class MavsdkLink(CommandVerbs):
         """One SET_ATTITUDE_TARGET now (body rates ignored); dropped before the vehicle is discovered."""
         if self._direct is None:
             return
-        fields = {"time_boot_ms": 0, "type_mask": RATES_IGNORED, "q": [float(c) for c in q_NED_FRD], "body_roll_rate": 0.0,
-                  "body_pitch_rate": 0.0, "body_yaw_rate": 0.0, "thrust": float(thrust_norm)}
+        fields = {
+            "time_boot_ms": 0,
+            "type_mask": RATES_IGNORED,
+            "q": [float(c) for c in q_NED_FRD],
+            "body_roll_rate": 0.0,
+            "body_pitch_rate": 0.0,
+            "body_yaw_rate": 0.0,
+            "thrust": float(thrust_norm),
+        }
         try:
-            self._direct.send_message(MavlinkMessage("SET_ATTITUDE_TARGET", 0, 0, self.sysid, AUTOPILOT, json.dumps(fields)))
+            self._direct.send_message(
+                MavlinkMessage("SET_ATTITUDE_TARGET", 0, 0, self.sysid, AUTOPILOT, json.dumps(fields))
+            )
         except MavlinkDirectError as exc:
             log.debug("vehicle %d: setpoint not sent (%s)", self.sysid, exc)
 
@@ -215,5 +247,8 @@ class MavsdkLink(CommandVerbs):
         return LinkHealth(
             now - t.heartbeat_mono_s if t.heartbeat_mono_s is not None else math.inf,
             now - t.position_mono_s if t.position_mono_s is not None else math.inf,
-            math.nan, self._received, 0, False,
+            math.nan,
+            self._received,
+            0,
+            False,
         )

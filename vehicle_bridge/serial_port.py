@@ -6,8 +6,11 @@ import os
 import termios
 import tty
 
-_BAUDS = {b: getattr(termios, f"B{b}") for b in (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 921600,
-                                                     1000000, 1500000, 2000000, 3000000) if hasattr(termios, f"B{b}")}
+_BAUDS = {
+    b: getattr(termios, f"B{b}")
+    for b in (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 921600, 1000000, 1500000, 2000000, 3000000)
+    if hasattr(termios, f"B{b}")
+}
 
 
 def open_serial(path: str, baud: int) -> int:

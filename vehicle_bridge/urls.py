@@ -12,6 +12,7 @@ class LinkUrl:
     host: str  # for serial: the device path
     port: int  # for serial: the baud rate
 
+
 DEFAULT_BAUD = 57600
 
 

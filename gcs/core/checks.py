@@ -38,7 +38,7 @@ def box_mass_model_kg(controller) -> float:
 
 def _largest_mass_kg(a: tuple[float, float], b: tuple[float, float], limit_N: float) -> float:
     """The largest m >= 0 with |a + m b| <= limit (inf if every m is; 0 if none is)."""
-    bb, ab, aa = b[0] ** 2 + b[1] ** 2, a[0] * b[0] + a[1] * b[1], a[0] ** 2 + a[1] ** 2 - limit_N ** 2
+    bb, ab, aa = b[0] ** 2 + b[1] ** 2, a[0] * b[0] + a[1] * b[1], a[0] ** 2 + a[1] ** 2 - limit_N**2
     if aa > 0.0:
         return 0.0
     if bb == 0.0:
@@ -59,8 +59,9 @@ class MassCapacity:
         return self.from_sample_kg[k]
 
 
-def plan_checks(plan: MissionPlan, layer: CatenaryLayer, limits: Limits, model_mass_kg: float,
-                dt_s: float = SAMPLE_S) -> tuple[list[str], MassCapacity]:
+def plan_checks(
+    plan: MissionPlan, layer: CatenaryLayer, limits: Limits, model_mass_kg: float, dt_s: float = SAMPLE_S
+) -> tuple[list[str], MassCapacity]:
     """The first problem of each kind along the plan (times relative to its start), and its mass capacity."""
     found: dict[str, str] = {}
     t0, rest_z = plan.t_start_s, plan.reference.at(plan.t_start_s).p_W_m[1]
@@ -75,11 +76,15 @@ def plan_checks(plan: MissionPlan, layer: CatenaryLayer, limits: Limits, model_m
         points = [("box", ref.p_W_m)] + [(f"vehicle {j + 1}", p) for j, p in enumerate(refs.p_W_m)]
         for who, p in points:
             if "fence" not in found and outside_fence(p, limits):
-                found["fence"] = f"the planned {who} path leaves the geofence at ({p[0]:.2f}, {p[1]:.2f}) m, " \
-                                 f"t = {t - t0:.1f} s ({step.phase.value})"
+                found["fence"] = (
+                    f"the planned {who} path leaves the geofence at ({p[0]:.2f}, {p[1]:.2f}) m, "
+                    f"t = {t - t0:.1f} s ({step.phase.value})"
+                )
         if "ground" not in found and t < set_down and ref.p_W_m[1] < rest_z - BELOW_REST_TOLERANCE_M:
-            found["ground"] = f"the planned box path dips to z = {ref.p_W_m[1]:.2f} m, below its rest height " \
-                              f"{rest_z:.2f} m, at t = {t - t0:.1f} s ({step.phase.value})"
+            found["ground"] = (
+                f"the planned box path dips to z = {ref.p_W_m[1]:.2f} m, below its rest height "
+                f"{rest_z:.2f} m, at t = {t - t0:.1f} s ({step.phase.value})"
+            )
         layer.nominal_allocator.reset()
         T = layer.nominal_allocator.tensions(layer.nominal_request(plan.reference.floats(t)))
         c, s = math.cos(ref.theta_rad), math.sin(ref.theta_rad)
@@ -92,9 +97,11 @@ def plan_checks(plan: MissionPlan, layer: CatenaryLayer, limits: Limits, model_m
             heaviest = min(heaviest, _largest_mass_kg(own, per_kg, limits.thrust_max_norm * thrust.max_force_N))
             need = math.hypot(own[0] + m0 * per_kg[0], own[1] + m0 * per_kg[1]) / thrust.max_force_N
             if "thrust" not in found and not need <= limits.thrust_max_norm:
-                found["thrust"] = (f"thrust margin: vehicle {j + 1} needs {need:.2f} of its thrust at t = "
-                                   f"{t - t0:.1f} s ({step.phase.value}), over the {limits.thrust_max_norm:g} limit "
-                                   f"(box model mass {model_mass_kg:.2f} kg)")
+                found["thrust"] = (
+                    f"thrust margin: vehicle {j + 1} needs {need:.2f} of its thrust at t = "
+                    f"{t - t0:.1f} s ({step.phase.value}), over the {limits.thrust_max_norm:g} limit "
+                    f"(box model mass {model_mass_kg:.2f} kg)"
+                )
         capacity.append(heaviest)
     for k in range(len(capacity) - 2, -1, -1):
         capacity[k] = min(capacity[k], capacity[k + 1])

@@ -85,9 +85,10 @@ class FailsafeMonitor:
         for j, thrust in enumerate(thrusts_norm):
             at_limit = thrust is not None and not thrust < limit
             since = self._saturated_since[j]
-            self._saturated_since[j] = (t_s if since is None else since) if at_limit else None
-            if at_limit and t_s - self._saturated_since[j] >= self.th.saturation_s:
-                return f"thrust saturated: vehicle {j + 1} at the {limit:g} limit for {t_s - self._saturated_since[j]:.1f} s"
+            since = (t_s if since is None else since) if at_limit else None  # set exactly when at the limit
+            self._saturated_since[j] = since
+            if since is not None and t_s - since >= self.th.saturation_s:
+                return f"thrust saturated: vehicle {j + 1} at the {limit:g} limit for {t_s - since:.1f} s"
         return None
 
     def saturating(self, j: int) -> bool:
@@ -100,13 +101,21 @@ class FailsafeMonitor:
             out = 0.0 if angle is None else outside_cone_rad(angle, cone)
             counts[i] = counts[i] + 1 if not out <= self.th.cone_margin_rad else 0
             if counts[i] >= self.th.cone_ticks:
-                return f"{kind} cable {i + 1} angle {math.degrees(angle):.0f} deg outside its cone " \
-                       f"[{math.degrees(cone.min_rad):.0f}, {math.degrees(cone.max_rad):.0f}] deg for {counts[i]} ticks"
+                assert angle is not None  # a count grows only on a judged angle (cone_ticks >= 1)
+                return (
+                    f"{kind} cable {i + 1} angle {math.degrees(angle):.0f} deg outside its cone "
+                    f"[{math.degrees(cone.min_rad):.0f}, {math.degrees(cone.max_rad):.0f}] deg for {counts[i]} ticks"
+                )
         return None
 
-    def check(self, status: AllocationStatus, allocated_angles_B_rad: Sequence[float | None],
-              measured_angles_B_rad: Sequence[float | None], box_p_W_m: Sequence[float],
-              vehicles_p_W_m: Sequence[Sequence[float] | None]) -> str | None:
+    def check(
+        self,
+        status: AllocationStatus,
+        allocated_angles_B_rad: Sequence[float | None],
+        measured_angles_B_rad: Sequence[float | None],
+        box_p_W_m: Sequence[float],
+        vehicles_p_W_m: Sequence[Sequence[float] | None],
+    ) -> str | None:
         """One tick: the allocation's status; each robot's allocated pull angle in {B} (None: no pull asked),
         which leaves the cone before the cable does; its measured angle (None: not judged, e.g. while the
         cables do not carry the box); positions for the geofence (None: a vehicle not heard)."""

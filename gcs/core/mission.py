@@ -18,8 +18,7 @@ import enum
 import math
 from dataclasses import dataclass
 
-
-from gcs.core.trajectory import Blend, Handover, Piecewise, SetPoint, Shifted, Trajectory, VerticalLine
+from gcs.core.trajectory import Blend, Brake, Handover, Piecewise, SetPoint, Shifted, Trajectory, VerticalLine
 
 
 class Phase(str, enum.Enum):
@@ -71,8 +70,9 @@ class Step:
 class MissionPlan:
     """The reference and the phase schedule from the moment all vehicles fly in OFFBOARD."""
 
-    def __init__(self, ground_pose: tuple[float, float, float], track: Trajectory, t_start_s: float,
-                 timing: MissionTiming):
+    def __init__(
+        self, ground_pose: tuple[float, float, float], track: Trajectory, t_start_s: float, timing: MissionTiming
+    ):
         self.timing, self.t_start_s = timing, t_start_s
         y, z, th = ground_pose
         k = timing
@@ -95,7 +95,7 @@ class MissionPlan:
         self.starts[Phase.LAND] = t
         s = self.starts
         tracking = Shifted(track, s[Phase.TRACK])
-        segments = [
+        segments: list[tuple[float, Trajectory]] = [
             (s[Phase.TAKE_UP_SLACK], ground),
             (s[Phase.LIFT] + k.ramp_s, Blend(ground, hover, s[Phase.LIFT] + k.ramp_s, k.lift_s)),
             (s[Phase.TRANSFER], Blend(hover, tracking, s[Phase.TRANSFER], k.transfer_s)),
@@ -149,14 +149,27 @@ class DescentPlan:
     deceleration below the ground, it is blended (``Blend``: never below the lower of the two)
     straight into the resting pose. Braking is not a ``Blend``: that would follow the reference's
     motion for a while, then make up for it, up to 40% faster down than asked.
+
+    With a lost vehicle (``through``), formation comes first: the line passes its predicted landing
+    point whatever the box's height (the line starts no lower than the resting height), and the
+    braking onto it is a ``Brake`` (a quintic: continuous to acceleration at t0, not through jerk),
+    which stays in formation with PX4's own braking of that vehicle where the septic did not.
     """
 
-    def __init__(self, reference: Trajectory, t0_s: float, ground_pose: tuple[float, float, float],
-                 lifted: bool, scale0: float, speed_mps: float, release_s: float, ramp_s: float = 1.0,
-                 through: tuple[float, float, float] | None = None):
+    def __init__(
+        self,
+        reference: Trajectory,
+        t0_s: float,
+        ground_pose: tuple[float, float, float],
+        lifted: bool,
+        scale0: float,
+        speed_mps: float,
+        release_s: float,
+        ramp_s: float = 1.0,
+        through: tuple[float, float, float] | None = None,
+    ):
         """``through`` (y_m, z_m, t_s): a point the descent line must pass, to fly in formation with a
-        vehicle that lost its link and lands on its own (its predicted path, less its offset); if the
-        box is too low to follow that line down at full speed, it descends on its own line."""
+        vehicle that lost its link and lands on its own (its predicted path, less its offset)."""
         y, z, _, vz, _, az, theta, _, _ = reference.floats(t0_s)
         self.t0_s, self.scale0, self.release_s = t0_s, scale0, release_s
         if not lifted:
@@ -165,8 +178,11 @@ class DescentPlan:
             return
         T, t1, rest_z, v = ramp_s, t0_s + ramp_s, ground_pose[1] - 0.01, speed_mps
         z1 = None  # the line's height at t1
-        if through is not None and through[1] - v * (t1 - through[2]) - rest_z >= 0.5 * v * T:
-            y, z1 = through[0], through[1] - v * (t1 - through[2])
+        brake: type[Brake] | type[Handover] = Handover
+        if through is not None:  # formation with the lost vehicle first, however low
+            y, z1 = through[0], max(rest_z, through[1] - v * (t1 - through[2]))
+            brake = Brake  # braked as gently as PX4's position loop brakes the lost vehicle (see Brake)
+            v = min(v, 2.0 * (z1 - rest_z) / T)  # the slow-down (v T / 2) must fit above the resting height
         rest = SetPoint(y, rest_z, ground_pose[2])
         if z1 is None:
             drop_m = z - rest_z + 0.5 * vz * T + 0.1 * max(az, 0.0) * T * T  # drop, see above
@@ -177,10 +193,11 @@ class DescentPlan:
             v = min(v, drop_m / T)
             z1 = z + 0.5 * (vz - v) * T + 0.1 * max(az, 0.0) * T * T
         line = VerticalLine(y, z1, -v, t1, theta)
-        t2 = max(t1, t1 + (z1 - rest_z - 0.5 * v * T) / v)
+        t2 = max(t1, t1 + (z1 - rest_z - 0.5 * v * T) / v) if v > 0.0 else t1
         end = t2 + T
-        self.reference = Piecewise(((t0_s, Handover(reference, line, t0_s, T)), (t1, line),
-                                    (t2, Handover(line, rest, t2, T)), (end, rest)))
+        self.reference = Piecewise(
+            ((t0_s, brake(reference, line, t0_s, T)), (t1, line), (t2, Handover(line, rest, t2, T)), (end, rest))
+        )
         self.release_start_s, self.land_start_s = end, end + release_s
 
     def step(self, t_s: float) -> Step:

@@ -27,7 +27,7 @@ from gcs.core.control.vehicles import CatenaryLayer
 from gcs.core.failsafes import FailsafeMonitor, limited
 from gcs.core.frames import planar_angle_to_q_ned_frd
 from gcs.core.mission import DescentPlan, MissionPlan, Phase, Step
-from gcs.core.mission_io import (Command, CommandKind, MissionSettings, StepInput, StepOutput, VehicleInput)
+from gcs.core.mission_io import Command, CommandKind, MissionSettings, StepInput, StepOutput, VehicleInput
 from gcs.core.records import MissionEvent, TickRecord
 from gcs.core.trajectory import Trajectory
 from gcs.core.types import BoxState, Cone, Tensions, VehicleSetpoint, VehicleState
@@ -56,15 +56,23 @@ def cable_angles_B_rad(box: BoxState, vehicles, contacts_B_m) -> tuple[float, fl
 def allocated_angles_B_rad(tensions: Tensions, min_pull_N: float = 1e-3) -> tuple[float | None, float | None]:
     """Each robot's allocated pull direction in {B} (None where it is asked for no pull)."""
     T = tensions.T_B_N
-    return tuple(math.atan2(T[i, 1], T[i, 0]) if not math.hypot(T[i, 0], T[i, 1]) < min_pull_N else None
-                 for i in range(2))  # type: ignore[return-value]
+    out = [math.atan2(T[i, 1], T[i, 0]) if not math.hypot(T[i, 0], T[i, 1]) < min_pull_N else None for i in range(2)]
+    return out[0], out[1]
 
 
 class MissionCore:
     """One mission from the moment preflight passed; ``step`` once per control tick."""
 
-    def __init__(self, settings: MissionSettings, controller: BoxController, layer: CatenaryLayer, track: Trajectory,
-                 cones: tuple[Cone, Cone], ground_pose: tuple[float, float, float], sysids: tuple[int, ...]):
+    def __init__(
+        self,
+        settings: MissionSettings,
+        controller: BoxController,
+        layer: CatenaryLayer,
+        track: Trajectory,
+        cones: tuple[Cone, Cone],
+        ground_pose: tuple[float, float, float],
+        sysids: tuple[int, ...],
+    ):
         self.settings, self.controller, self.layer, self.track, self.cones = settings, controller, layer, track, cones
         self.ground_pose, self.sysids = ground_pose, sysids
         self.period_s = 1.0 / settings.rate_hz
@@ -103,7 +111,9 @@ class MissionCore:
         """The plan checks of gcs.core.checks for a mission starting from the ground pose (it also
         keeps the plan's mass capacity, for the in-flight check of the mass estimate)."""
         plan = MissionPlan(self.ground_pose, self.track, 0.0, self.settings.timing)
-        problems, self._capacity = plan_checks(plan, self.layer, self.settings.limits, box_mass_model_kg(self.controller))
+        problems, self._capacity = plan_checks(
+            plan, self.layer, self.settings.limits, box_mass_model_kg(self.controller)
+        )
         return problems
 
     # -- the step -------------------------------------------------------------------------------
@@ -120,8 +130,9 @@ class MissionCore:
         self.facts.final_vehicles = inp.vehicles
         if inp.box is not None:
             self.facts.final_box = inp.box
-        return StepOutput(setpoints, tuple(self._commands), tuple(self._events), record, self.phase,
-                          self.phase is Phase.DONE)
+        return StepOutput(
+            setpoints, tuple(self._commands), tuple(self._events), record, self.phase, self.phase is Phase.DONE
+        )
 
     def _tick(self, inp: StepInput):
         t, s = inp.t_s, self.settings
@@ -130,8 +141,10 @@ class MissionCore:
         self._watch_modes(inp)
         if self.phase is Phase.FAILSAFE:
             # Nothing is sent any more: PX4's own offboard-loss failsafe takes over (Hold or Land).
-            if all(v.mode in ("HOLD", "LAND") or not v.armed for v in inp.vehicles) or \
-                    inp.elapsed_s - self._failsafe_elapsed_s > s.failsafe_wait_s:
+            if (
+                all(v.mode in ("HOLD", "LAND") or not v.armed for v in inp.vehicles)
+                or inp.elapsed_s - self._failsafe_elapsed_s > s.failsafe_wait_s
+            ):
                 self._enter(Phase.DONE, t)
             return nothing, None
         why = self._stale(inp)
@@ -168,6 +181,7 @@ class MissionCore:
             self._start_sequence(t)
             idle = (IDLE,) * len(self.sysids) if s.send_setpoints else nothing
             return idle, None
+        assert inp.box is not None  # step() ticks only on a box pose
         return self._fly(inp.box, states, t)
 
     # -- bookkeeping ----------------------------------------------------------------------------
@@ -260,8 +274,16 @@ class MissionCore:
             self._enter(Phase.DONE, t_s)
             return
         s = self.settings
-        self.descent = DescentPlan(self.plan.reference, t_s, self.ground_pose, self._lifted, self._last_scale,
-                                   s.descent_speed_mps, s.timing.release_s, through=self._formation_point())
+        self.descent = DescentPlan(
+            self.plan.reference,
+            t_s,
+            self.ground_pose,
+            self._lifted,
+            self._last_scale,
+            s.descent_speed_mps,
+            s.timing.release_s,
+            through=self._formation_point(),
+        )
         self._enter(Phase.DESCEND if self._lifted else Phase.RELEASE, t_s)
 
     def _lose(self, i: int, v: VehicleInput, why: str, t_s: float, flying: bool) -> None:
@@ -340,14 +362,18 @@ class MissionCore:
             needed = self.settings.thresholds.lift_clearance_m
             self.facts.lift_clearance_m = clearance
             if not clearance >= needed:
-                self._failsafe(f"box did not lift: too heavy or not held ({clearance:+.2f} m above its rest "
-                               f"height at the end of the lift, needed {needed:.2f} m); set down and land", t_s)
+                self._failsafe(
+                    f"box did not lift: too heavy or not held ({clearance:+.2f} m above its rest "
+                    f"height at the end of the lift, needed {needed:.2f} m); set down and land",
+                    t_s,
+                )
                 self._start_descent(t_s)
                 return self._plan_step(box, t_s)
         return plan.step(t_s, self._lifted)
 
     def _fly(self, box: BoxState, vehicles: list, t: float):
-        s = self.settings
+        s, plan = self.settings, self.plan
+        assert plan is not None  # flying begins with the plan (_begin_plan)
         step = self._plan_step(box, t)
         if self.phase is Phase.LAND:
             step = Step(Phase.LAND, 0.0, False)
@@ -360,7 +386,7 @@ class MissionCore:
             return (None,) * len(self.sysids), None
         if hasattr(self.controller.law, "adapt"):
             self.controller.law.adapt = step.adapt  # frozen while the box rests on the ground
-        reference = self.descent.reference if self.descent is not None else self.plan.reference
+        reference = self.descent.reference if self.descent is not None else plan.reference
         ref = reference.at(t)
         cmd = self.controller.tick(box, ref, self.period_s)
         self._last_scale = step.tension_scale
@@ -382,10 +408,24 @@ class MissionCore:
                 if i not in self.lost:
                     out[i] = sp
                     sent.append(sp)
+        w0, w1, w2 = map(float, cmd.request)  # three numbers: the wrench (PD) or the adaptive v
         record = TickRecord(
-            t, step.phase.value, t - self.plan.t_start_s, box, ref, tuple(map(float, cmd.request)), cmd.allocation,
-            step.tension_scale, tensions, angles, self.cones, cmd.estimates, tuple(vehicles), tuple(commanded),
-            tuple(sent))
+            t,
+            step.phase.value,
+            t - plan.t_start_s,
+            box,
+            ref,
+            (w0, w1, w2),
+            cmd.allocation,
+            step.tension_scale,
+            tensions,
+            angles,
+            self.cones,
+            cmd.estimates,
+            tuple(vehicles),
+            tuple(commanded),
+            tuple(sent),
+        )
         return tuple(out), record
 
     def _too_heavy(self, t: float, step: Step) -> str | None:
@@ -402,16 +442,23 @@ class MissionCore:
         since = self._too_heavy_since = t if self._too_heavy_since is None else self._too_heavy_since
         if t - since < self.settings.thresholds.saturation_s:
             return None
-        return (f"box too heavy: mass estimate {est.mass_kg:.2f} kg, the rest of the plan carries at most "
-                f"{capacity:.2f} kg within the {self.settings.limits.thrust_max_norm:g} thrust limit")
+        return (
+            f"box too heavy: mass estimate {est.mass_kg:.2f} kg, the rest of the plan carries at most "
+            f"{capacity:.2f} kg within the {self.settings.limits.thrust_max_norm:g} thrust limit"
+        )
 
     def _judge_flight(self, t, step, box, vehicles, raw, refs, allocation, tensions, angles) -> None:
         """The in-flight failsafes of the plan (the descent has none but the links'). In a dry run
         the vehicles do not fly our setpoints: only what does not depend on their response is judged."""
         mon = self.monitor
         if not self.settings.send_setpoints:
-            why = mon.check(allocation.status, allocated_angles_B_rad(tensions), (None, None), box.p_W_m,
-                            [v.p_W_m for v in vehicles])
+            why = mon.check(
+                allocation.status,
+                allocated_angles_B_rad(tensions),
+                (None, None),
+                box.p_W_m,
+                [v.p_W_m for v in vehicles],
+            )
             if why is not None:
                 self._failsafe(why + "; team descent", t)
                 self._start_descent(t)
@@ -432,15 +479,24 @@ class MissionCore:
         tensioned = self._lifted and step.tension_scale >= 0.999 and step.phase in FLYING_PHASES
         if tensioned:
             ref_p = refs.p_W_m
-            errors = [None if j in self.lost or t - self._last_saturated_t[j] < SATURATION_EXCUSE_S
-                      else math.hypot(*(v.p_W_m - ref_p[j])) for j, v in enumerate(vehicles)]
+            errors = [
+                None
+                if j in self.lost or t - self._last_saturated_t[j] < SATURATION_EXCUSE_S
+                else math.hypot(*(v.p_W_m - ref_p[j]))
+                for j, v in enumerate(vehicles)
+            ]
             if (off := mon.deviating(errors)) is not None:
                 self._lose(off[0], self._vehicles_in[off[0]], off[1], t, flying=True)
                 return
         allocated = allocated_angles_B_rad(tensions) if step.tension_scale > 0.0 else (None, None)
         measured = angles if tensioned else (None, None)
-        why = mon.check(allocation.status, allocated, measured, box.p_W_m,
-                        [v.p_W_m if i not in self.lost else None for i, v in enumerate(vehicles)])
+        why = mon.check(
+            allocation.status,
+            allocated,
+            measured,
+            box.p_W_m,
+            [v.p_W_m if i not in self.lost else None for i, v in enumerate(vehicles)],
+        )
         if why is not None:
             self._failsafe(why + "; team descent", t)
             self._start_descent(t)

@@ -10,7 +10,16 @@ import math
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from gcs.core.types import AllocationResult, BoxState, Cone, Estimates, Reference, Tensions, VehicleSetpoint, VehicleState
+from gcs.core.types import (
+    AllocationResult,
+    BoxState,
+    Cone,
+    Estimates,
+    Reference,
+    Tensions,
+    VehicleSetpoint,
+    VehicleState,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,10 +63,29 @@ class Observer(Protocol):
     def on_event(self, event: MissionEvent) -> None: ...
 
 
-RUN_COLUMNS = ("t_s", "phase", "y_m", "z_m", "theta_rad", "ref_y_m", "ref_z_m", "ref_theta_rad", "pos_err_m",
-               "theta_err_deg", "T1y_B_N", "T1z_B_N", "T2y_B_N", "T2z_B_N", "tension_scale", "alloc_status",
-               "mass_hat_kg", "beta1_hat_kgm", "beta2_hat", "cable1_angle_B_deg", "cable2_angle_B_deg") + tuple(
-    f"v{j}_{q}" for j in range(1, 5) for q in ("y_m", "z_m", "phi_deg", "thrust_norm"))
+RUN_COLUMNS = (
+    "t_s",
+    "phase",
+    "y_m",
+    "z_m",
+    "theta_rad",
+    "ref_y_m",
+    "ref_z_m",
+    "ref_theta_rad",
+    "pos_err_m",
+    "theta_err_deg",
+    "T1y_B_N",
+    "T1z_B_N",
+    "T2y_B_N",
+    "T2z_B_N",
+    "tension_scale",
+    "alloc_status",
+    "mass_hat_kg",
+    "beta1_hat_kgm",
+    "beta2_hat",
+    "cable1_angle_B_deg",
+    "cable2_angle_B_deg",
+) + tuple(f"v{j}_{q}" for j in range(1, 5) for q in ("y_m", "z_m", "phi_deg", "thrust_norm"))
 TEXT_COLUMNS = ("phase", "alloc_status")
 
 
@@ -65,11 +93,26 @@ def run_row(r: TickRecord) -> tuple:
     """One mission.csv row (``RUN_COLUMNS``) of a tick (docs/run-log.md)."""
     box, ref, est = r.box, r.reference, r.estimates
     ey, ez = box.p_W_m[0] - ref.p_W_m[0], box.p_W_m[1] - ref.p_W_m[1]
-    row = [r.t_s, r.phase, box.p_W_m[0], box.p_W_m[1], box.theta_rad, ref.p_W_m[0], ref.p_W_m[1], ref.theta_rad,
-           math.hypot(ey, ez), math.degrees(box.theta_rad - ref.theta_rad), *r.tensions.T_B_N.ravel().tolist(),
-           r.tension_scale, r.allocation.status.value,
-           est.mass_kg if est else math.nan, est.beta1_kgm if est else math.nan, est.beta2 if est else math.nan,
-           math.degrees(r.cable_angles_B_rad[0]), math.degrees(r.cable_angles_B_rad[1])]
+    row = [
+        r.t_s,
+        r.phase,
+        box.p_W_m[0],
+        box.p_W_m[1],
+        box.theta_rad,
+        ref.p_W_m[0],
+        ref.p_W_m[1],
+        ref.theta_rad,
+        math.hypot(ey, ez),
+        math.degrees(box.theta_rad - ref.theta_rad),
+        *r.tensions.T_B_N.ravel().tolist(),
+        r.tension_scale,
+        r.allocation.status.value,
+        est.mass_kg if est else math.nan,
+        est.beta1_kgm if est else math.nan,
+        est.beta2 if est else math.nan,
+        math.degrees(r.cable_angles_B_rad[0]),
+        math.degrees(r.cable_angles_B_rad[1]),
+    ]
     for v, sp in zip(r.vehicles, r.commanded):
         row += [v.p_W_m[0], v.p_W_m[1], math.degrees(v.phi_rad), sp.thrust_norm]
     return tuple(float(x) if not isinstance(x, str) else x for x in row)

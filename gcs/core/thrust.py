@@ -7,7 +7,7 @@ The GCS must use the same mass and hover thrust as the vehicle, or every setpoin
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True)
@@ -15,6 +15,7 @@ class ThrustModel:
     mass_kg: float
     thr_hover: float  # MPC_THR_HOVER
     gravity_mps2: float
+    _max_force_N: float = field(init=False, repr=False, compare=False)  # set in __post_init__
 
     def __post_init__(self):
         if not (self.mass_kg > 0 and 0.0 < self.thr_hover < 1.0):

@@ -8,11 +8,10 @@ control tick's fast path: the vehicle layer evaluates the reference three times 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Protocol
+from dataclasses import dataclass, field
+from typing import Protocol, Sequence
 
 from gcs.core.types import Reference
-
 
 REFERENCE_FLOATS = ("y_m", "z_m", "vy_mps", "vz_mps", "ay_mps2", "az_mps2", "theta_rad", "omega_radps", "alpha_radps2")
 
@@ -30,6 +29,9 @@ class _Floats:
 
     def at(self, t_s: float) -> Reference:
         return Reference.from_floats(t_s, *self.floats(t_s))
+
+    def floats(self, t_s: float) -> tuple[float, ...]:
+        raise NotImplementedError  # each trajectory below defines it
 
 
 @dataclass(frozen=True)
@@ -67,10 +69,15 @@ class Circle(_Floats):
         c, s = math.cos(a), math.sin(a)
         th, om, al = _sine(self.theta0_rad, self.theta_amplitude_rad, self.theta_omega_radps, t_s)
         return (
-            self.center_y_m + r * c, self.center_z_m + r * s,
-            -r * w * s, r * w * c,
-            -r * w * w * c, -r * w * w * s,
-            th, om, al,
+            self.center_y_m + r * c,
+            self.center_z_m + r * s,
+            -r * w * s,
+            r * w * c,
+            -r * w * w * c,
+            -r * w * w * s,
+            th,
+            om,
+            al,
         )
 
 
@@ -90,10 +97,15 @@ class FigureEight(_Floats):
         s1, c1 = math.sin(w * t_s), math.cos(w * t_s)
         s2, c2 = math.sin(2 * w * t_s), math.cos(2 * w * t_s)
         return (
-            self.center_y_m + a * s1, self.center_z_m + 0.5 * b * s2,
-            a * w * c1, b * w * c2,
-            -a * w * w * s1, -2.0 * b * w * w * s2,
-            self.theta_rad, 0.0, 0.0,
+            self.center_y_m + a * s1,
+            self.center_z_m + 0.5 * b * s2,
+            a * w * c1,
+            b * w * c2,
+            -a * w * w * s1,
+            -2.0 * b * w * w * s2,
+            self.theta_rad,
+            0.0,
+            0.0,
         )
 
 
@@ -122,9 +134,7 @@ class MinimumJerk(_Floats):
         dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / self.duration_s**2 if inside else 0.0
         d = [e - b for b, e in zip(self.start, self.end)]
         q = [b + s * di for b, di in zip(self.start, d)]
-        return (
-            q[0], q[1], ds * d[0], ds * d[1], dds * d[0], dds * d[1], q[2], ds * d[2], dds * d[2]
-        )
+        return (q[0], q[1], ds * d[0], ds * d[1], dds * d[0], dds * d[1], q[2], ds * d[2], dds * d[2])
 
 
 def _sine(offset: float, amplitude: float, omega: float, t_s: float) -> tuple[float, float, float]:
@@ -180,10 +190,10 @@ def _smoothstep7(tau: float) -> tuple[float, float, float]:
     s', s'' and s''' vanish at both ends: whatever s weights joins its neighbours through jerk (C3).
     """
     u = 1.0 - tau
-    return tau**4 * (35 - 84 * tau + 70 * tau**2 - 20 * tau**3), 140 * (tau * u)**3, 420 * (tau * u)**2 * (u - tau)
+    return tau**4 * (35 - 84 * tau + 70 * tau**2 - 20 * tau**3), 140 * (tau * u) ** 3, 420 * (tau * u) ** 2 * (u - tau)
 
 
-def _convex(a: tuple[float, ...], b: tuple[float, ...], tau: float, T: float) -> tuple[float, ...]:
+def _convex(a: Sequence[float], b: Sequence[float], tau: float, T: float) -> tuple[float, ...]:
     """(1 - s) a + s b for nine reference floats, derivatives by the product rule (s = s(tau), tau = (t - t0) / T)."""
     s, ds, dds = _smoothstep7(tau)
     ds, dds = ds / T, dds / (T * T)  # d/dt = (1/T) d/dtau
@@ -191,10 +201,15 @@ def _convex(a: tuple[float, ...], b: tuple[float, ...], tau: float, T: float) ->
     d = [y - x for x, y in zip(a, b)]  # B - A
     # Per axis: r' = (1-s)A' + sB' + s'(B-A), r'' = (1-s)A'' + sB'' + 2s'(B'-A') + s''(B-A).
     return (
-        q[0], q[1],
-        q[2] + ds * d[0], q[3] + ds * d[1],
-        q[4] + 2 * ds * d[2] + dds * d[0], q[5] + 2 * ds * d[3] + dds * d[1],
-        q[6], q[7] + ds * d[6], q[8] + 2 * ds * d[7] + dds * d[6],
+        q[0],
+        q[1],
+        q[2] + ds * d[0],
+        q[3] + ds * d[1],
+        q[4] + 2 * ds * d[2] + dds * d[0],
+        q[5] + 2 * ds * d[3] + dds * d[1],
+        q[6],
+        q[7] + ds * d[6],
+        q[8] + 2 * ds * d[7] + dds * d[6],
     )
 
 
@@ -232,13 +247,23 @@ class Blend(_Floats):
         return _convex(self.start.floats(t_s), self.end.floats(t_s), tau, self.duration_s)
 
 
-def _septic(x0, v0, a0, x1, v1, a1, T):
+def _septic(
+    x0: float, v0: float, a0: float, x1: float, v1: float, a1: float, T: float
+) -> tuple[float, float, float, float, float, float, float, float]:
     """Coefficients c0..c7 in tau of the septic with these position, velocity, acceleration at tau = 0
     and 1 (t0 and t0 + T) and zero jerk at both."""
     c0, c1, c2 = x0, v0 * T, 0.5 * a0 * T * T
     d, dv, da = x1 - (c0 + c1 + c2), v1 * T - (c1 + 2 * c2), a1 * T * T - 2 * c2
-    return (c0, c1, c2, 0.0, 35 * d - 15 * dv + 2.5 * da, -84 * d + 39 * dv - 7 * da,
-            70 * d - 34 * dv + 6.5 * da, -20 * d + 10 * dv - 2 * da)
+    return (
+        c0,
+        c1,
+        c2,
+        0.0,
+        35 * d - 15 * dv + 2.5 * da,
+        -84 * d + 39 * dv - 7 * da,
+        70 * d - 34 * dv + 6.5 * da,
+        -20 * d + 10 * dv - 2 * da,
+    )
 
 
 def _residual(now: tuple[float, ...], ref: tuple[float, ...], dt_s: float) -> list[float]:
@@ -270,6 +295,10 @@ class Handover(_Floats):
     end: Trajectory
     t0_s: float
     duration_s: float
+    # Set in __post_init__ (not arguments; left out of repr and comparisons):
+    _a0: tuple[float, ...] = field(init=False, repr=False, compare=False)  # start's floats at t0
+    _b1: tuple[float, ...] = field(init=False, repr=False, compare=False)  # end's floats at t0 + duration
+    _coeffs: tuple[tuple[float, ...], ...] = field(init=False, repr=False, compare=False)  # per axis, c0..c7
 
     def __post_init__(self):
         if not self.duration_s > 0:
@@ -278,8 +307,11 @@ class Handover(_Floats):
         object.__setattr__(self, "_a0", self.start.floats(self.t0_s))
         object.__setattr__(self, "_b1", self.end.floats(self.t0_s + self.duration_s))
         a0, b1 = self._a0, self._b1
-        object.__setattr__(self, "_coeffs", tuple(
-            _septic(a0[p], a0[v], a0[a], b1[p], b1[v], b1[a], self.duration_s) for p, v, a in _AXES))
+        object.__setattr__(
+            self,
+            "_coeffs",
+            tuple(_septic(a0[p], a0[v], a0[a], b1[p], b1[v], b1[a], self.duration_s) for p, v, a in _AXES),
+        )
 
     def floats(self, t_s: float) -> tuple[float, ...]:
         T = self.duration_s
@@ -288,8 +320,14 @@ class Handover(_Floats):
             return self.end.floats(t_s)
         if tau <= 0.0:
             return self.start.floats(t_s)
-        out = list(_convex(_residual(self.start.floats(t_s), self._a0, t_s - self.t0_s),
-                           _residual(self.end.floats(t_s), self._b1, t_s - self.t0_s - T), tau, T))
+        out = list(
+            _convex(
+                _residual(self.start.floats(t_s), self._a0, t_s - self.t0_s),
+                _residual(self.end.floats(t_s), self._b1, t_s - self.t0_s - T),
+                tau,
+                T,
+            )
+        )
         for (p, v, a), c in zip(_AXES, self._coeffs):
             x = dx = ddx = 0.0
             for k in range(7, -1, -1):  # Horner for the septic and its two derivatives in tau
@@ -297,4 +335,55 @@ class Handover(_Floats):
             out[p] += x
             out[v] += dx / T
             out[a] += ddx / (T * T)
+        return tuple(out)
+
+
+def _quintic(x0: float, v0: float, a0: float, x1: float, v1: float, a1: float, T: float) -> tuple[float, ...]:
+    """Coefficients c0..c5 of the quintic with the given position, velocity, acceleration at 0 and T."""
+    c0, c1, c2 = x0, v0, 0.5 * a0
+    d = x1 - (c0 + c1 * T + c2 * T * T)
+    dv = v1 - (c1 + 2 * c2 * T)
+    da = a1 - 2 * c2
+    c3 = (10 * d - 4 * dv * T + 0.5 * da * T * T) / T**3
+    c4 = (-15 * d + 7 * dv * T - da * T * T) / T**4
+    c5 = (6 * d - 3 * dv * T + 0.5 * da * T * T) / T**5
+    return c0, c1, c2, c3, c4, c5
+
+
+@dataclass(frozen=True)
+class Brake(_Floats):
+    """From ``start``'s state at t0 onto ``end``'s at t0 + duration: per axis the quintic matching both in
+    position, velocity and acceleration (continuous to acceleration, not through jerk).
+
+    The team descent brakes with it onto the lost vehicle's landing line: it brakes more gently than
+    a septic ``Handover`` (whose zero-jerk ends make it change speed later and harder), and the box
+    must stay in formation with a vehicle that PX4's own position loop brakes. Measured in-process
+    (emulator config, vehicle 2 switched to Hold at t = 20-24 s): with ``Handover`` both cables
+    slipped in 3 of 5 cases, with ``Brake`` in none.
+    """
+
+    start: Trajectory
+    end: Trajectory
+    t0_s: float
+    duration_s: float
+    _coeffs: tuple[tuple[float, ...], ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        if not self.duration_s > 0:
+            raise ValueError("brake duration must be positive")
+        a, b = self.start.floats(self.t0_s), self.end.floats(self.t0_s + self.duration_s)
+        coeffs = tuple(_quintic(a[p], a[v], a[acc], b[p], b[v], b[acc], self.duration_s) for p, v, acc in _AXES)
+        object.__setattr__(self, "_coeffs", coeffs)
+
+    def floats(self, t_s: float) -> tuple[float, ...]:
+        if t_s >= self.t0_s + self.duration_s:
+            return self.end.floats(t_s)
+        if t_s <= self.t0_s:
+            return self.start.floats(t_s)
+        s = t_s - self.t0_s
+        out = [0.0] * 9
+        for (p, v, acc), c in zip(_AXES, self._coeffs):
+            out[p] = c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5]))))
+            out[v] = c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + s * 5 * c[5])))
+            out[acc] = 2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + s * 20 * c[5]))
         return tuple(out)

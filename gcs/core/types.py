@@ -11,6 +11,7 @@ from __future__ import annotations
 import enum
 import struct
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 
@@ -157,7 +158,7 @@ class Tensions:
         _freeze(self, "T_B_N", (2, 2))
 
     @classmethod
-    def from_vector(cls, T: np.ndarray) -> "Tensions":
+    def from_vector(cls, T: Sequence[float] | np.ndarray) -> "Tensions":
         """From the stacked [T1y, T1z, T2y, T2z] used by the allocation matrices."""
         arr = _packed(*map(float, T)).reshape(2, 2)
         # Built without __init__: the array is fresh, shaped and read-only (hot path, every tick).

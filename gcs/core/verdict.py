@@ -69,23 +69,34 @@ class Verdict:
     causes: tuple[str, ...] = field(default=())
 
 
-def judge(facts: MissionFacts, phases: list[tuple[str, float]], failsafes: list[str], settings: VerdictSettings,
-          preflight_problems: list[str] | tuple[str, ...] = (), truth: Truth | None = None,
-          dry_run: bool = False) -> Verdict:
+def judge(
+    facts: MissionFacts,
+    phases: list[tuple[str, float]],
+    failsafes: list[str],
+    settings: VerdictSettings,
+    preflight_problems: list[str] | tuple[str, ...] = (),
+    truth: Truth | None = None,
+    dry_run: bool = False,
+) -> Verdict:
     if preflight_problems:
         return _verdict([f"preflight: {preflight_problems[0]}"])
     if dry_run:  # the setpoints were computed from live state; nothing flew, so nothing was carried
-        return _verdict(["dry run: setpoints computed from live state, none sent"] +
-                        [f"failsafe: {f}" for f in failsafes[:1]])
+        return _verdict(
+            ["dry run: setpoints computed from live state, none sent"] + [f"failsafe: {f}" for f in failsafes[:1]]
+        )
     causes: list[str] = []
     names = [name for name, _ in phases]
     lifted = facts.lift_clearance_m
     if lifted is not None and not lifted >= settings.lift_clearance_m:
-        causes.append(f"box never lifted ({lifted:+.2f} m above its rest height at the end of the lift, "
-                      f"needed {settings.lift_clearance_m:.2f} m)")
+        causes.append(
+            f"box never lifted ({lifted:+.2f} m above its rest height at the end of the lift, "
+            f"needed {settings.lift_clearance_m:.2f} m)"
+        )
     elif lifted is None and "lift" in names and not facts.highest_m >= settings.lift_clearance_m:
-        causes.append(f"box never lifted (at most {max(facts.highest_m, 0.0):+.2f} m above its rest height; "
-                      f"the mission ended before the end of the lift)")
+        causes.append(
+            f"box never lifted (at most {max(facts.highest_m, 0.0):+.2f} m above its rest height; "
+            f"the mission ended before the end of the lift)"
+        )
     causes += [f"failsafe: {f}" for f in failsafes[:1]]
     if lifted is None and not causes:
         causes.append("the mission ended before the end of the lift")

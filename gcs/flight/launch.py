@@ -31,13 +31,16 @@ class _Progress:
     def __call__(self, phase: str, t_mission_s: float, err_m: float, tensions_N: tuple[float, float]) -> None:
         if t_mission_s - self.last >= 1.0 or t_mission_s < self.last:
             self.last = t_mission_s
-            sys.stderr.write(f"\r  t = {t_mission_s:6.1f} s  {phase:<14} |r - r_d| = {err_m * 1e3:7.1f} mm  "
-                             f"T = {tensions_N[0]:5.2f}, {tensions_N[1]:5.2f} N   ")
+            sys.stderr.write(
+                f"\r  t = {t_mission_s:6.1f} s  {phase:<14} |r - r_d| = {err_m * 1e3:7.1f} mm  "
+                f"T = {tensions_N[0]:5.2f}, {tensions_N[1]:5.2f} N   "
+            )
             sys.stderr.flush()
 
 
-async def fly_mission(cfg: ExperimentConfig, out: Path, lockstep: bool, observers=(), *, send_setpoints: bool = True,
-                      arm: bool = True) -> MissionResult:
+async def fly_mission(
+    cfg: ExperimentConfig, out: Path, lockstep: bool, observers=(), *, send_setpoints: bool = True, arm: bool = True
+) -> MissionResult:
     """Fly (or, with ``send_setpoints`` False, only compute) the mission; Ctrl-C asks for the descent."""
     links = make_links(cfg, out)
     box = make_box_source(cfg)
@@ -46,8 +49,9 @@ async def fly_mission(cfg: ExperimentConfig, out: Path, lockstep: bool, observer
     def make_core(ground_pose):
         return mission_core(cfg, ground_pose, send_setpoints=send_setpoints, arm=arm, sysids=sysids)
 
-    runtime = Runtime(links, box, make_core, flight_settings(cfg, send_setpoints=send_setpoints), lockstep, _Progress(),
-                      observers)
+    runtime = Runtime(
+        links, box, make_core, flight_settings(cfg, send_setpoints=send_setpoints), lockstep, _Progress(), observers
+    )
     loop = asyncio.get_running_loop()
     loop.add_signal_handler(signal.SIGINT, runtime.abort)
     for link in links:
@@ -68,23 +72,49 @@ def truth_from_report(report: dict | None) -> Truth | None:
     if not report:
         return None
     vehicles = report["vehicles"]
-    return Truth(box_z_m=float(report["box"]["z_m"]), box_theta_rad=float(report["box"]["theta_rad"]),
-                 slips=int(report["slips"]), cables_attached=tuple(bool(a) for a in report["cables_attached"]),
-                 vehicles_landed=tuple(bool(v["landed"]) for v in vehicles),
-                 vehicles_armed=tuple(bool(v["armed"]) for v in vehicles))
+    return Truth(
+        box_z_m=float(report["box"]["z_m"]),
+        box_theta_rad=float(report["box"]["theta_rad"]),
+        slips=int(report["slips"]),
+        cables_attached=tuple(bool(a) for a in report["cables_attached"]),
+        vehicles_landed=tuple(bool(v["landed"]) for v in vehicles),
+        vehicles_armed=tuple(bool(v["armed"]) for v in vehicles),
+    )
 
 
-def write_run_folder(cfg: ExperimentConfig, out: Path, result: MissionResult, extra: dict,
-                     truth: Truth | None = None) -> dict:
+def write_run_folder(
+    cfg: ExperimentConfig, out: Path, result: MissionResult, extra: dict, truth: Truth | None = None
+) -> dict:
     """The verdict, mission.csv, the figures and summary.json (gcs.report.mission_folder); returns the summary."""
     core = result.core
     if core is None or result.preflight_problems:
-        verdict = judge(MissionFacts(ground_z_m=math.nan), [], [], verdict_settings(cfg),
-                        result.preflight_problems or ["no box pose"], truth)
+        verdict = judge(
+            MissionFacts(ground_z_m=math.nan),
+            [],
+            [],
+            verdict_settings(cfg),
+            result.preflight_problems or ["no box pose"],
+            truth,
+        )
     else:
-        verdict = judge(core.facts, core.phases, core.failsafes, verdict_settings(cfg), (), truth,
-                        dry_run=not core.settings.send_setpoints)
+        verdict = judge(
+            core.facts,
+            core.phases,
+            core.failsafes,
+            verdict_settings(cfg),
+            (),
+            truth,
+            dry_run=not core.settings.send_setpoints,
+        )
     loop = loop_timing(result.compute_s, result.lateness_s, result.pose_age_at_send_s, result.overruns)
-    return write_mission_folder(cfg, out, rows=result.rows, phases=result.phases, failsafes=result.failsafes,
-                                verdict=verdict, preflight_passed=result.preflight_passed,
-                                title=f"{cfg.title}: the mission over MAVLink", extra={"loop": loop, **extra})
+    return write_mission_folder(
+        cfg,
+        out,
+        rows=result.rows,
+        phases=result.phases,
+        failsafes=result.failsafes,
+        verdict=verdict,
+        preflight_passed=result.preflight_passed,
+        title=f"{cfg.title}: the mission over MAVLink",
+        extra={"loop": loop, **extra},
+    )

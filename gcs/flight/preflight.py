@@ -32,9 +32,17 @@ async def _wait(predicate, timeout_s: float, poll_s: float = 0.05) -> bool:
     return True
 
 
-async def run_preflight(links: list[VehicleLink], box: MocapBoxSource, *, period_s: float, connect_timeout_s: float,
-                        stale_s: float, min_battery_pct: float, offboard_loss_action: str | None,
-                        offboard_loss_timeout_s: float = 1.0) -> list[str]:
+async def run_preflight(
+    links: list[VehicleLink],
+    box: MocapBoxSource,
+    *,
+    period_s: float,
+    connect_timeout_s: float,
+    stale_s: float,
+    min_battery_pct: float,
+    offboard_loss_action: str | None,
+    offboard_loss_timeout_s: float = 1.0,
+) -> list[str]:
     """All checks; ``offboard_loss_action`` None leaves the vehicles' parameters alone (dry run)."""
     problems: list[str] = []
     answered = await asyncio.gather(*(link.wait_heartbeat(connect_timeout_s) for link in links))
@@ -65,8 +73,14 @@ async def run_preflight(links: list[VehicleLink], box: MocapBoxSource, *, period
         return all(lk.telemetry().sensors_healthy is not None and lk.telemetry().p_NED_m is not None for lk in links)
 
     if not await _wait(reported, 3.0):
-        problems.append("no SYS_STATUS or position from sysid " + ", ".join(
-            str(lk.sysid) for lk in links if lk.telemetry().sensors_healthy is None or lk.telemetry().p_NED_m is None))
+        problems.append(
+            "no SYS_STATUS or position from sysid "
+            + ", ".join(
+                str(lk.sysid)
+                for lk in links
+                if lk.telemetry().sensors_healthy is None or lk.telemetry().p_NED_m is None
+            )
+        )
     for link in links:
         t = link.telemetry()
         if t.sensors_healthy is False:
@@ -74,9 +88,14 @@ async def run_preflight(links: list[VehicleLink], box: MocapBoxSource, *, period
         if t.battery_remaining_pct is not None and 0 <= t.battery_remaining_pct < min_battery_pct:
             problems.append(f"sysid {link.sysid}: battery {t.battery_remaining_pct} % < {min_battery_pct:g} %")
         if t.armed or t.landed_state == mavlink2.MAV_LANDED_STATE_IN_AIR:
-            problems.append(f"sysid {link.sysid}: already {'armed' if t.armed else 'in the air'}; the mission starts on the ground")
+            problems.append(
+                f"sysid {link.sysid}: already {'armed' if t.armed else 'in the air'}; the mission starts on the ground"
+            )
     if not await _wait(lambda: box.state is not None and box.age_s() <= stale_s, 2.0):
-        problems.append("no fresh box pose" + (f" (last one {box.age_s():.2f} s old)" if box.state is not None else " (none received)"))
+        problems.append(
+            "no fresh box pose"
+            + (f" (last one {box.age_s():.2f} s old)" if box.state is not None else " (none received)")
+        )
     for p in problems:
         log.warning("preflight: %s", p)
     return problems

@@ -37,15 +37,21 @@ def vehicle_state(link: VehicleLink, t_s: float) -> VehicleState | None:
         return None
     _, east, down = tel.p_NED_m
     _, ve, vd = tel.v_NED_mps
-    return VehicleState(t_s, (east, -down), (ve, -vd), q_ned_frd_to_planar_angle(tel.q_NED_FRD), -tel.rates_FRD_radps[0])
+    return VehicleState(
+        t_s, (east, -down), (ve, -vd), q_ned_frd_to_planar_angle(tel.q_NED_FRD), -tel.rates_FRD_radps[0]
+    )
 
 
 def vehicle_input(link: VehicleLink, t_s: float) -> VehicleInput:
     tel, h = link.telemetry(), link.health()
-    landed = None if tel.landed_state == mavlink2.MAV_LANDED_STATE_UNDEFINED else \
-        tel.landed_state == mavlink2.MAV_LANDED_STATE_ON_GROUND
-    return VehicleInput(link.sysid, vehicle_state(link, t_s), h.heartbeat_age_s, h.telemetry_age_s, tel.mode, tel.armed,
-                        landed)
+    landed = (
+        None
+        if tel.landed_state == mavlink2.MAV_LANDED_STATE_UNDEFINED
+        else tel.landed_state == mavlink2.MAV_LANDED_STATE_ON_GROUND
+    )
+    return VehicleInput(
+        link.sysid, vehicle_state(link, t_s), h.heartbeat_age_s, h.telemetry_age_s, tel.mode, tel.armed, landed
+    )
 
 
 @dataclass(frozen=True)
@@ -92,9 +98,16 @@ class MissionResult:
 class Runtime:
     """Flies one mission: preflight, the plan checks, then one mission step per control period."""
 
-    def __init__(self, links: list[VehicleLink], box: MocapBoxSource,
-                 make_core: Callable[[tuple[float, float, float]], MissionCore], settings: FlightSettings,
-                 lockstep: bool = False, on_progress=None, observers: Sequence[Observer] = ()):
+    def __init__(
+        self,
+        links: list[VehicleLink],
+        box: MocapBoxSource,
+        make_core: Callable[[tuple[float, float, float]], MissionCore],
+        settings: FlightSettings,
+        lockstep: bool = False,
+        on_progress=None,
+        observers: Sequence[Observer] = (),
+    ):
         self.links, self.box, self.make_core, self.settings = links, box, make_core, settings
         self.lockstep, self.period_s = lockstep, 1.0 / settings.rate_hz
         self.on_progress, self.observers = on_progress, list(observers)
@@ -110,9 +123,15 @@ class Runtime:
     async def run(self) -> MissionResult:
         s, result = self.settings, self.result
         problems = await run_preflight(
-            self.links, self.box, period_s=self.period_s, connect_timeout_s=s.connect_timeout_s, stale_s=s.stale_s,
-            min_battery_pct=s.min_battery_pct, offboard_loss_action=s.offboard_loss_action if s.send_setpoints else None,
-            offboard_loss_timeout_s=s.offboard_loss_timeout_s)
+            self.links,
+            self.box,
+            period_s=self.period_s,
+            connect_timeout_s=s.connect_timeout_s,
+            stale_s=s.stale_s,
+            min_battery_pct=s.min_battery_pct,
+            offboard_loss_action=s.offboard_loss_action if s.send_setpoints else None,
+            offboard_loss_timeout_s=s.offboard_loss_timeout_s,
+        )
         if not problems and self.box.state is not None:
             b = self.box.state
             result.core = self.make_core((float(b.p_W_m[0]), float(b.p_W_m[1]), b.theta_rad))
@@ -159,8 +178,15 @@ class Runtime:
         box = self.box.state
         t = box.t_s if box is not None else 0.0
         outcomes, self._outcomes = tuple(self._outcomes), []
-        inp = StepInput(t, box, self.box.age_s(), tuple(vehicle_input(link, t) for link in self.links), elapsed_s,
-                        self._aborts, outcomes)
+        inp = StepInput(
+            t,
+            box,
+            self.box.age_s(),
+            tuple(vehicle_input(link, t) for link in self.links),
+            elapsed_s,
+            self._aborts,
+            outcomes,
+        )
         out = core.step(inp)
         sent = False
         for link, sp in zip(self.links, out.setpoints):
@@ -174,8 +200,13 @@ class Runtime:
             self._tasks.add(task)
             task.add_done_callback(self._tasks.discard)
         for event in out.events:
-            log.log(logging.WARNING if event.kind == "failsafe" else logging.INFO, "t = %.2f s: %s %s",
-                    event.t_s, event.kind, event.text)
+            log.log(
+                logging.WARNING if event.kind == "failsafe" else logging.INFO,
+                "t = %.2f s: %s %s",
+                event.t_s,
+                event.kind,
+                event.text,
+            )
             self._emit(event)
         if out.record is not None:
             self._observe(out.record)
@@ -218,8 +249,11 @@ class Runtime:
     def _observe(self, record: TickRecord) -> None:
         self.result.rows.append(run_row(record))
         if self.observers:
-            full = dataclasses.replace(record, telemetry=tuple(link.telemetry() for link in self.links),
-                                       health=tuple(link.health() for link in self.links))
+            full = dataclasses.replace(
+                record,
+                telemetry=tuple(link.telemetry() for link in self.links),
+                health=tuple(link.health() for link in self.links),
+            )
             for o in self.observers:
                 o.on_tick(full)
         if self.on_progress is not None:

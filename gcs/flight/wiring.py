@@ -19,9 +19,13 @@ from vehicle_bridge.urls import parse_url
 def flight_settings(cfg: ExperimentConfig, *, send_setpoints: bool = True) -> FlightSettings:
     m = cfg.mission
     return FlightSettings(
-        rate_hz=control_rate_hz(cfg), stale_s=m.stale_s, connect_timeout_s=m.connect_timeout_s,
-        min_battery_pct=m.min_battery_pct, offboard_loss_action=m.offboard_loss_action,
-        offboard_loss_timeout_s=m.offboard_loss_timeout_s, send_setpoints=send_setpoints,
+        rate_hz=control_rate_hz(cfg),
+        stale_s=m.stale_s,
+        connect_timeout_s=m.connect_timeout_s,
+        min_battery_pct=m.min_battery_pct,
+        offboard_loss_action=m.offboard_loss_action,
+        offboard_loss_timeout_s=m.offboard_loss_timeout_s,
+        send_setpoints=send_setpoints,
     )
 
 

@@ -32,8 +32,10 @@ class MissionLog:
 
 
 def mission_columns(rows: list[tuple]) -> dict[str, np.ndarray]:
-    return {k: np.array([r[i] for r in rows], dtype=object if k in TEXT_COLUMNS else float)
-            for i, k in enumerate(RUN_COLUMNS)}
+    return {
+        k: np.array([r[i] for r in rows], dtype=object if k in TEXT_COLUMNS else float)
+        for i, k in enumerate(RUN_COLUMNS)
+    }
 
 
 def tracking_metrics(c: dict[str, np.ndarray], phases: list[tuple[str, float]]) -> dict:
@@ -50,9 +52,18 @@ def tracking_metrics(c: dict[str, np.ndarray], phases: list[tuple[str, float]]) 
     return out
 
 
-def write_mission_folder(cfg: ExperimentConfig, out: Path, *, rows: list[tuple], phases: list[tuple[str, float]],
-                         failsafes: list[str], verdict: Verdict, preflight_passed: bool, title: str,
-                         extra: dict | None = None) -> dict:
+def write_mission_folder(
+    cfg: ExperimentConfig,
+    out: Path,
+    *,
+    rows: list[tuple],
+    phases: list[tuple[str, float]],
+    failsafes: list[str],
+    verdict: Verdict,
+    preflight_passed: bool,
+    title: str,
+    extra: dict | None = None,
+) -> dict:
     """Write everything; returns the summary."""
     tracking: dict = {}
     if rows:
@@ -62,32 +73,57 @@ def write_mission_folder(cfg: ExperimentConfig, out: Path, *, rows: list[tuple],
         c = mission_columns(rows)
         write_csv(out / "mission.csv", c)
         plots.tracking_figure(out / "tracking.png", [MissionLog("mission", c)], title)
-        plots.tensions_figure(out / "tensions.png", MissionLog("mission", {
-            "t_s": c["t_s"], "tension1_N": np.hypot(c["T1y_B_N"], c["T1z_B_N"]),
-            "tension2_N": np.hypot(c["T2y_B_N"], c["T2z_B_N"]),
-            "angle1_deg": c["cable1_angle_B_deg"], "angle2_deg": c["cable2_angle_B_deg"]}),
-            (cfg.cones.cable1_deg, cfg.cones.cable2_deg))
+        plots.tensions_figure(
+            out / "tensions.png",
+            MissionLog(
+                "mission",
+                {
+                    "t_s": c["t_s"],
+                    "tension1_N": np.hypot(c["T1y_B_N"], c["T1z_B_N"]),
+                    "tension2_N": np.hypot(c["T2y_B_N"], c["T2z_B_N"]),
+                    "angle1_deg": c["cable1_angle_B_deg"],
+                    "angle2_deg": c["cable2_angle_B_deg"],
+                },
+            ),
+            (cfg.cones.cable1_deg, cfg.cones.cable2_deg),
+        )
         if np.isfinite(c["mass_hat_kg"].astype(float)).any():
             b, n = cfg.box, len(c["t_s"])
-            c_est = dict(c, mass_true_kg=np.full(n, b.mass_kg), beta1_true_kgm=np.full(n, b.inertia_kgm2 / b.p1_B_m[0]),
-                         beta2_true=np.full(n, b.p1_B_m[1] / b.p1_B_m[0]))
+            c_est = dict(
+                c,
+                mass_true_kg=np.full(n, b.mass_kg),
+                beta1_true_kgm=np.full(n, b.inertia_kgm2 / b.p1_B_m[0]),
+                beta2_true=np.full(n, b.p1_B_m[1] / b.p1_B_m[0]),
+            )
             plots.estimates_figure(out / "estimates.png", [MissionLog("mission", c_est)])
         tracking = tracking_metrics(c, phases)
-    summary = {"completed": verdict.completed, "cause": verdict.cause, "causes": list(verdict.causes),
-               "preflight_passed": preflight_passed, "phases": [{"name": n, "t_s": t} for n, t in phases],
-               "failsafes": failsafes, "tracking": tracking, **(extra or {})}
+    summary = {
+        "completed": verdict.completed,
+        "cause": verdict.cause,
+        "causes": list(verdict.causes),
+        "preflight_passed": preflight_passed,
+        "phases": [{"name": n, "t_s": t} for n, t in phases],
+        "failsafes": failsafes,
+        "tracking": tracking,
+        **(extra or {}),
+    }
     (out / "summary.json").write_text(json.dumps(_finite(summary), indent=2, allow_nan=False) + "\n")
     return summary
 
 
-def loop_timing(compute_s: list[float], lateness_s: list[float] = (), pose_age_at_send_s: list[float] = (),
-                overruns: int = 0) -> dict:
+def loop_timing(
+    compute_s: list[float], lateness_s: list[float] = (), pose_age_at_send_s: list[float] = (), overruns: int = 0
+) -> dict:
     """Percentiles of the loop's timing in milliseconds (what the bench and the tests judge)."""
     out: dict = {"ticks": len(compute_s), "overruns": overruns}
     for name, values in (("lateness", lateness_s), ("compute", compute_s), ("pose_age_at_send", pose_age_at_send_s)):
         if len(values):
             v = np.asarray(values) * 1e3
-            out[name + "_ms"] = {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99)), "max": float(v.max())}
+            out[name + "_ms"] = {
+                "p50": float(np.percentile(v, 50)),
+                "p99": float(np.percentile(v, 99)),
+                "max": float(v.max()),
+            }
     return out
 
 

@@ -65,7 +65,10 @@ def tensions_figure(path: Path, log, cones_deg: tuple[tuple[float, float], tuple
         ax.plot(t, c[f"angle{i + 1}_deg"], color=COLORS[0 if i == 0 else 2], lw=1.0, label=f"cable {i + 1} angle")
         ax.set_ylabel(f"cable {i + 1} angle in {{B}} [deg]")
         angles = c[f"angle{i + 1}_deg"]
-        ax.set_ylim(max(-180.0, min(lo, np.nanpercentile(angles, 1)) - 15), min(180.0, max(hi, np.nanpercentile(angles, 99)) + 15))
+        ax.set_ylim(
+            max(-180.0, min(lo, np.nanpercentile(angles, 1)) - 15),
+            min(180.0, max(hi, np.nanpercentile(angles, 99)) + 15),
+        )
         ax.legend(fontsize=8, loc="upper right")
     for ax in axes:
         ax.grid(alpha=0.3)
@@ -79,8 +82,11 @@ def tensions_figure(path: Path, log, cones_deg: tuple[tuple[float, float], tuple
 def estimates_figure(path: Path, logs) -> None:
     """Adaptive estimates (solid) against the true values (dashed) for every adaptive run."""
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    pairs = (("mass_hat_kg", "mass_true_kg", "m [kg]"), ("beta1_hat_kgm", "beta1_true_kgm", "J/p_y [kg m]"),
-             ("beta2_hat", "beta2_true", "p_z/p_y"))
+    pairs = (
+        ("mass_hat_kg", "mass_true_kg", "m [kg]"),
+        ("beta1_hat_kgm", "beta1_true_kgm", "J/p_y [kg m]"),
+        ("beta2_hat", "beta2_true", "p_z/p_y"),
+    )
     for i, log in enumerate(logs):
         c = log.columns
         for ax, (est, true, label) in zip(axes, pairs):
@@ -151,7 +157,10 @@ def _limits(c) -> tuple[tuple[float, float], tuple[float, float]]:
     ys = np.concatenate([c["y_m"], c["v1_y_m"], c["v2_y_m"]])
     zs = np.concatenate([c["z_m"], c["v1_z_m"], c["v2_z_m"]])
     pad = 1.2
-    return (float(np.nanmin(ys)) - pad, float(np.nanmax(ys)) + pad), (float(np.nanmin(zs)) - pad, float(np.nanmax(zs)) + pad)
+    return (float(np.nanmin(ys)) - pad, float(np.nanmax(ys)) + pad), (
+        float(np.nanmin(zs)) - pad,
+        float(np.nanmax(zs)) + pad,
+    )
 
 
 def snapshots_figure(path: Path, log, corners_B, contacts_B, n: int = 6) -> None:
@@ -164,7 +173,7 @@ def snapshots_figure(path: Path, log, corners_B, contacts_B, n: int = 6) -> None
     limits = _limits(c)
     for ax, k in zip(np.ravel(axes), idx):
         SideView(ax, corners_B, contacts_B, limits).draw(c, k)
-    for ax in np.ravel(axes)[len(idx):]:
+    for ax in np.ravel(axes)[len(idx) :]:
         ax.axis("off")
     fig.suptitle(f"{log.name}: side view (box, cables, vehicles; + is the reference)")
     fig.tight_layout()

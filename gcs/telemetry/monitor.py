@@ -17,10 +17,10 @@ import time
 from pathlib import Path
 
 from gcs.config import TelemetryConfig, load_config
-from gcs.telemetry.monitor_view import ALERT_KINDS, MissionView, render
 from gcs.telemetry import schema
 from gcs.telemetry.encoding import decode
 from gcs.telemetry.handoff import Handoff
+from gcs.telemetry.monitor_view import ALERT_KINDS, MissionView, render
 from gcs.telemetry.session import reader_endpoints, zenoh_config
 
 INBOX_MAX = 20000  # samples waiting to be drawn; beyond it they are dropped here, never at the GCS's cost
@@ -30,16 +30,21 @@ NICE = 10  # CPU priority below the mission's processes
 
 def add_parser(sub) -> None:
     m = sub.add_parser("monitor", help="watch a running mission's telemetry (read-only)")
-    m.add_argument("--connect", action="append", metavar="ENDPOINT",
-                   help="Zenoh endpoint of the GCS or router, e.g. tcp/HOST:7447 (repeatable; default: from "
-                        "--config, else tcp/127.0.0.1:7447)")
+    m.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="Zenoh endpoint of the GCS or router, e.g. tcp/HOST:7447 (repeatable; default: from "
+        "--config, else tcp/127.0.0.1:7447)",
+    )
     m.add_argument("--mission", help="mission id (default: the one running; the newest if several)")
     m.add_argument("--config", help="read [telemetry] (mode, endpoints, TLS) from this TOML")
     m.add_argument("--record", metavar="FILE", help="append every sample received to FILE (JSON lines)")
     m.add_argument("--once", action="store_true", help="print one snapshot once every published key arrived, then exit")
     m.add_argument("--json", action="store_true", help="print snapshots as JSON (with --once: one document)")
-    m.add_argument("--timeout", type=float, default=30.0,
-                   help="with --once: give up after this many seconds (exit 1; default 30)")
+    m.add_argument(
+        "--timeout", type=float, default=30.0, help="with --once: give up after this many seconds (exit 1; default 30)"
+    )
     m.set_defaults(func=cmd_monitor)
 
 
@@ -114,8 +119,13 @@ class Monitor:
         """The mission to watch: --mission, else the running one (the newest id if several)."""
         pattern = f"{schema.ROOT}/{self.args.mission or '*'}/alive/gcs"
         while not self.expired():
-            ids = sorted({str(r.ok.key_expr).split("/")[1]
-                          for r in session.liveliness().get(pattern, timeout=1.0) if r.ok is not None})
+            ids = sorted(
+                {
+                    str(r.ok.key_expr).split("/")[1]
+                    for r in session.liveliness().get(pattern, timeout=1.0)
+                    if r.ok is not None
+                }
+            )
             if ids:
                 if len(ids) > 1:
                     self.say(f"missions running: {', '.join(ids)}; watching {ids[-1]} (choose with --mission)")
@@ -212,8 +222,11 @@ class Monitor:
             phase = L.get("mission/phase", {}).get("phase", "?")
             err = f"{box['pos_err_m'] * 1e3:.1f} mm" if box and box["pos_err_m"] is not None else "-"
             margins = ", ".join("-" if m is None else f"{m * 57.2958:+.1f}" for m in t["cone_margin_rad"]) if t else "-"
-            print(f"{view.mission_id}: phase {phase}, |e| {err}, cone margins {margins} deg, "
-                  f"{len(L)} keys, {sum(view.missed.values())} lost", flush=True)
+            print(
+                f"{view.mission_id}: phase {phase}, |e| {err}, cone margins {margins} deg, "
+                f"{len(L)} keys, {sum(view.missed.values())} lost",
+                flush=True,
+            )
 
     def _print_once(self, view: MissionView) -> None:
         if self.args.json:

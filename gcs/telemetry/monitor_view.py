@@ -59,9 +59,15 @@ class MissionView:
         return [k for k in self.required() if k not in self.latest]
 
     def snapshot(self) -> dict:
-        return {"mission_id": self.mission_id, "status": self.status, "alive": dict(sorted(self.alive.items())),
-                "keys": dict(sorted(self.latest.items())), "missing": self.missing(),
-                "missed_samples": dict(self.missed), "invalid": self.invalid}
+        return {
+            "mission_id": self.mission_id,
+            "status": self.status,
+            "alive": dict(sorted(self.alive.items())),
+            "keys": dict(sorted(self.latest.items())),
+            "missing": self.missing(),
+            "missed_samples": dict(self.missed),
+            "invalid": self.invalid,
+        }
 
 
 def _f(x, fmt: str = "+.3f", scale: float = 1.0) -> str:
@@ -93,32 +99,54 @@ def render(view: MissionView, source: str, color: bool = False) -> list[str]:
     box, ref = L.get("box/state"), L.get("box/reference")
     age = f"{(now - box['wall_s']) * 1e3:.0f} ms" if box else "-"
     gcs = "up" if view.alive.get("alive/gcs") else red("GONE")
-    lines = [f"catenary monitor  mission {view.mission_id}  via {source}  gcs {gcs}  {time.strftime('%H:%M:%S')}",
-             (f"phase  {phase:<14} t_mission {_f(box and box['t_mission_s'], '.1f')} s   data age {age}   "
-              f"config {(st.get('config') or {}).get('digest', '-')[:19]}")]
+    lines = [
+        f"catenary monitor  mission {view.mission_id}  via {source}  gcs {gcs}  {time.strftime('%H:%M:%S')}",
+        (
+            f"phase  {phase:<14} t_mission {_f(box and box['t_mission_s'], '.1f')} s   data age {age}   "
+            f"config {(st.get('config') or {}).get('digest', '-')[:19]}"
+        ),
+    ]
     if box and ref:
-        lines.append(f"box    y {_f(box['p_W_m'][0])} z {_f(box['p_W_m'][1])} m  theta {_deg(box['theta_rad'])} deg   "
-                     f"ref y {_f(ref['p_W_m'][0])} z {_f(ref['p_W_m'][1])} m   "
-                     f"|e| {_f(box['pos_err_m'], '.1f', 1e3)} mm  "
-                     f"theta err {_deg(box['theta_err_rad'], '+.2f')} deg")
+        lines.append(
+            f"box    y {_f(box['p_W_m'][0])} z {_f(box['p_W_m'][1])} m  theta {_deg(box['theta_rad'])} deg   "
+            f"ref y {_f(ref['p_W_m'][0])} z {_f(ref['p_W_m'][1])} m   "
+            f"|e| {_f(box['pos_err_m'], '.1f', 1e3)} mm  "
+            f"theta err {_deg(box['theta_err_rad'], '+.2f')} deg"
+        )
     t = L.get("tensions")
     if t:
-        lines.append(f"alloc  {t['status']:<22} residual {_f(t['residual_N'], '.1e')}  solve {_f(t['solve_time_s'], '.2f', 1e3)} ms"
-                     f"  scale {t['tension_scale']:.2f}  active {', '.join(t['active']) or '-'}")
+        lines.append(
+            f"alloc  {t['status']:<22} residual {_f(t['residual_N'], '.1e')}"
+            f"  solve {_f(t['solve_time_s'], '.2f', 1e3)} ms"
+            f"  scale {t['tension_scale']:.2f}  active {', '.join(t['active']) or '-'}"
+        )
         for i in range(2):
             a, (lo, hi), m = t["cable_angles_B_rad"][i], t["cones_B_rad"][i], t["cone_margin_rad"][i]
             bar = cone_bar(a, lo, hi)
-            text = (f"cable {i + 1}  |T| {_f(t['magnitude_N'][i], '5.2f')} N  angle {_deg(a)} deg  cone "
-                    f"[{math.degrees(lo):.0f}, {math.degrees(hi):.0f}] {bar}  margin {_deg(m, '+.1f')} deg")
+            text = (
+                f"cable {i + 1}  |T| {_f(t['magnitude_N'][i], '5.2f')} N  angle {_deg(a)} deg  cone "
+                f"[{math.degrees(lo):.0f}, {math.degrees(hi):.0f}] {bar}  margin {_deg(m, '+.1f')} deg"
+            )
             lines.append(red(text) if m is not None and m < 0 else text)
     e, truth = L.get("estimates"), L.get("truth/estimates")
     if e and e["mass_kg"] is not None:
+
         def est(name, label, fmt):
             tv = f" (truth {truth[name]:{fmt}})" if truth else ""
             return f"{label} {e[name]:{fmt}}{tv}"
+
         at = f"  AT BOUND: {', '.join(e['at_bound'])}" if e["at_bound"] else ""
-        lines.append("estim  " + "   ".join((est("mass_kg", "m [kg]", ".4f"), est("beta1_kgm", "J/p_y [kg m]", ".3f"),
-                                             est("beta2", "p_z/p_y", "+.3f"))) + at)
+        lines.append(
+            "estim  "
+            + "   ".join(
+                (
+                    est("mass_kg", "m [kg]", ".4f"),
+                    est("beta1_kgm", "J/p_y [kg m]", ".3f"),
+                    est("beta2", "p_z/p_y", "+.3f"),
+                )
+            )
+            + at
+        )
     elif e:
         lines.append(f"estim  none ({e['law']} law)")
     lines.append("veh  mode       armed  battery        link  loss   hb age  thrust  tilt [deg]")
@@ -130,13 +158,16 @@ def render(view: MissionView, source: str, color: bool = False) -> list[str]:
         link = "ok" if h and h["alive"] else red("LOST")
         loss = f"{h['packet_loss'] * 100:4.1f}%" if h else "-"
         hb = f"{_f(h['heartbeat_age_s'], '.1f')} s" if h else "-"
-        lines.append(f" {n}   {v['mode']:<10} {'yes' if v['armed'] else 'no':<6} {batt:<14} {link:<5} {loss:<6} {hb:<7} "
-                     f"{_f(sp and sp['thrust_norm'], '.2f'):<7} {_deg(sp and sp['tilt_rad'], '+.1f')}")
+        lines.append(
+            f" {n}   {v['mode']:<10} {'yes' if v['armed'] else 'no':<6} {batt:<14} {link:<5} {loss:<6} {hb:<7} "
+            f"{_f(sp and sp['thrust_norm'], '.2f'):<7} {_deg(sp and sp['tilt_rad'], '+.1f')}"
+        )
     if view.missed:
         lines.append(f"lost   {sum(view.missed.values())} samples on the way (congestion drops)")
     lines.append("events" + ("" if view.events else "  (none yet)"))
     for key, ev in list(view.events)[-6:]:
         who = f" vehicle {ev['vehicle']}" if ev.get("vehicle") else ""
-        text = f"  {_f(ev['t_s'], '7.2f')} s  {'truth ' if key.startswith('truth') else ''}{ev['kind']:<9}{who} {ev['text']}"
+        truth = "truth " if key.startswith("truth") else ""
+        text = f"  {_f(ev['t_s'], '7.2f')} s  {truth}{ev['kind']:<9}{who} {ev['text']}"
         lines.append(red(text) if ev["kind"] in ALERT_KINDS else text)
     return lines

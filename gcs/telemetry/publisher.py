@@ -55,11 +55,19 @@ class MissionInfo:
 def mission_info(cfg: ExperimentConfig, config_path, mission_id: str) -> MissionInfo:
     law = cfg.runs[0].law
     a = cfg.adaptive
-    bounds = {"mass_kg": list(a.mass_bounds_kg), "beta1_kgm": list(a.beta1_bounds_kgm),
-              "beta2": list(a.beta2_bounds)} if law == "adaptive" else None
+    bounds = (
+        {"mass_kg": list(a.mass_bounds_kg), "beta1_kgm": list(a.beta1_bounds_kgm), "beta2": list(a.beta2_bounds)}
+        if law == "adaptive"
+        else None
+    )
     digest = "sha256:" + hashlib.sha256(cfg.model_dump_json().encode()).hexdigest()
-    return MissionInfo(mission_id, law, bounds, cfg.mission.heartbeat_timeout_s,
-                       {"path": str(config_path), "title": cfg.title, "digest": digest})
+    return MissionInfo(
+        mission_id,
+        law,
+        bounds,
+        cfg.mission.heartbeat_timeout_s,
+        {"path": str(config_path), "title": cfg.title, "digest": digest},
+    )
 
 
 def percentiles(values, scale: float = 1.0) -> dict:
@@ -67,8 +75,13 @@ def percentiles(values, scale: float = 1.0) -> dict:
     if len(values) == 0:
         return {"n": 0, "mean": None, "p50": None, "p99": None, "max": None}
     a = np.asarray(values, dtype=float) * scale
-    return {"n": int(a.size), "mean": round(float(a.mean()), 4), "p50": round(float(np.percentile(a, 50)), 4),
-            "p99": round(float(np.percentile(a, 99)), 4), "max": round(float(a.max()), 4)}
+    return {
+        "n": int(a.size),
+        "mean": round(float(a.mean()), 4),
+        "p50": round(float(np.percentile(a, 50)), 4),
+        "p99": round(float(np.percentile(a, 99)), 4),
+        "max": round(float(a.max()), 4),
+    }
 
 
 def _matching(publisher) -> bool:
@@ -118,8 +131,11 @@ class TelemetryPublisher:
         self._token = self.session.liveliness().declare_token(f"{self.prefix}/alive/gcs")
         for key in self.keys + ["events", "mission/phase"]:
             self._pubs[key] = self.session.declare_publisher(
-                f"{self.prefix}/{key}", encoding=self._encoding, congestion_control=zenoh.CongestionControl.DROP,
-                priority=zenoh.Priority.INTERACTIVE_HIGH if key == "events" else zenoh.Priority.DATA)
+                f"{self.prefix}/{key}",
+                encoding=self._encoding,
+                congestion_control=zenoh.CongestionControl.DROP,
+                priority=zenoh.Priority.INTERACTIVE_HIGH if key == "events" else zenoh.Priority.DATA,
+            )
         self._thread = threading.Thread(target=self._run, name="telemetry", daemon=True)
         self._thread.start()
         return self
@@ -168,11 +184,20 @@ class TelemetryPublisher:
 
     def summary(self) -> dict:
         """For summary.json: what was published and what the loop looked like from here."""
-        return {"telemetry": {
-            "mission_id": self.info.mission_id, "keys": self.keys, "samples": self.samples, "bytes": self.bytes,
-            "queue_dropped": self.queue_dropped, "errors": self.errors, "ticks": self.ticks,
-            "on_tick_us": percentiles(self._costs, 1e6), "tick_interval_ms": percentiles(self._intervals, 1e3),
-            "publish_thread_us_per_tick": round(1e6 * self.thread_s / max(self.ticks, 1), 2)}}
+        return {
+            "telemetry": {
+                "mission_id": self.info.mission_id,
+                "keys": self.keys,
+                "samples": self.samples,
+                "bytes": self.bytes,
+                "queue_dropped": self.queue_dropped,
+                "errors": self.errors,
+                "ticks": self.ticks,
+                "on_tick_us": percentiles(self._costs, 1e6),
+                "tick_interval_ms": percentiles(self._intervals, 1e3),
+                "publish_thread_us_per_tick": round(1e6 * self.thread_s / max(self.ticks, 1), 2),
+            }
+        }
 
     # -- the publisher thread ---------------------------------------------------------------------
     def _run(self) -> None:
@@ -250,14 +275,22 @@ class TelemetryPublisher:
 
     def status(self) -> dict:
         """The status document (answered by the queryable catenary/<mission_id>/status)."""
-        return {"schema": schema.VERSION, "mission_id": self.info.mission_id, "phase": self._phase,
-                "t_mission_s": self._t_mission, "config": self.info.config,
-                "health": {"links": [self._links[n] for n in sorted(self._links)],
-                           "loop": {"ticks": self.ticks, "tick_interval_ms": percentiles(self._intervals[-1000:], 1e3)},
-                           "telemetry": {"samples": self.samples, "queue_dropped": self.queue_dropped,
-                                         "errors": self.errors}},
-                "keys": self.keys, "recent_events": list(self._recent), "started_unix_s": self.started_unix_s,
-                "wall_s": time.time()}
+        return {
+            "schema": schema.VERSION,
+            "mission_id": self.info.mission_id,
+            "phase": self._phase,
+            "t_mission_s": self._t_mission,
+            "config": self.info.config,
+            "health": {
+                "links": [self._links[n] for n in sorted(self._links)],
+                "loop": {"ticks": self.ticks, "tick_interval_ms": percentiles(self._intervals[-1000:], 1e3)},
+                "telemetry": {"samples": self.samples, "queue_dropped": self.queue_dropped, "errors": self.errors},
+            },
+            "keys": self.keys,
+            "recent_events": list(self._recent),
+            "started_unix_s": self.started_unix_s,
+            "wall_s": time.time(),
+        }
 
     def _serve_queries(self) -> None:
         while (query := self._queryable.try_recv()) is not None:

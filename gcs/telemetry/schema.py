@@ -20,36 +20,108 @@ ROOT = "catenary"
 # Key (relative to catenary/<mission_id>/, <n> = vehicle 1-4) -> field -> type ("?" = or null).
 ENVELOPE = {"schema": "int", "seq": "int", "t_s": "num", "wall_s": "num"}
 SCHEMA: dict[str, dict[str, str]] = {
-    "box/state": {"t_mission_s": "num", "phase": "str", "p_W_m": "vec", "theta_rad": "num", "v_W_mps": "vec",
-                  "omega_radps": "num", "pos_err_m": "num", "theta_err_rad": "num"},
-    "box/reference": {"t_mission_s": "num", "p_W_m": "vec", "v_W_mps": "vec", "a_W_mps2": "vec", "theta_rad": "num",
-                      "omega_radps": "num", "alpha_radps2": "num"},
+    "box/state": {
+        "t_mission_s": "num",
+        "phase": "str",
+        "p_W_m": "vec",
+        "theta_rad": "num",
+        "v_W_mps": "vec",
+        "omega_radps": "num",
+        "pos_err_m": "num",
+        "theta_err_rad": "num",
+    },
+    "box/reference": {
+        "t_mission_s": "num",
+        "p_W_m": "vec",
+        "v_W_mps": "vec",
+        "a_W_mps2": "vec",
+        "theta_rad": "num",
+        "omega_radps": "num",
+        "alpha_radps2": "num",
+    },
     "wrench": {"law": "str", "kind": "str", "request": "vec", "units": "list"},
-    "tensions": {"T_B_N": "list", "magnitude_N": "vec", "allocated_B_N": "list", "tension_scale": "num",
-                 "status": "str", "residual_N": "num?", "active": "list", "solve_time_s": "num",
-                 "cable_angles_B_rad": "vec", "cones_B_rad": "list", "cone_margin_rad": "vec", "inside_cones": "bool"},
-    "estimates": {"law": "str", "mass_kg": "num?", "beta1_kgm": "num?", "beta2": "num?", "bounds": "dict?",
-                  "at_bound": "list"},
-    "vehicle/<n>/state": {"n": "int", "sysid": "int", "p_W_m": "vec", "v_W_mps": "vec", "phi_rad": "num",
-                          "omega_radps": "num", "mode": "str", "armed": "bool", "system_status": "int",
-                          "landed_state": "int", "battery_V": "num?", "battery_pct": "num?",
-                          "sensors_healthy": "bool?"},
-    "vehicle/<n>/setpoint": {"n": "int", "sysid": "int", "sent": "bool", "q_NED_FRD": "list?", "thrust_norm": "num?",
-                             "tilt_rad": "num?"},
-    "link/<n>/health": {"n": "int", "sysid": "int", "alive": "bool", "heartbeat_age_s": "num?",
-                        "telemetry_age_s": "num?", "packet_loss": "num", "received": "int", "malformed": "int",
-                        "duplicate_sysid": "bool"},
+    "tensions": {
+        "T_B_N": "list",
+        "magnitude_N": "vec",
+        "allocated_B_N": "list",
+        "tension_scale": "num",
+        "status": "str",
+        "residual_N": "num?",
+        "active": "list",
+        "solve_time_s": "num",
+        "cable_angles_B_rad": "vec",
+        "cones_B_rad": "list",
+        "cone_margin_rad": "vec",
+        "inside_cones": "bool",
+    },
+    "estimates": {
+        "law": "str",
+        "mass_kg": "num?",
+        "beta1_kgm": "num?",
+        "beta2": "num?",
+        "bounds": "dict?",
+        "at_bound": "list",
+    },
+    "vehicle/<n>/state": {
+        "n": "int",
+        "sysid": "int",
+        "p_W_m": "vec",
+        "v_W_mps": "vec",
+        "phi_rad": "num",
+        "omega_radps": "num",
+        "mode": "str",
+        "armed": "bool",
+        "system_status": "int",
+        "landed_state": "int",
+        "battery_V": "num?",
+        "battery_pct": "num?",
+        "sensors_healthy": "bool?",
+    },
+    "vehicle/<n>/setpoint": {
+        "n": "int",
+        "sysid": "int",
+        "sent": "bool",
+        "q_NED_FRD": "list?",
+        "thrust_norm": "num?",
+        "tilt_rad": "num?",
+    },
+    "link/<n>/health": {
+        "n": "int",
+        "sysid": "int",
+        "alive": "bool",
+        "heartbeat_age_s": "num?",
+        "telemetry_age_s": "num?",
+        "packet_loss": "num",
+        "received": "int",
+        "malformed": "int",
+        "duplicate_sysid": "bool",
+    },
     "mission/phase": {"phase": "str", "t_mission_s": "num?"},
     "events": {"kind": "str", "text": "str", "vehicle": "int?"},
     "truth/box": {"p_W_m": "vec", "theta_rad": "num", "v_W_mps": "vec", "omega_radps": "num"},
-    "truth/estimates": {"mass_kg": "num", "beta1_kgm": "num", "beta2": "num", "inertia_kgm2": "num",
-                        "contacts_B_m": "list"},
+    "truth/estimates": {
+        "mass_kg": "num",
+        "beta1_kgm": "num",
+        "beta2": "num",
+        "inertia_kgm2": "num",
+        "contacts_B_m": "list",
+    },
     "truth/cables": {"attached": "list", "tension_N": "vec", "pull_angle_B_rad": "list", "edge_cones_B_rad": "list"},
     "truth/events": {"kind": "str", "text": "str"},
 }
 # Answered by the queryable catenary/<mission_id>/status (no seq: it is not a stream).
-STATUS = {"schema": "int", "mission_id": "str", "phase": "str", "t_mission_s": "num?", "config": "dict",
-          "health": "dict", "keys": "list", "recent_events": "list", "started_unix_s": "num", "wall_s": "num"}
+STATUS = {
+    "schema": "int",
+    "mission_id": "str",
+    "phase": "str",
+    "t_mission_s": "num?",
+    "config": "dict",
+    "health": "dict",
+    "keys": "list",
+    "recent_events": "list",
+    "started_unix_s": "num",
+    "wall_s": "num",
+}
 # Liveliness tokens (catenary/<mission_id>/alive/...): the GCS, each vehicle link while its heartbeat
 # is fresh, and the emulator's truth.
 ALIVE = ("alive/gcs", "alive/link/<n>", "alive/truth")
@@ -97,16 +169,29 @@ def vec(a) -> list:
 def box_state(r: TickRecord) -> dict:
     b, ref = r.box, r.reference
     ey, ez = float(b.p_W_m[0] - ref.p_W_m[0]), float(b.p_W_m[1] - ref.p_W_m[1])
-    return {"t_mission_s": num(r.t_mission_s), "phase": r.phase, "p_W_m": vec(b.p_W_m), "theta_rad": num(b.theta_rad),
-            "v_W_mps": vec(b.v_W_mps), "omega_radps": num(b.omega_radps), "pos_err_m": num(math.hypot(ey, ez)),
-            "theta_err_rad": num(b.theta_rad - ref.theta_rad)}
+    return {
+        "t_mission_s": num(r.t_mission_s),
+        "phase": r.phase,
+        "p_W_m": vec(b.p_W_m),
+        "theta_rad": num(b.theta_rad),
+        "v_W_mps": vec(b.v_W_mps),
+        "omega_radps": num(b.omega_radps),
+        "pos_err_m": num(math.hypot(ey, ez)),
+        "theta_err_rad": num(b.theta_rad - ref.theta_rad),
+    }
 
 
 def box_reference(r: TickRecord) -> dict:
     ref = r.reference
-    return {"t_mission_s": num(r.t_mission_s), "p_W_m": vec(ref.p_W_m), "v_W_mps": vec(ref.v_W_mps),
-            "a_W_mps2": vec(ref.a_W_mps2), "theta_rad": num(ref.theta_rad), "omega_radps": num(ref.omega_radps),
-            "alpha_radps2": num(ref.alpha_radps2)}
+    return {
+        "t_mission_s": num(r.t_mission_s),
+        "p_W_m": vec(ref.p_W_m),
+        "v_W_mps": vec(ref.v_W_mps),
+        "a_W_mps2": vec(ref.a_W_mps2),
+        "theta_rad": num(ref.theta_rad),
+        "omega_radps": num(ref.omega_radps),
+        "alpha_radps2": num(ref.alpha_radps2),
+    }
 
 
 def wrench(r: TickRecord, law: str) -> dict:
@@ -121,12 +206,20 @@ def tensions(r: TickRecord) -> dict:
     sent = T * r.tension_scale
     angles = [num(x) for x in r.cable_angles_B_rad]
     margins = [num(min(x - c.min_rad, c.max_rad - x)) for x, c in zip(r.cable_angles_B_rad, r.cones)]
-    return {"T_B_N": [vec(row) for row in sent], "magnitude_N": [num(math.hypot(*row)) for row in sent],
-            "allocated_B_N": [vec(row) for row in T], "tension_scale": num(r.tension_scale),
-            "status": a.status.value, "residual_N": num(a.residual_N), "active": list(a.active),
-            "solve_time_s": num(a.solve_time_s), "cable_angles_B_rad": angles,
-            "cones_B_rad": [[num(c.min_rad), num(c.max_rad)] for c in r.cones], "cone_margin_rad": margins,
-            "inside_cones": all(m is not None and m >= 0.0 for m in margins)}
+    return {
+        "T_B_N": [vec(row) for row in sent],
+        "magnitude_N": [num(math.hypot(*row)) for row in sent],
+        "allocated_B_N": [vec(row) for row in T],
+        "tension_scale": num(r.tension_scale),
+        "status": a.status.value,
+        "residual_N": num(a.residual_N),
+        "active": list(a.active),
+        "solve_time_s": num(a.solve_time_s),
+        "cable_angles_B_rad": angles,
+        "cones_B_rad": [[num(c.min_rad), num(c.max_rad)] for c in r.cones],
+        "cone_margin_rad": margins,
+        "inside_cones": all(m is not None and m >= 0.0 for m in margins),
+    }
 
 
 def estimates(r: TickRecord, law: str, bounds: dict | None) -> dict:
@@ -140,12 +233,21 @@ def estimates(r: TickRecord, law: str, bounds: dict | None) -> dict:
 
 def vehicle_state(r: TickRecord, i: int) -> dict:
     v, tel = r.vehicles[i], r.telemetry[i]
-    return {"n": i + 1, "sysid": tel.sysid, "p_W_m": vec(v.p_W_m), "v_W_mps": vec(v.v_W_mps), "phi_rad": num(v.phi_rad),
-            "omega_radps": num(v.omega_radps), "mode": tel.mode, "armed": bool(tel.armed),
-            "system_status": int(tel.system_status), "landed_state": int(tel.landed_state),
-            "battery_V": None if tel.battery_V is None else num(tel.battery_V),
-            "battery_pct": None if tel.battery_remaining_pct is None else num(tel.battery_remaining_pct),
-            "sensors_healthy": tel.sensors_healthy}
+    return {
+        "n": i + 1,
+        "sysid": tel.sysid,
+        "p_W_m": vec(v.p_W_m),
+        "v_W_mps": vec(v.v_W_mps),
+        "phi_rad": num(v.phi_rad),
+        "omega_radps": num(v.omega_radps),
+        "mode": tel.mode,
+        "armed": bool(tel.armed),
+        "system_status": int(tel.system_status),
+        "landed_state": int(tel.landed_state),
+        "battery_V": None if tel.battery_V is None else num(tel.battery_V),
+        "battery_pct": None if tel.battery_remaining_pct is None else num(tel.battery_remaining_pct),
+        "sensors_healthy": tel.sensors_healthy,
+    }
 
 
 def vehicle_setpoint(r: TickRecord, i: int) -> dict:
@@ -153,16 +255,29 @@ def vehicle_setpoint(r: TickRecord, i: int) -> dict:
     if i >= len(r.setpoints):
         return {"n": i + 1, "sysid": sysid, "sent": False, "q_NED_FRD": None, "thrust_norm": None, "tilt_rad": None}
     sp = r.setpoints[i]
-    return {"n": i + 1, "sysid": sysid, "sent": True, "q_NED_FRD": vec(sp.q_NED_FRD),
-            "thrust_norm": num(sp.thrust_norm), "tilt_rad": num(q_ned_frd_to_planar_angle(sp.q_NED_FRD))}
+    return {
+        "n": i + 1,
+        "sysid": sysid,
+        "sent": True,
+        "q_NED_FRD": vec(sp.q_NED_FRD),
+        "thrust_norm": num(sp.thrust_norm),
+        "tilt_rad": num(q_ned_frd_to_planar_angle(sp.q_NED_FRD)),
+    }
 
 
 def link_health(r: TickRecord, i: int, heartbeat_timeout_s: float) -> dict:
     h = r.health[i]
-    return {"n": i + 1, "sysid": r.telemetry[i].sysid, "alive": h.alive(heartbeat_timeout_s),
-            "heartbeat_age_s": num(h.heartbeat_age_s), "telemetry_age_s": num(h.telemetry_age_s),
-            "packet_loss": num(h.packet_loss) or 0.0, "received": int(h.received), "malformed": int(h.malformed),
-            "duplicate_sysid": bool(h.duplicate_sysid)}
+    return {
+        "n": i + 1,
+        "sysid": r.telemetry[i].sysid,
+        "alive": h.alive(heartbeat_timeout_s),
+        "heartbeat_age_s": num(h.heartbeat_age_s),
+        "telemetry_age_s": num(h.telemetry_age_s),
+        "packet_loss": num(h.packet_loss) or 0.0,
+        "received": int(h.received),
+        "malformed": int(h.malformed),
+        "duplicate_sysid": bool(h.duplicate_sysid),
+    }
 
 
 def mission_phase(phase: str, t_mission_s: float | None) -> dict:

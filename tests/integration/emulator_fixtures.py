@@ -45,8 +45,14 @@ def emulator_config(tmp_path: Path, extra: str = "", telemetry: str = "", **emul
     telemetry listens on a free TCP port (``telemetry``: more [telemetry] lines)."""
     base = free_port_base()
     zenoh_port = free_tcp_port()
-    ports = {"api_bind_base": base, "api_send_base": base + 10, "gcs_bind_base": base + 20,
-             "gcs_send_port": base + 30, "mocap_bind_port": base + 31, "mocap_send_port": base + 32}
+    ports = {
+        "api_bind_base": base,
+        "api_send_base": base + 10,
+        "gcs_bind_base": base + 20,
+        "gcs_send_port": base + 30,
+        "mocap_bind_port": base + 31,
+        "mocap_send_port": base + 32,
+    }
     ports.update(emulator)
     text = (ROOT / "configs/emulator.toml").read_text()
     lines = []
@@ -58,13 +64,24 @@ def emulator_config(tmp_path: Path, extra: str = "", telemetry: str = "", **emul
         lines.append(line)
     text = "\n".join(lines) + "\n"
     if ports:  # keys not in the file: append them to [emulator]
-        text = text.replace("[emulator]", "[emulator]\n" + "\n".join(
-            f'{k} = "{v}"' if isinstance(v, str) else f"{k} = {v!r}" for k, v in ports.items()), 1)
+        text = text.replace(
+            "[emulator]",
+            "[emulator]\n"
+            + "\n".join(f'{k} = "{v}"' if isinstance(v, str) else f"{k} = {v!r}" for k, v in ports.items()),
+            1,
+        )
     text += extra + f'\n[telemetry]\nlisten = ["tcp/127.0.0.1:{zenoh_port}"]\n' + telemetry
     path = tmp_path / "emulator.toml"
     path.write_text(text)
-    return path, {"base": base, "api_bind": base, "api_send": base + 10, "gcs_bind": base + 20,
-                  "gcs_send": base + 30, "mocap_send": base + 32, "zenoh": f"tcp/127.0.0.1:{zenoh_port}"}
+    return path, {
+        "base": base,
+        "api_bind": base,
+        "api_send": base + 10,
+        "gcs_bind": base + 20,
+        "gcs_send": base + 30,
+        "mocap_send": base + 32,
+        "zenoh": f"tcp/127.0.0.1:{zenoh_port}",
+    }
 
 
 def running_emulator(config: Path, *args: str):

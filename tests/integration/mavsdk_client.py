@@ -18,6 +18,7 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 async def first(gen, timeout_s: float = 5.0):
     """The first value an async-generator subscription yields."""
+
     async def get():
         async for value in gen:
             return value

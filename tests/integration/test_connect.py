@@ -11,25 +11,49 @@ from tests.integration.emulator_fixtures import emulator_config, free_port_base,
 
 pytestmark = pytest.mark.slow
 # Short phases the vehicles can still fly within their thrust (preflight refuses a 0.5 s lift of 0.4 m).
-SHORT = "\n[mission]\n" + "\n".join(f"{k} = {v}" for k, v in (
-    ("stream_s", 0.5), ("slack_s", 0.5), ("ramp_s", 0.5), ("lift_s", 1.0), ("transfer_s", 2.0), ("track_s", 0.5),
-    ("return_s", 2.0), ("set_down_s", 1.0), ("release_s", 0.5))) + "\nconnect_timeout_s = 2.0\n"
+SHORT = (
+    "\n[mission]\n"
+    + "\n".join(
+        f"{k} = {v}"
+        for k, v in (
+            ("stream_s", 0.5),
+            ("slack_s", 0.5),
+            ("ramp_s", 0.5),
+            ("lift_s", 1.0),
+            ("transfer_s", 2.0),
+            ("track_s", 0.5),
+            ("return_s", 2.0),
+            ("set_down_s", 1.0),
+            ("release_s", 0.5),
+        )
+    )
+    + "\nconnect_timeout_s = 2.0\n"
+)
 
 
 def catenary(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "gcs.cli", *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, "-m", "gcs.cli", *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT
+    )
 
 
 def links_section(ports, sysids=(1, 2, 3, 4)):
     urls = ", ".join(f'"udpin:127.0.0.1:{ports["api_send"] + i}"' for i in range(4))
-    return f'\n[links]\nvehicle_urls = [{urls}]\nsysids = {list(sysids)}\nmocap_url = "udpin:127.0.0.1:{ports["mocap_send"]}"\n'
+    mocap_url = f"udpin:127.0.0.1:{ports['mocap_send']}"
+    return f'\n[links]\nvehicle_urls = [{urls}]\nsysids = {list(sysids)}\nmocap_url = "{mocap_url}"\n'
 
 
-@pytest.mark.parametrize("extra, expected", [
-    ('\n[links]\nsysids = [1, 2, 3, 9]\n[mission]\nconnect_timeout_s = 2.0\n', "no heartbeat from sysid 9 within 2 s"),
-    ('\n[limits]\ngeofence_y_m = [-1.1, 1.1]\n', "the planned vehicle 1 path leaves the geofence"),
-    ("\n[mission]\nmin_battery_pct = 95.0\nconnect_timeout_s = 2.0\n", "sysid 1: battery 90 % < 95 %"),
-])
+@pytest.mark.parametrize(
+    "extra, expected",
+    [
+        (
+            "\n[links]\nsysids = [1, 2, 3, 9]\n[mission]\nconnect_timeout_s = 2.0\n",
+            "no heartbeat from sysid 9 within 2 s",
+        ),
+        ("\n[limits]\ngeofence_y_m = [-1.1, 1.1]\n", "the planned vehicle 1 path leaves the geofence"),
+        ("\n[mission]\nmin_battery_pct = 95.0\nconnect_timeout_s = 2.0\n", "sysid 1: battery 90 % < 95 %"),
+    ],
+)
 def test_launch_refuses_to_fly_when_preflight_fails(tmp_path, extra, expected):
     cfg, _ = emulator_config(tmp_path, extra=extra)
     out = tmp_path / "run"
@@ -72,7 +96,12 @@ def test_the_real_px4_template_is_valid_and_fails_preflight_cleanly_with_no_vehi
     text = (ROOT / "configs/px4_real.toml").read_text()
     for n in range(1, 5):
         text = text.replace(f"udpin:0.0.0.0:1454{n}", f"udpin:127.0.0.1:{base + n}")
-    cfg.write_text(text.replace("udpin:0.0.0.0:14570", f"udpin:127.0.0.1:{base + 10}").replace(
-        "[mission]", "[mission]\nconnect_timeout_s = 1.0"))
+    cfg.write_text(
+        text.replace("udpin:0.0.0.0:14570", f"udpin:127.0.0.1:{base + 10}").replace(
+            "[mission]", "[mission]\nconnect_timeout_s = 1.0"
+        )
+    )
     proc = catenary("connect", "--config", str(cfg))
-    assert proc.returncode == 1 and "no heartbeat from sysid 1, 2, 3, 4 within 1 s" in proc.stdout, proc.stdout + proc.stderr
+    assert proc.returncode == 1 and "no heartbeat from sysid 1, 2, 3, 4 within 1 s" in proc.stdout, (
+        proc.stdout + proc.stderr
+    )

@@ -19,8 +19,13 @@ def test_mavsdk_discovers_arms_flies_offboard_and_sees_the_failsafe(tmp_path):
     with running_emulator(cfg):
         observer = MavClient(ports["api_send"], ports["api_bind"])  # vehicle 1's API link
         try:
-            proc = subprocess.run([sys.executable, str(ROOT / "tests/integration/mavsdk_client.py"), str(ports["gcs_send"])],
-                                  capture_output=True, text=True, timeout=60, cwd=ROOT)
+            proc = subprocess.run(
+                [sys.executable, str(ROOT / "tests/integration/mavsdk_client.py"), str(ports["gcs_send"])],
+                capture_output=True,
+                text=True,
+                timeout=60,
+                cwd=ROOT,
+            )
             assert proc.returncode == 0, proc.stderr[-2000:]
             seen = json.loads(proc.stdout.strip().splitlines()[-1])
             assert seen["system_ids"] == [1, 2, 3, 4]

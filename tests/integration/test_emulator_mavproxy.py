@@ -8,16 +8,28 @@ import pytest
 
 from tests.integration.emulator_fixtures import emulator_config, running_emulator
 
-pytestmark = [pytest.mark.slow, pytest.mark.skipif(shutil.which("mavproxy.py") is None, reason="MAVProxy not installed")]
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(shutil.which("mavproxy.py") is None, reason="MAVProxy not installed"),
+]
 
 
 def test_mavproxy_sees_vehicle_mode_and_arming(tmp_path):
     cfg, ports = emulator_config(tmp_path)
     with running_emulator(cfg):
         proc = subprocess.Popen(
-            ["mavproxy.py", f"--master=udpin:127.0.0.1:{ports['gcs_send']}", "--target-system=1", "--nowait",
-             "--default-modules=link,arm,mode,param"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
+            [
+                "mavproxy.py",
+                f"--master=udpin:127.0.0.1:{ports['gcs_send']}",
+                "--target-system=1",
+                "--nowait",
+                "--default-modules=link,arm,mode,param",
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            cwd=tmp_path,
         )
         try:
             time.sleep(4)

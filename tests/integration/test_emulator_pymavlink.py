@@ -67,8 +67,14 @@ def test_offboard_rules_arming_and_a_parameter_that_changes_behaviour(tmp_path):
             c.send(c.mav.param_request_list_encode(1, 1))
             names = {m.param_id for m in c.recv(1.0) if m.get_type() == "PARAM_VALUE"}
             assert {"MPC_THR_HOVER", "MC_ROLL_P", "COM_OF_LOSS_T"} <= names
-            for kind in ("SYS_STATUS", "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "BATTERY_STATUS",
-                         "ATTITUDE_QUATERNION"):
+            for kind in (
+                "SYS_STATUS",
+                "EXTENDED_SYS_STATE",
+                "GLOBAL_POSITION_INT",
+                "GPS_RAW_INT",
+                "BATTERY_STATUS",
+                "ATTITUDE_QUATERNION",
+            ):
                 assert c.wait(kind, 3) is not None, kind
         finally:
             c.close()

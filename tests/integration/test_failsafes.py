@@ -26,8 +26,12 @@ def launch(tmp_path, extra="", interrupts=()):
     tmp_path.mkdir(exist_ok=True)
     cfg, _ = emulator_config(tmp_path, extra=extra, duration_s=10.0)
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--lockstep", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--lockstep", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=ROOT,
+    )
     seen = b""
     end = time.monotonic() + 240
     for word in interrupts:
@@ -57,7 +61,7 @@ def test_cut_link_mid_track_descends_in_formation_and_lands_all(tmp_path):
     assert code == 1 and not summary["completed"], text[-2000:]
     assert summary["failsafes"][0].startswith("vehicle 3: stale state"), summary["failsafes"]
     names = phase_names(summary)
-    assert names[names.index("track") + 1:] == DESCENT
+    assert names[names.index("track") + 1 :] == DESCENT
     assert_set_down_and_landed(summary)
 
 
@@ -78,6 +82,9 @@ def test_ctrl_c_descends_and_a_second_ctrl_c_lands_all_at_once(tmp_path):
 
     code, summary, text = launch(tmp_path / "two", interrupts=["track", "descend"])
     assert code == 1, text[-2000:]
-    assert summary["failsafes"] == ["operator abort (Ctrl-C): team descent", "operator abort (second Ctrl-C): land all now"]
+    assert summary["failsafes"] == [
+        "operator abort (Ctrl-C): team descent",
+        "operator abort (second Ctrl-C): land all now",
+    ]
     assert phase_names(summary)[-3:] == ["descend", "land", "done"]
     assert all(not v["armed"] for v in summary["emulator"]["vehicles"])

@@ -11,8 +11,21 @@ from tests.integration.emulator_fixtures import emulator_config
 
 pytestmark = pytest.mark.slow
 BACKENDS = pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
-PHASES = ["preflight", "stream", "offboard", "arm", "take_up_slack", "lift", "transfer", "track", "return", "set_down",
-          "release", "land", "done"]
+PHASES = [
+    "preflight",
+    "stream",
+    "offboard",
+    "arm",
+    "take_up_slack",
+    "lift",
+    "transfer",
+    "track",
+    "return",
+    "set_down",
+    "release",
+    "land",
+    "done",
+]
 
 
 def links(backend: str) -> str:
@@ -21,10 +34,17 @@ def links(backend: str) -> str:
 
 @BACKENDS
 def test_launch_flies_the_default_mission(tmp_path, backend):
-    cfg, _ = emulator_config(tmp_path, extra=links(backend), duration_s=10.0)  # a 10 s tracking phase keeps the test short
+    cfg, _ = emulator_config(
+        tmp_path, extra=links(backend), duration_s=10.0
+    )  # a 10 s tracking phase keeps the test short
     out = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--lockstep", "--out", str(out)],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--lockstep", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["completed"] and summary["preflight_passed"] and summary["failsafes"] == []
@@ -54,10 +74,17 @@ def test_launch_flies_the_default_mission(tmp_path, backend):
 def test_stale_mocap_stops_the_stream_and_px4_takes_over(tmp_path, backend):
     """The box pose stops mid-lift: the GCS stops sending (it never streams stale setpoints),
     records the failsafe, the vehicles fall back to Hold, and launch reports failure."""
-    cfg, _ = emulator_config(tmp_path, extra='\n[[emulator.world_events]]\nkind = "mocap_cut"\nt_s = 8.0\n' + links(backend))
+    cfg, _ = emulator_config(
+        tmp_path, extra='\n[[emulator.world_events]]\nkind = "mocap_cut"\nt_s = 8.0\n' + links(backend)
+    )
     out = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--out", str(out)],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert proc.returncode == 1, proc.stdout[-2000:] + proc.stderr[-2000:]
     summary = json.loads((out / "summary.json").read_text())
     assert not summary["completed"]
@@ -65,7 +92,9 @@ def test_stale_mocap_stops_the_stream_and_px4_takes_over(tmp_path, backend):
     names = [p["name"] for p in summary["phases"]]
     assert names[-2:] == ["failsafe", "done"] and "track" not in names
     # PX4's own failsafe took over on every vehicle (Land, as the preflight set COM_OBL_RC_ACT).
-    lost = {e["vehicle"] for e in summary["emulator"]["events"] if e["text"] == "offboard setpoints lost: failsafe to LAND"}
+    lost = {
+        e["vehicle"] for e in summary["emulator"]["events"] if e["text"] == "offboard setpoints lost: failsafe to LAND"
+    }
     assert lost == {1, 2, 3, 4}, summary["emulator"]["events"]
 
 
@@ -73,11 +102,32 @@ def test_launch_tracks_within_1_5x_of_the_in_process_simulation(tmp_path):
     """The same config in-process (`simulate --plant full`, the box starting on the moving reference)
     and over MAVLink (ground start, tracking window from 5 s into the tracking phase)."""
     cfg, _ = emulator_config(tmp_path, duration_s=10.0, metrics_window_s=[5.0, 10.0])
-    sim = subprocess.run([sys.executable, "-m", "gcs.cli", "simulate", "--plant", "full", "--config", str(cfg),
-                          "--out", str(tmp_path / "sim")], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    sim = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gcs.cli",
+            "simulate",
+            "--plant",
+            "full",
+            "--config",
+            str(cfg),
+            "--out",
+            str(tmp_path / "sim"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert sim.returncode == 0, sim.stderr[-2000:]
-    launch = subprocess.run([sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--lockstep",
-                             "--out", str(tmp_path / "run")], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    launch = subprocess.run(
+        [sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--lockstep", "--out", str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert launch.returncode == 0, launch.stderr[-2000:]
     in_process = json.loads((tmp_path / "sim/summary.json").read_text())["runs"][0]["metrics"]["rms_pos_m"]
     over_mavlink = json.loads((tmp_path / "run/summary.json").read_text())["tracking"]["rms_pos_m"]

@@ -136,6 +136,7 @@ async def stop_streaming(ports) -> tuple[str, float, str]:
         async def watch():
             async for mode in TelemetryAsync(system).subscribe_flight_mode():
                 modes.append(mode.name)
+
         watcher = asyncio.create_task(watch())
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.0))  # one call: MAVSDK repeats it by itself
         await asyncio.sleep(0.6)

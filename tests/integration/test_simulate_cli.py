@@ -15,7 +15,11 @@ pytestmark = pytest.mark.slow
 
 def simulate(*args, cwd=None):
     return subprocess.run(
-        [sys.executable, "-m", "gcs.cli", "simulate", *args], capture_output=True, text=True, timeout=300, cwd=cwd or ROOT
+        [sys.executable, "-m", "gcs.cli", "simulate", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=cwd or ROOT,
     )
 
 
@@ -31,12 +35,25 @@ def results(tmp_path_factory):
     return out
 
 
-REQUIRED = {"rms_pos_m", "rms_theta_deg", "max_pos_err_m", "window_s", "max_cone_violation_deg",
-            "min_tension_N", "max_tension_N", "slip_events"}
+REQUIRED = {
+    "rms_pos_m",
+    "rms_theta_deg",
+    "max_pos_err_m",
+    "window_s",
+    "max_cone_violation_deg",
+    "min_tension_N",
+    "max_tension_N",
+    "slip_events",
+}
 
 
 def test_summary_schema(results):
-    names = {1: {"pinv_feedforward", "pinv_as_written"}, 2: {"qp"}, 3: {"adaptive", "nonadaptive"}, 4: {"adaptive", "nonadaptive"}}
+    names = {
+        1: {"pinv_feedforward", "pinv_as_written"},
+        2: {"qp"},
+        3: {"adaptive", "nonadaptive"},
+        4: {"adaptive", "nonadaptive"},
+    }
     for n, (_, summary, metrics, _) in results.items():
         assert summary["experiment"] == n and summary["plant"] == "box"
         assert set(metrics) == names[n]

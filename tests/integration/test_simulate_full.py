@@ -21,7 +21,10 @@ def full(tmp_path_factory):
         d = tmp_path_factory.mktemp(f"full{n}")
         proc = subprocess.run(
             [sys.executable, "-m", "gcs.cli", "simulate", "--experiment", str(n), "--plant", "full", "--out", str(d)],
-            capture_output=True, text=True, timeout=600, cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=600,
+            cwd=ROOT,
         )
         assert proc.returncode == 0, proc.stderr
         summary = json.loads((d / "summary.json").read_text())

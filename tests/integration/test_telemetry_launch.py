@@ -10,8 +10,8 @@ import time
 import pytest
 
 from gcs.config import load_config
-from gcs.telemetry.monitor import record_summary
 from gcs.telemetry import schema
+from gcs.telemetry.monitor import record_summary
 from tests.conftest import ROOT
 from tests.integration.emulator_fixtures import emulator_config
 
@@ -46,8 +46,23 @@ def test_monitor_receives_every_key_of_a_launched_mission(tmp_path):
     once = popen("monitor", "--connect", ep, "--once", "--json", "--timeout", "120")  # started first: it waits
     recorder = popen("monitor", "--connect", ep, "--record", str(rec))
     try:
-        launch = subprocess.run([*CLI, "launch", "--config", str(cfg), "--lockstep", "--out", str(tmp_path / "run"),
-                                 "--mission-id", "itest"], capture_output=True, text=True, timeout=300, cwd=ROOT)
+        launch = subprocess.run(
+            [
+                *CLI,
+                "launch",
+                "--config",
+                str(cfg),
+                "--lockstep",
+                "--out",
+                str(tmp_path / "run"),
+                "--mission-id",
+                "itest",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            cwd=ROOT,
+        )
         out, err = once.communicate(timeout=60)
     finally:
         stop(once)

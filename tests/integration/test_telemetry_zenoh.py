@@ -27,10 +27,13 @@ class Reader:
         self.inbox = queue.SimpleQueue()
         self.session = zenoh.open(zenoh_config(tcfg, "monitor"))
         self.sub = self.session.declare_subscriber(
-            f"{self.prefix}/**", lambda s: self.inbox.put((str(s.key_expr), s.payload.to_bytes())))
+            f"{self.prefix}/**", lambda s: self.inbox.put((str(s.key_expr), s.payload.to_bytes()))
+        )
         self.live = self.session.liveliness().declare_subscriber(
-            f"{self.prefix}/alive/**", lambda s: self.inbox.put((str(s.key_expr), s.kind == zenoh.SampleKind.PUT)),
-            history=True)
+            f"{self.prefix}/alive/**",
+            lambda s: self.inbox.put((str(s.key_expr), s.kind == zenoh.SampleKind.PUT)),
+            history=True,
+        )
         self.samples: dict[str, list[dict]] = {}
         self.alive: dict[str, bool] = {}
 
@@ -126,9 +129,24 @@ def test_rates_are_per_key_in_wall_time():
 
 def test_monitor_waits_for_a_mission_then_prints_one_snapshot():
     port = free_tcp_port()
-    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "monitor", "--connect", f"tcp/127.0.0.1:{port}",
-                             "--once", "--json", "--timeout", "30"], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gcs.cli",
+            "monitor",
+            "--connect",
+            f"tcp/127.0.0.1:{port}",
+            "--once",
+            "--json",
+            "--timeout",
+            "30",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         first = proc.stderr.readline()
         assert "no mission running" in first, first

@@ -9,9 +9,9 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from gcs.core.frames import planar_angle_to_q_ned_frd
 from tests.integration.emulator_fixtures import emulator_config, running_emulator
+from vehicle_bridge.codec import pack
 from vehicle_bridge.link import CommandError
 from vehicle_bridge.mavlink_link import MavlinkLink
-from vehicle_bridge.codec import pack
 from vehicle_bridge.urls import parse_url
 
 pytestmark = pytest.mark.slow

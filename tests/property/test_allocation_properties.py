@@ -31,8 +31,14 @@ magnitude = st.floats(0.05, 5.0)
 def violation_deg(T, ignore_below_N: float = 0.0):
     """The worst cable's angle outside its cone; a pull shorter than ``ignore_below_N`` has no direction
     worth judging (OSQP's absolute tolerance is 1e-7 N: a 6e-8 N answer may point anywhere)."""
-    return max([math.degrees(cone_violation_rad(T[2 * i : 2 * i + 2], CONES[i])) for i in range(2)
-                if np.linalg.norm(T[2 * i : 2 * i + 2]) >= ignore_below_N] or [0.0])
+    return max(
+        [
+            math.degrees(cone_violation_rad(T[2 * i : 2 * i + 2], CONES[i]))
+            for i in range(2)
+            if np.linalg.norm(T[2 * i : 2 * i + 2]) >= ignore_below_N
+        ]
+        or [0.0]
+    )
 
 
 @st.composite

@@ -38,8 +38,9 @@ def assert_joins_through_jerk(ref: Piecewise):
         before, at = np.array(ref.floats(start - EPS_S)), np.array(ref.floats(start))
         # Position, velocity and acceleration (y, z, theta): EPS_S times their rates, and round-off.
         np.testing.assert_allclose(before, at, rtol=0, atol=1e-8, err_msg=f"jump at t = {start}")
-        np.testing.assert_allclose(jerk_left(ref, start), jerk_right(ref, start), rtol=0, atol=1e-3,
-                                   err_msg=f"jerk step at t = {start}")
+        np.testing.assert_allclose(
+            jerk_left(ref, start), jerk_right(ref, start), rtol=0, atol=1e-3, err_msg=f"jerk step at t = {start}"
+        )
 
 
 def shipped_plan(omega=1.0, transfer_s=5.0):
@@ -56,17 +57,41 @@ def test_mission_reference_joins_through_jerk(omega, transfer_s):
 
 # Failures while lifting, transferring, tracking (going up, down, on the top), returning, setting
 # down; and, for the last ones, in formation with a lost vehicle's landing line.
-@pytest.mark.parametrize("t_fail, through", [
-    (9.0, None), (11.0, None), (22.0, None), (24.3, None), (26.9, None), (35.0, None), (39.0, None), (40.6, None),
-    (25.0, (-0.4, 3.0, 25.5)), (30.0, (0.8, 2.0, 29.5)),
-])
+@pytest.mark.parametrize(
+    "t_fail, through",
+    [
+        (9.0, None),
+        (11.0, None),
+        (22.0, None),
+        (24.3, None),
+        (26.9, None),
+        (35.0, None),
+        (39.0, None),
+        (40.6, None),
+    ],
+)
 def test_descent_reference_joins_through_jerk(t_fail, through):
     plan = shipped_plan()
-    d = DescentPlan(plan.reference, t_fail, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0,
-                    through=through)
+    d = DescentPlan(
+        plan.reference, t_fail, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0, through=through
+    )
     # The handover from the mission's reference at the failure, then the descent's own boundaries.
     assert_joins_through_jerk(Piecewise(((0.0, plan.reference), (t_fail, d.reference))))
     assert_joins_through_jerk(d.reference)
+
+
+@pytest.mark.parametrize("t_fail, through", [(25.0, (-0.4, 3.0, 25.5)), (30.0, (0.8, 2.0, 29.5))])
+def test_descent_in_formation_brakes_continuously_to_acceleration(t_fail, through):
+    """In formation with a lost vehicle the braking is a quintic (gcs.core.trajectory.Brake): continuous
+    to acceleration at the failure; the rest of the descent still joins through jerk."""
+    plan = shipped_plan()
+    d = DescentPlan(
+        plan.reference, t_fail, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0, through=through
+    )
+    joined = Piecewise(((0.0, plan.reference), (t_fail, d.reference)))
+    for t in (t_fail, d.reference.segments[1][0]):  # the failure and the end of the braking
+        np.testing.assert_allclose(joined.floats(t - EPS_S), joined.floats(t), rtol=0, atol=1e-8)
+    assert_joins_through_jerk(Piecewise(d.reference.segments[1:]))  # the slow-down and the rest
 
 
 def test_the_jerk_check_sees_a_jerk_step():

@@ -31,7 +31,9 @@ def test_free_fall_with_spin_is_exact_and_conserves_energy():
     assert x[0] == pytest.approx(1.0) and x[2] == pytest.approx(3.0)
 
     def energy(s):
-        return 0.5 * BOX.mass_kg * (s[3] ** 2 + s[4] ** 2) + 0.5 * BOX.inertia_kgm2 * s[5] ** 2 + BOX.mass_kg * 9.8 * s[1]
+        return (
+            0.5 * BOX.mass_kg * (s[3] ** 2 + s[4] ** 2) + 0.5 * BOX.inertia_kgm2 * s[5] ** 2 + BOX.mass_kg * 9.8 * s[1]
+        )
 
     assert energy(x) == pytest.approx(energy(x0), rel=1e-9)
 
@@ -58,10 +60,18 @@ def test_force_is_applied_in_the_box_frame():
 
 
 def test_loop_logs_each_control_tick_and_applies_events():
-    ctrl = BoxController(WrenchPD(0.1, 0.1, paper_pd_gains(), True, 9.8), PseudoInverseAllocator(wrench_matrix((0.5, 0.9), (-0.5, 0.9))))
+    ctrl = BoxController(
+        WrenchPD(0.1, 0.1, paper_pd_gains(), True, 9.8), PseudoInverseAllocator(wrench_matrix((0.5, 0.9), (-0.5, 0.9)))
+    )
     log = run_box(
-        "t", BOX, _cones(), ctrl, SetPoint(0.0, 0.0, 0.0), (0.0,) * 6,
-        SimSettings(2.0, 1000.0, 100.0), (MassStep(1.0, 0.2),),
+        "t",
+        BOX,
+        _cones(),
+        ctrl,
+        SetPoint(0.0, 0.0, 0.0),
+        (0.0,) * 6,
+        SimSettings(2.0, 1000.0, 100.0),
+        (MassStep(1.0, 0.2),),
     )
     c = log.columns
     assert len(c["t_s"]) == 201 and set(c) == set(LOG_COLUMNS)

@@ -20,8 +20,15 @@ def test_cone_distance_wraps_at_pi():
     assert abs(math.degrees(outside_cone_rad(D(140), cone)) - 10.0) < 1e-9
 
 
-TH = Thresholds(infeasible_ticks=50, cone_margin_rad=D(5), cone_ticks=25, deviation_m=0.3, deviation_ticks=20,
-                saturation_s=1.0, lift_clearance_m=0.2)
+TH = Thresholds(
+    infeasible_ticks=50,
+    cone_margin_rad=D(5),
+    cone_ticks=25,
+    deviation_m=0.3,
+    deviation_ticks=20,
+    saturation_s=1.0,
+    lift_clearance_m=0.2,
+)
 LIMITS = Limits(geofence_y_m=(-20.0, 20.0), geofence_z_m=(-5.0, 15.0), thrust_max_norm=0.95, tilt_max_rad=D(60))
 
 

@@ -79,7 +79,9 @@ def test_paper_cone_rows_admit_the_reversed_cone(paper_cones):
     assert np.all(G @ T_pull >= 0), "corrected rows accept the real cone"
 
 
-@pytest.mark.parametrize("angle_deg, inside", [(114.0, False), (115.5, True), (140, True), (164.5, True), (166, False), (-40, False)])
+@pytest.mark.parametrize(
+    "angle_deg, inside", [(114.0, False), (115.5, True), (140, True), (164.5, True), (166, False), (-40, False)]
+)
 def test_corrected_rows_match_the_cone_angles(paper_cones, angle_deg, inside):
     G, _ = cone_rows(paper_cones)
     a = math.radians(angle_deg)

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from gcs.config import load_config
 from gcs.build import build_controller, build_layer, cones_of, trajectory_of
+from gcs.config import load_config
 from sim_backend.experiments import initial_plant_state, plant_params_of
 from sim_backend.full_sim import FullSimSettings, run_full
 from sim_backend.plant import Plant

@@ -22,8 +22,16 @@ def test_plan_runs_through_every_phase_and_ends_on_the_ground():
     plan = MissionPlan(GROUND, TRACK, 10.0, mission_timing(track_s=5.0))
     seen = [plan.step(t, box_lifted=True).phase for t in np.arange(10.0, 60.0, 0.1)]
     order = list(dict.fromkeys(seen))
-    assert order == [Phase.TAKE_UP_SLACK, Phase.LIFT, Phase.TRANSFER, Phase.TRACK, Phase.RETURN, Phase.SET_DOWN,
-                     Phase.RELEASE, Phase.LAND]
+    assert order == [
+        Phase.TAKE_UP_SLACK,
+        Phase.LIFT,
+        Phase.TRANSFER,
+        Phase.TRACK,
+        Phase.RETURN,
+        Phase.SET_DOWN,
+        Phase.RELEASE,
+        Phase.LAND,
+    ]
     end = plan.reference.at(59.0).p_W_m
     assert end[1] == pytest.approx(GROUND[1] - 0.01)
     # Adaptation is frozen until the box is off the ground.
@@ -42,16 +50,20 @@ def test_descent_is_smooth_bounded_and_sets_the_box_down(t_fail):
     assert p[:, 1].min() >= GROUND[1] - 0.01 - 1e-6  # never below the resting pose
     assert np.abs(np.diff(p, axis=0)).max() < 0.02  # continuous at 100 Hz
     assert p[-1, 1] == pytest.approx(GROUND[1] - 0.01, abs=1e-9) and np.abs(v[-1]).max() < 1e-9
-    assert [d.step(t).phase for t in (t_fail + 0.1, d.release_start_s + 0.1, d.land_start_s + 0.1)] == \
-        [Phase.DESCEND, Phase.RELEASE, Phase.LAND]
+    assert [d.step(t).phase for t in (t_fail + 0.1, d.release_start_s + 0.1, d.land_start_s + 0.1)] == [
+        Phase.DESCEND,
+        Phase.RELEASE,
+        Phase.LAND,
+    ]
     assert d.step(d.release_start_s + 1.0).tension_scale == pytest.approx(0.5)
 
 
 def test_descent_flies_through_a_lost_vehicles_landing_line():
     plan = MissionPlan(GROUND, TRACK, 0.0, mission_timing(track_s=20.0))
     through = (-0.4, 3.0, 25.5)  # where the box must be when the lost vehicle starts landing ...
-    d = DescentPlan(plan.reference, 25.0, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0,
-                    through=through)
+    d = DescentPlan(
+        plan.reference, 25.0, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0, through=through
+    )
     for t in (26.5, 27.0, 28.0):  # ... and from then on, straight down at the landing speed with it
         r = d.reference.at(t)
         assert r.p_W_m[0] == pytest.approx(-0.4) and r.p_W_m[1] == pytest.approx(3.0 - 0.7 * (t - 25.5))
@@ -108,13 +120,14 @@ def test_descent_from_any_moment_stays_above_the_ground_and_within_its_speed(ome
         assert p[-1, 1] == pytest.approx(rest_z, abs=1e-9) and np.abs(v[-1]).max() < 1e-9
 
 
-def test_descent_too_low_for_the_lost_vehicles_line_descends_on_its_own():
-    """A line through the lost vehicle's point that reaches the ground before a slow-down fits cannot
-    be followed: the box descends on its own line and still ends at rest, never below it."""
+def test_descent_stays_in_formation_with_a_lost_vehicle_however_low():
+    """A line through the lost vehicle's landing point that reaches the ground early is still followed
+    (formation first): the box goes straight to its resting height there, never below it."""
     plan = MissionPlan(GROUND, TRACK, 0.0, mission_timing(track_s=20.0))
-    through = (0.3, 1.0, 25.0)  # at t1 = 26 the line is at 0.3 m, under the ground
-    d = DescentPlan(plan.reference, 25.0, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0,
-                    through=through)
-    _, p, _ = sample(d.reference, 25.0, d.release_start_s + 0.5)
+    through = (0.3, 1.0, 25.0)  # at t1 = 26 the line would be at 0.3 m, under the ground
+    d = DescentPlan(
+        plan.reference, 25.0, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0, through=through
+    )
+    _, p, _ = sample(d.reference, 26.0, d.release_start_s + 0.5)
     assert p[:, 1].min() >= GROUND[1] - 0.01 - 1e-9
-    np.testing.assert_allclose(p[-1], [plan.reference.at(25.0).p_W_m[0], GROUND[1] - 0.01], atol=1e-9)
+    np.testing.assert_allclose(p[-1], [0.3, GROUND[1] - 0.01], atol=1e-9)

@@ -14,8 +14,17 @@ from gcs.core.verdict import judge
 from sim_backend.experiments import run_full_mission
 from tests.conftest import ROOT
 
-SHORT = {"stream_s": 0.5, "slack_s": 1.5, "ramp_s": 1.0, "lift_s": 2.0, "transfer_s": 3.0, "track_s": 4.0,
-         "return_s": 3.0, "set_down_s": 2.0, "release_s": 1.0}
+SHORT = {
+    "stream_s": 0.5,
+    "slack_s": 1.5,
+    "ramp_s": 1.0,
+    "lift_s": 2.0,
+    "transfer_s": 3.0,
+    "track_s": 4.0,
+    "return_s": 3.0,
+    "set_down_s": 2.0,
+    "release_s": 1.0,
+}
 
 
 def config(box_mass_kg: float | None = None, **mission):

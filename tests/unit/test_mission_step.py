@@ -18,17 +18,28 @@ from gcs.core.verdict import judge
 from tests.conftest import ROOT
 from tests.kinematic_world import KinematicWorld
 
-SHORT = {"stream_s": 0.2, "slack_s": 0.4, "ramp_s": 0.4, "lift_s": 1.0, "transfer_s": 2.0, "track_s": 2.0,
-         "return_s": 2.0, "set_down_s": 1.0, "release_s": 0.4}
+SHORT = {
+    "stream_s": 0.2,
+    "slack_s": 0.4,
+    "ramp_s": 0.4,
+    "lift_s": 1.0,
+    "transfer_s": 2.0,
+    "track_s": 2.0,
+    "return_s": 2.0,
+    "set_down_s": 1.0,
+    "release_s": 0.4,
+}
 GROUND = (0.0, 0.8, 0.0)
 
 
 def config(**mission):
     cfg = load_config(ROOT / "configs/emulator.toml")
-    return cfg.model_copy(update={
-        "mission": cfg.mission.model_copy(update={**SHORT, **mission}),
-        "gcs": cfg.gcs.model_copy(update={"control_rate_hz": 50.0}),
-    })
+    return cfg.model_copy(
+        update={
+            "mission": cfg.mission.model_copy(update={**SHORT, **mission}),
+            "gcs": cfg.gcs.model_copy(update={"control_rate_hz": 50.0}),
+        }
+    )
 
 
 def world(cfg=None, **kw) -> KinematicWorld:
@@ -47,8 +58,20 @@ def verdict(w: KinematicWorld):
 def test_the_mission_flies_every_phase_and_is_completed():
     w = world()
     core = w.run()
-    assert phases(core) == ["stream", "offboard", "arm", "take_up_slack", "lift", "transfer", "track", "return",
-                            "set_down", "release", "land", "done"]
+    assert phases(core) == [
+        "stream",
+        "offboard",
+        "arm",
+        "take_up_slack",
+        "lift",
+        "transfer",
+        "track",
+        "return",
+        "set_down",
+        "release",
+        "land",
+        "done",
+    ]
     assert core.failsafes == []
     v = verdict(w)
     assert v.completed and v.cause is None, v.causes
@@ -59,7 +82,7 @@ def test_a_box_that_never_lifts_is_set_down_and_landed_and_not_completed():
     core = w.run()
     assert core.failsafes[0].startswith("box did not lift: too heavy or not held")
     names = phases(core)
-    assert names[names.index("lift") + 1:] == ["release", "land", "done"]
+    assert names[names.index("lift") + 1 :] == ["release", "land", "done"]
     assert "track" not in names
     v = verdict(w)
     assert not v.completed and v.cause.startswith("box never lifted")
@@ -169,8 +192,12 @@ def test_thrust_changes_smoothly_across_every_phase_switch_of_the_shipped_missio
     at a phase switch or inside a phase (a one-tick spike is a thrust cut or kick on real PX4). At
     1.5 rad/s the nominal allocation also changes its active set during the track."""
     cfg = load_config(ROOT / "configs/emulator.toml")
-    cfg = cfg.model_copy(update={"mission": cfg.mission.model_copy(update={"track_s": 4.0}),
-                                 "trajectory": cfg.trajectory.model_copy(update={"omega_radps": omega_radps})})
+    cfg = cfg.model_copy(
+        update={
+            "mission": cfg.mission.model_copy(update={"track_s": 4.0}),
+            "trajectory": cfg.trajectory.model_copy(update={"omega_radps": omega_radps}),
+        }
+    )
     w = KinematicWorld(mission_core(cfg, GROUND))
     w.run()
     flying = [o.record for o in w.outputs if o.record is not None and o.record.phase != "land"]

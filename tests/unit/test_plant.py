@@ -25,8 +25,17 @@ def vehicle_params(**changes) -> VehicleParams:
 
 def params(gravity=9.81, damping=10.0, ground_z=-10.0, **vehicle):
     return PlantParams(
-        0.1, 0.1, 1.5, 1.0, CONTACTS, (CableParams(2.5, 2000.0, damping, 0.0),) * 2, (vehicle_params(**vehicle),) * 4,
-        friction_angle_deg=0.0, gravity_mps2=gravity, ground_z_m=ground_z, ground_friction=0.6,
+        0.1,
+        0.1,
+        1.5,
+        1.0,
+        CONTACTS,
+        (CableParams(2.5, 2000.0, damping, 0.0),) * 2,
+        (vehicle_params(**vehicle),) * 4,
+        friction_angle_deg=0.0,
+        gravity_mps2=gravity,
+        ground_z_m=ground_z,
+        ground_friction=0.6,
     )
 
 
@@ -99,7 +108,9 @@ def test_box_rests_on_the_ground_and_lifts_off_when_pulled_up():
 
 def test_a_pull_outside_the_edge_cone_releases_the_cable():
     # Robot 1 pulls up-right (60 deg): outside its bottom-right edge's 90-180 deg cone.
-    plant = Plant(params(gravity=0.0), PlantState(0.0, [0.0] * 6, vehicles_on_cables(stretch_m=0.002, angles_deg=(60.0, 50.0))))
+    plant = Plant(
+        params(gravity=0.0), PlantState(0.0, [0.0] * 6, vehicles_on_cables(stretch_m=0.002, angles_deg=(60.0, 50.0)))
+    )
     plant.step()
     assert plant.state.attached == [False, True]
     assert any("cable 1 slipped" in text for _, text in plant.events)
@@ -188,6 +199,12 @@ def test_measured_states_are_the_state_then_and_stay_so():
     after = plant.vehicle_state(0)
     assert after.t_s > before[1].t_s and after.p_W_m.tolist() != before[1].p_W_m.tolist()
     for got, want in zip(before, expected):
-        for name in ("t_s", "p_W_m", "v_W_mps", "theta_rad" if isinstance(want, BoxState) else "phi_rad", "omega_radps"):
+        for name in (
+            "t_s",
+            "p_W_m",
+            "v_W_mps",
+            "theta_rad" if isinstance(want, BoxState) else "phi_rad",
+            "omega_radps",
+        ):
             a, b = getattr(got, name), getattr(want, name)
             assert (a.tolist() == b.tolist() and not a.flags.writeable) if isinstance(b, np.ndarray) else a == b, name

@@ -13,8 +13,11 @@ PURE = [
     # Every plant module but the emulator's adapters, which own sockets, processes and clocks, the
     # compiler adapter (numba), an accelerator like I/O: plant_kernel.py is its pure physics, and
     # experiments.py, which runs a validated config (gcs.config, gcs.build) on the plants.
-    *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "sim_backend").glob("*.py")
-            if not p.name.startswith("emulator") and p.name not in ("plant_jit.py", "experiments.py")),
+    *sorted(
+        str(p.relative_to(ROOT))
+        for p in (ROOT / "sim_backend").glob("*.py")
+        if not p.name.startswith("emulator") and p.name not in ("plant_jit.py", "experiments.py")
+    ),
 ]
 ACCELERATORS = {"sim_backend.plant_jit"}  # adapters pure code may call: same results, pure fallback
 ALLOWED_THIRD_PARTY = {"numpy", "osqp"}
@@ -41,7 +44,9 @@ def test_pure_module_imports(path):
     for name, _ in imports(path):
         top = name.split(".")[0]
         if top in FIRST_PARTY:
-            assert name in PURE_MODULES | ACCELERATORS or name in {"gcs", "gcs.core.control"}, f"{path} imports adapter {name}"
+            assert name in PURE_MODULES | ACCELERATORS or name in {"gcs", "gcs.core.control"}, (
+                f"{path} imports adapter {name}"
+            )
         elif name == "scipy.sparse":
             assert path in SCIPY_SPARSE_OK, f"{path} imports scipy.sparse"
         elif top in sys.stdlib_module_names:
@@ -55,7 +60,11 @@ def test_pure_module_reads_no_clock(path):
     """Time comes in as an argument; perf_counter is allowed only to report solve times."""
     tree = ast.parse((ROOT / path).read_text())
     for node in ast.walk(tree):
-        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in ("time", "datetime"):
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in ("time", "datetime")
+        ):
             assert node.attr == "perf_counter", f"{path} reads the clock: {node.value.id}.{node.attr}"
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "basicConfig":
             raise AssertionError(f"{path} configures logging")

@@ -10,8 +10,16 @@ def word(main: int, sub: int) -> int:
     return (main << 16) | (sub << 24)
 
 
-@pytest.mark.parametrize("mode, main, sub", [(Px4Mode.OFFBOARD, 6, 0), (Px4Mode.HOLD, 4, 3), (Px4Mode.TAKEOFF, 4, 2),
-                                             (Px4Mode.LAND, 4, 6), (Px4Mode.POSCTL, 3, 0)])
+@pytest.mark.parametrize(
+    "mode, main, sub",
+    [
+        (Px4Mode.OFFBOARD, 6, 0),
+        (Px4Mode.HOLD, 4, 3),
+        (Px4Mode.TAKEOFF, 4, 2),
+        (Px4Mode.LAND, 4, 6),
+        (Px4Mode.POSCTL, 3, 0),
+    ],
+)
 def test_each_mode_round_trips_through_its_custom_mode_word(mode, main, sub):
     assert (mode.main, mode.sub) == (main, sub) and mode.custom_mode == word(main, sub)
     assert Px4Mode.from_custom_mode(mode.custom_mode) is mode and Px4Mode.from_main_sub(main, sub) is mode
@@ -20,8 +28,13 @@ def test_each_mode_round_trips_through_its_custom_mode_word(mode, main, sub):
 
 def test_main_and_sub_agree_with_pymavlinks_px4_mode_table():
     # mavutil's own PX4 table (what MAVProxy shows), as (base_mode, main, sub); HOLD is AUTO.LOITER there.
-    names = {Px4Mode.OFFBOARD: "OFFBOARD", Px4Mode.HOLD: "LOITER", Px4Mode.TAKEOFF: "TAKEOFF", Px4Mode.LAND: "LAND",
-             Px4Mode.POSCTL: "POSCTL"}
+    names = {
+        Px4Mode.OFFBOARD: "OFFBOARD",
+        Px4Mode.HOLD: "LOITER",
+        Px4Mode.TAKEOFF: "TAKEOFF",
+        Px4Mode.LAND: "LAND",
+        Px4Mode.POSCTL: "POSCTL",
+    }
     assert {mode: mavutil.px4_map[name][1:] for mode, name in names.items()} == {mode: mode.value for mode in Px4Mode}
 
 

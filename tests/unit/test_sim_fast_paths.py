@@ -18,12 +18,12 @@ import random
 import numpy as np
 import pytest
 
+from gcs.build import allocation_settings, build_controller, build_layer, cones_of, trajectory_of
 from gcs.config import load_config
 from gcs.core.control.allocation import PseudoInverseAllocator
 from gcs.core.control.allocation_exact import ExactAllocator
 from gcs.core.control.allocation_osqp import OsqpAllocator
 from gcs.core.control.geometry import ADAPTIVE_MAP, wrench_matrix
-from gcs.build import allocation_settings, build_controller, build_layer, cones_of, trajectory_of
 from gcs.core.frames import planar_angle_to_q_ned_frd
 from gcs.core.types import BoxState, Reference, VehicleSetpoint, VehicleState
 from sim_backend import plant_jit, plant_kernel
@@ -82,11 +82,14 @@ INPUTS = {  # at step k: a change both plants receive between steps
 }
 
 
-@pytest.mark.parametrize("make, thrust, expected_event", [
-    (lambda: hovering_plant(3), (0.45, 0.6), "lost thrust"),  # taut cables, true contacts off the nominal ones
-    (landed_plant, (0.5, 0.75), "lost thrust"),  # box and vehicles on the ground: contacts, stiction, lift-off
-    (lambda: hovering_plant(1), (0.2, 0.9), "slipped off its edge"),  # wild setpoints: cables come free
-])
+@pytest.mark.parametrize(
+    "make, thrust, expected_event",
+    [
+        (lambda: hovering_plant(3), (0.45, 0.6), "lost thrust"),  # taut cables, true contacts off the nominal ones
+        (landed_plant, (0.5, 0.75), "lost thrust"),  # box and vehicles on the ground: contacts, stiction, lift-off
+        (lambda: hovering_plant(1), (0.2, 0.9), "slipped off its edge"),  # wild setpoints: cables come free
+    ],
+)
 def test_advancing_many_steps_per_call_equals_one_step_per_call(make, thrust, expected_event):
     stepped, advanced = make(), make()
     rnd = random.Random(1)
@@ -113,8 +116,12 @@ def test_numpy_scalars_in_the_initial_state_change_nothing():
     """Plant copies its state into float64 arrays: numpy scalars in the given state give the same run."""
     floats = hovering_plant(2)
     st = floats.state
-    as_numpy = PlantState(st.t_s, [np.float64(x) for x in st.box], [[np.float64(x) for x in v] for v in st.vehicles],
-                          contact_p_B_m=st.contact_p_B_m)
+    as_numpy = PlantState(
+        st.t_s,
+        [np.float64(x) for x in st.box],
+        [[np.float64(x) for x in v] for v in st.vehicles],
+        contact_p_B_m=st.contact_p_B_m,
+    )
     from_numpy = Plant(floats.params, as_numpy)
     for p in (floats, from_numpy):
         for j in range(4):
@@ -218,8 +225,10 @@ def test_from_floats_builds_the_same_values_as_the_constructors():
     pairs = [
         (BoxState.from_floats(1.0, y, z, th, vy, vz, om), BoxState(1.0, (y, z), th, (vy, vz), om)),
         (VehicleState.from_floats(1.0, y, z, vy, vz, th, om), VehicleState(1.0, (y, z), (vy, vz), th, om)),
-        (Reference.from_floats(1.0, y, z, vy, vz, ay, az, th, om, al),
-         Reference(1.0, (y, z), (vy, vz), (ay, az), th, om, al)),
+        (
+            Reference.from_floats(1.0, y, z, vy, vz, ay, az, th, om, al),
+            Reference(1.0, (y, z), (vy, vz), (ay, az), th, om, al),
+        ),
     ]
     for fast, plain in pairs:
         for f in dataclasses.fields(plain):
@@ -235,11 +244,14 @@ def test_from_floats_builds_the_same_values_as_the_constructors():
             fast.t_s = 2.0
 
 
-@pytest.mark.parametrize("make", [
-    lambda A, cones, s: ExactAllocator(A, cones, s),
-    lambda A, cones, s: OsqpAllocator(A, cones, s),
-    lambda A, cones, s: PseudoInverseAllocator(A),
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda A, cones, s: ExactAllocator(A, cones, s),
+        lambda A, cones, s: OsqpAllocator(A, cones, s),
+        lambda A, cones, s: PseudoInverseAllocator(A),
+    ],
+)
 def test_tensions_alone_are_those_of_a_full_allocation(make):
     cfg = config(2)
     cones, settings = cones_of(cfg), allocation_settings(cfg)
@@ -251,4 +263,3 @@ def test_tensions_alone_are_those_of_a_full_allocation(make):
             assert_close(alone.tensions(w), full.allocate(w).tensions.as_vector(), f"w = {w}")
         bad = np.array([math.nan, 0.0, 0.0])  # held: the previous tensions
         assert_close(alone.tensions(bad), full.allocate(bad).tensions.as_vector())
-

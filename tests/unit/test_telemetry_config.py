@@ -19,23 +19,36 @@ def get(cfg, key):
 def test_default_is_a_peer_on_loopback_7447_without_multicast():
     t = load_config(ROOT / "configs/emulator.toml").telemetry
     c = zenoh_config(t, "gcs")
-    assert (get(c, "mode"), get(c, "listen/endpoints"), get(c, "connect/endpoints")) == \
-        ("peer", ["tcp/127.0.0.1:7447"], [])
+    assert (get(c, "mode"), get(c, "listen/endpoints"), get(c, "connect/endpoints")) == (
+        "peer",
+        ["tcp/127.0.0.1:7447"],
+        [],
+    )
     assert get(c, "scouting/multicast/enabled") is False
     m = zenoh_config(t, "monitor")
-    assert (get(m, "mode"), get(m, "listen/endpoints"), get(m, "connect/endpoints")) == \
-        ("client", [], ["tcp/127.0.0.1:7447"])
+    assert (get(m, "mode"), get(m, "listen/endpoints"), get(m, "connect/endpoints")) == (
+        "client",
+        [],
+        ["tcp/127.0.0.1:7447"],
+    )
     truth = zenoh_config(t, "truth")
-    assert (get(truth, "mode"), get(truth, "listen/endpoints"), get(truth, "connect/endpoints")) == \
-        ("peer", [], ["tcp/127.0.0.1:7447"])
+    assert (get(truth, "mode"), get(truth, "listen/endpoints"), get(truth, "connect/endpoints")) == (
+        "peer",
+        [],
+        ["tcp/127.0.0.1:7447"],
+    )
     assert get(zenoh_config(t, "monitor", ["tcp/10.0.0.2:7447"]), "connect/endpoints") == ["tcp/10.0.0.2:7447"]
 
 
 def test_client_mode_joins_the_router_and_passes_tls_settings_through(tmp_path):
     base = tmp_path / "zenoh.json5"
     base.write_text('{ transport: { link: { tls: { root_ca_certificate: "/etc/ca.pem" } } } }')
-    t = TelemetryConfig(mode="client", connect=["tls/router:7447"], zenoh_config_file=str(base),
-                        zenoh={"transport/link/tls/enable_mtls": True, "scouting/gossip/enabled": False})
+    t = TelemetryConfig(
+        mode="client",
+        connect=["tls/router:7447"],
+        zenoh_config_file=str(base),
+        zenoh={"transport/link/tls/enable_mtls": True, "scouting/gossip/enabled": False},
+    )
     for role in ("gcs", "monitor"):
         c = zenoh_config(t, role)
         assert get(c, "mode") == "client" and get(c, "connect/endpoints") == ["tls/router:7447"]
@@ -45,12 +58,15 @@ def test_client_mode_joins_the_router_and_passes_tls_settings_through(tmp_path):
         assert get(c, "scouting/gossip/enabled") is False
 
 
-@pytest.mark.parametrize("section, message", [
-    ('mode = "client"', "client mode needs connect endpoints"),
-    ('mission_id = "a/b"', "telemetry.mission_id"),
-    ("[telemetry.rates_hz]\nbox_stat = 10.0", "telemetry.rates_hz.box_stat: unknown key"),
-    ("[telemetry.rates_hz]\nwrench = -1.0", "telemetry.rates_hz.wrench"),
-])
+@pytest.mark.parametrize(
+    "section, message",
+    [
+        ('mode = "client"', "client mode needs connect endpoints"),
+        ('mission_id = "a/b"', "telemetry.mission_id"),
+        ("[telemetry.rates_hz]\nbox_stat = 10.0", "telemetry.rates_hz.box_stat: unknown key"),
+        ("[telemetry.rates_hz]\nwrench = -1.0", "telemetry.rates_hz.wrench"),
+    ],
+)
 def test_bad_telemetry_sections_are_one_line_errors(tmp_path, section, message):
     p = tmp_path / "c.toml"
     p.write_text(EMULATOR + "\n[telemetry]\n" + section + "\n")

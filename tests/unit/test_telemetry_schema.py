@@ -27,8 +27,13 @@ def test_every_key_of_a_tick_is_a_valid_json_document():
         assert decode(encode(doc)) == doc
         keys.add(key)
     assert keys == {k for g in schema.GROUPS.values() for k in g}
-    assert {schema.generic(k) for k in keys} | {"events", "truth/box", "truth/estimates", "truth/cables",
-                                                  "truth/events"} == set(schema.SCHEMA)
+    assert {schema.generic(k) for k in keys} | {
+        "events",
+        "truth/box",
+        "truth/estimates",
+        "truth/cables",
+        "truth/events",
+    } == set(schema.SCHEMA)
 
 
 def test_non_finite_numbers_go_out_as_null_not_as_invalid_json():
@@ -67,8 +72,10 @@ def test_validate_names_what_is_wrong():
     doc = dict(documents(sample_record()))["box/state"]
     assert schema.validate("box/state", {**doc, "schema": 2}) == ["box/state.schema: expected 1, got 2"]
     broken = {k: v for k, v in doc.items() if k != "pos_err_m"} | {"phase": 3}
-    assert sorted(schema.validate("box/state", broken)) == ["box/state.phase: expected str, got 3",
-                                                           "box/state.pos_err_m: missing"]
+    assert sorted(schema.validate("box/state", broken)) == [
+        "box/state.phase: expected str, got 3",
+        "box/state.pos_err_m: missing",
+    ]
     assert schema.validate("box/unknown", doc) == ["box/unknown: not a documented key"]
 
 

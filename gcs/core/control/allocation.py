@@ -128,7 +128,10 @@ class PseudoInverseAllocator:
             return hold_previous(self._T_prev, t0)
         T = self._solve(w3)
         return AllocationResult(
-            Tensions.from_vector(T), AllocationStatus.OPTIMAL, residual_norm(self._A_rows, T, w3), (),
+            Tensions.from_vector(T),
+            AllocationStatus.OPTIMAL,
+            residual_norm(self._A_rows, T, w3),
+            (),
             time.perf_counter() - t0,
         )
 

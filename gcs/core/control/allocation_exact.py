@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from gcs.core.control.allocation import AllocationSettings, Constraints, hold_previous, finite3, residual_norm
+from gcs.core.control.allocation import AllocationSettings, Constraints, finite3, hold_previous, residual_norm
 from gcs.core.control.geometry import null_direction
 from gcs.core.frames import unit
 from gcs.core.types import AllocationResult, AllocationStatus, Cone, Tensions
@@ -88,10 +88,10 @@ class ExactAllocator:
         T_p = [r0 * w0 + r1 * w1 + r2 * w2 for r0, r1, r2 in self._pinv_rows]
         # One pass over the rows: margin at T_p, and the bound it puts on s (row . n = gn).
         lo, hi, feasible = -math.inf, math.inf, True
-        margins = []
+        margins_p: list[float] = []
         for j, gy, gz, hk, gn in self._rows_n:
             m = gy * T_p[j] + gz * T_p[j + 1] + hk
-            margins.append(m)
+            margins_p.append(m)
             if gn > 1e-12:
                 v = -m / gn
                 if v > lo:
@@ -102,12 +102,13 @@ class ExactAllocator:
                     hi = v
             elif m < 0.0:
                 feasible = False
+        margins: list[float] | None
         if feasible and lo <= hi:
             n, Tq, mu = self._n, self._T_prev, self.settings.mu
             s = mu / (1.0 + mu) * (n[0] * Tq[0] + n[1] * Tq[1] + n[2] * Tq[2] + n[3] * Tq[3]) if mu else 0.0
             s = lo if s < lo else (hi if s > hi else s)
             T = [T_p[0] + s * n[0], T_p[1] + s * n[1], T_p[2] + s * n[2], T_p[3] + s * n[3]]
-            margins = [m + s * row[4] for m, row in zip(margins, self._rows_n)] if with_margins else None
+            margins = [m + s * row[4] for m, row in zip(margins_p, self._rows_n)] if with_margins else None
             status = AllocationStatus.OPTIMAL
         else:
             T = self._relaxed(np.array(w3))

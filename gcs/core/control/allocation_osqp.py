@@ -10,15 +10,15 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 import numpy as np
 import osqp
 import scipy.sparse as sp  # osqp takes its matrices in scipy's CSC format
 
-from gcs.core.control.allocation import AllocationSettings, Constraints, hold_previous, finite3, residual_norm
+from gcs.core.control.allocation import AllocationSettings, Constraints, finite3, hold_previous, residual_norm
 from gcs.core.control.allocation_exact import ExactAllocator
 from gcs.core.types import AllocationResult, AllocationStatus, Cone, Tensions
-
 
 _SOLVED = osqp.SolverStatus.OSQP_SOLVED
 
@@ -32,9 +32,9 @@ class OsqpProblem:
     (another osqp, or ``fast=False``) the public API. Both run the same C calls: the same answers.
     """
 
-    def __init__(self, P, q, A, l, u, fast: bool = True, **settings):
+    def __init__(self, P, q, A, lower, upper, fast: bool = True, **settings):
         self.solver = osqp.OSQP()
-        self.solver.setup(P, q, A, l, u, **settings)
+        self.solver.setup(P, q, A, lower, upper, **settings)  # lower <= A x <= upper (OSQP's l, u)
         self._x0, self._y0 = np.zeros(self.solver.n), np.zeros(self.solver.m)  # a cold start's iterates
         self._ext = self.private_extension(self.solver) if fast else None
 
@@ -47,10 +47,13 @@ class OsqpProblem:
     def private_extension(solver):
         """The extension object of a set-up ``osqp.OSQP`` if it has what ``solve`` calls (probed
         without solving, which would move the warm start), else None."""
-        ext = getattr(solver, "_solver", None)
+        ext: Any = getattr(solver, "_solver", None)  # private and untyped: probed, None fails the probe
         try:
-            usable = (all(callable(getattr(ext, f)) for f in ("update_data_vec", "warm_start", "solve"))
-                      and len(ext.solution.x) == solver.n and isinstance(ext.info.status_val, int))
+            usable = (
+                all(callable(getattr(ext, f)) for f in ("update_data_vec", "warm_start", "solve"))
+                and len(ext.solution.x) == solver.n
+                and isinstance(ext.info.status_val, int)
+            )
         except (AttributeError, TypeError):
             usable = False
         return ext if usable else None
@@ -141,7 +144,10 @@ class OsqpAllocator:
             fb = self._fallback.allocate(w)
             self._T_prev = fb.tensions.as_vector().tolist()
             return AllocationResult(
-                fb.tensions, AllocationStatus.INFEASIBLE_BEST_EFFORT, fb.residual_N, fb.active,
+                fb.tensions,
+                AllocationStatus.INFEASIBLE_BEST_EFFORT,
+                fb.residual_N,
+                fb.active,
                 time.perf_counter() - t0,
             )
         self._T_prev = T

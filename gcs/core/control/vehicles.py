@@ -123,7 +123,7 @@ class CatenaryLayer:
         T = self.nominal_allocator.tensions(self.nominal_request(ref))
         ry, rz, theta = ref[0], ref[1], ref[6]
         c, s = math.cos(theta), math.sin(theta)
-        out = []
+        out: list[float] = []
         for i in range(2):
             ty, tz = T[2 * i], T[2 * i + 1]
             py_, pz_ = c * ty - s * tz, s * ty + c * tz

@@ -37,7 +37,7 @@ class WrenchPD:
 
     def wrench(self, state: BoxState, ref: Reference) -> Wrench:
         fy_B, fz_B, tau = self._wrench_B(state, ref)
-        return Wrench((fy_B, fz_B), tau)
+        return Wrench(np.array((fy_B, fz_B)), tau)
 
     def request(self, state: BoxState, ref: Reference, dt_s: float) -> tuple[np.ndarray, Estimates | None]:
         """The allocation request: w = [f_B, tau] for the wrench map D."""
