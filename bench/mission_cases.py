@@ -39,11 +39,21 @@ def toml_value(v) -> str:
     return json.dumps(v) if not isinstance(v, bool) else str(v).lower()
 
 
-def write_case(changes: dict, path: Path) -> Path:
-    """configs/emulator.toml with ``changes`` merged in, as a new TOML file."""
+def write_case(changes: dict, path: Path, port_base: int) -> Path:
+    """configs/emulator.toml with ``changes`` merged in and the emulator's ports moved to ``port_base``
+    (clear of PX4 SITL's and of a `catenary emulate` on the defaults), as a new TOML file."""
     cfg = tomllib.loads((ROOT / "configs/emulator.toml").read_text())
     for section, keys in changes.items():
         cfg.setdefault(section, {}).update(keys)
+    cfg["emulator"].update(
+        api_bind_base=port_base,
+        api_send_base=port_base + 10,
+        gcs_bind_base=port_base + 20,
+        gcs_send_port=port_base + 30,
+        mocap_bind_port=port_base + 31,
+        mocap_send_port=port_base + 32,
+    )
+    cfg.setdefault("telemetry", {})["listen"] = [f"tcp/127.0.0.1:{port_base + 40}"]
     lines = []
     for key, value in cfg.items():
         if not isinstance(value, (dict, list)):
@@ -94,12 +104,16 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--launch", action="store_true", help="also fly each case over MAVLink against the emulator")
     ap.add_argument("--out", default=str(ROOT / "bench/results/mission_cases.json"))
+    ap.add_argument("--port-base", type=int, default=24500, help="the emulator's ports (UDP base .. base + 32)")
+    ap.add_argument("--only", help="run only the cases whose name contains this")
     args = ap.parse_args()
     modes = ["in-process"] + (["launch"] if args.launch else [])
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, changes in CASES.items():
-            config = write_case(changes, Path(tmp) / f"{len(results)}.toml")
+            if args.only and args.only not in name:
+                continue
+            config = write_case(changes, Path(tmp) / f"{len(results)}.toml", args.port_base)
             results[name] = {}
             for mode in modes:
                 r = results[name][mode] = run(mode, config, Path(tmp) / f"{len(results)}-{mode}")

@@ -286,7 +286,7 @@ class MissionConfig(Strict):
     offboard_loss_timeout_s: Positive = 0.5  # set as COM_OF_LOSS_T: how long PX4 flies our last setpoint
     min_battery_pct: Annotated[float, Field(ge=0, le=100)] = 30.0
     connect_timeout_s: Positive = 10.0
-    timeout_s: Positive = 300.0  # the whole mission (wall time in flight): then a team descent
+    timeout_s: Positive = 300.0  # the whole mission (box clock, or wall clock if it stops): then a team descent
     saturation_s: Positive = 0.5  # a vehicle's thrust at [limits] thrust_max_norm this long: team descent
     lift_clearance_m: Positive = 0.2  # the box this far above its rest height by the end of the lift, or set down
     failsafe_wait_s: Positive = 5.0  # after the stream stopped: how long to watch PX4's own failsafe take over

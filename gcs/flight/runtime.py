@@ -115,6 +115,7 @@ class Runtime:
         self._aborts = 0
         self._outcomes: list[CommandOutcome] = []
         self._tasks: set[asyncio.Task] = set()
+        self._t0_box_s: float | None = None  # the box clock at the first tick
 
     def abort(self) -> None:
         """The operator's Ctrl-C: first a team descent, the second time land everyone now."""
@@ -174,9 +175,14 @@ class Runtime:
             if done:
                 return
 
-    def _tick(self, core: MissionCore, elapsed_s: float) -> bool:
+    def _tick(self, core: MissionCore, wall_s: float) -> bool:
         box = self.box.state
         t = box.t_s if box is not None else 0.0
+        if box is not None and self._t0_box_s is None:
+            self._t0_box_s = t
+        # The mission's age: the box clock, which runs ahead of the wall clock in lockstep (so the
+        # timeout means the same as in-process), or the wall clock should the box clock stop.
+        elapsed_s = max(wall_s, t - self._t0_box_s if self._t0_box_s is not None else 0.0)
         outcomes, self._outcomes = tuple(self._outcomes), []
         inp = StepInput(
             t,
