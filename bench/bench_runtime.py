@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from gcs.config import load_config  # noqa: E402
-from gcs.flight.launch import fly_mission, loop_timing, write_run_folder  # noqa: E402
+from gcs.flight.launch import fly_mission, write_run_folder  # noqa: E402
 from sim_backend.emulator_process import emulator_process  # noqa: E402
 from tests.integration.emulator_fixtures import emulator_config  # noqa: E402
 
@@ -75,7 +75,7 @@ def fly(paths: list[Path], lockstep: bool = False) -> list[dict]:
                 "gcs_cpu_cores": gcs_cpu,
                 "emulator_cpu_cores": emu_cpu,
                 "rms_pos_mm": s["tracking"].get("rms_pos_m", float("nan")) * 1e3,
-                "loop": loop_timing(r),
+                "loop": s["loop"],
             }
         )
     return out
