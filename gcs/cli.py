@@ -363,6 +363,7 @@ def cmd_connect(args) -> int:
                     stale_s=s.stale_s,
                     min_battery_pct=s.min_battery_pct,
                     offboard_loss_action=None,
+                    geofence=s.geofence,
                 )
             finally:
                 for link in links:
@@ -394,6 +395,98 @@ def cmd_connect(args) -> int:
     if args.dry_run:  # nothing flew: the dry run succeeded if it computed through to the end without a failsafe
         return 0 if not summary["failsafes"] and summary["phases"][-1]["name"] == "done" else 1
     return 0 if summary["completed"] else 1
+
+
+def cmd_px4(args) -> int:
+    """`catenary px4`: N real PX4 SITL instances (SIH), and optionally a static box pose, until Ctrl-C."""
+    import asyncio
+
+    from gcs.flight.px4_sitl import (
+        BoxPosePublisher,
+        Px4Group,
+        SitlError,
+        last_line,
+        parse_box_pose,
+        resolve_sitl_dir,
+    )
+
+    try:
+        if args.instances < 0 or args.first + args.instances > 64:
+            raise SitlError("--instances takes 0..64 (instance numbers first..first+N-1 must stay below 64)")
+        box = parse_box_pose(args.box_pose) if args.box_pose else None
+        if args.instances == 0 and box is None:
+            raise SitlError("nothing to run: give --instances N and/or --box-pose y,z")
+        group = None
+        if args.instances:
+            sitl = resolve_sitl_dir(args.sitl)
+            group = Px4Group(sitl, Path(args.out or "runs/px4").resolve(), args.instances, args.first)
+    except SitlError as exc:
+        raise CliError(str(exc)) from None
+    stop_requested = False
+
+    def on_signal(signum, frame):  # SIGTERM as Ctrl-C: the group is always stopped through the finally
+        nonlocal stop_requested
+        stop_requested = True
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_signal)
+    try:
+        if group is not None:
+            try:
+                group.start()
+                elapsed = group.wait_ready(args.ready_timeout)
+            except SitlError as exc:
+                raise CliError(str(exc)) from None
+            print(group.ready_line(elapsed), flush=True)
+        if box is not None:
+            print(
+                f"box pose y = {box[0]:g} m, z = {box[1]:g} m as ATT_POS_MOCAP (sysid {args.box_sysid}) "
+                f"-> udp 127.0.0.1:{args.box_port} at {args.box_rate:g} Hz",
+                flush=True,
+            )
+
+        async def serve() -> str:
+            stop = asyncio.Event()
+            loop = asyncio.get_running_loop()
+            loop.add_signal_handler(signal.SIGTERM, stop.set)
+            loop.add_signal_handler(signal.SIGINT, stop.set)
+            tasks = []
+            if box is not None:
+                pub = BoxPosePublisher(box[0], box[1], port=args.box_port, sysid=args.box_sysid, rate_hz=args.box_rate)
+                tasks.append(asyncio.create_task(pub.run(stop)))
+            why = "stopped"
+            while not stop.is_set():
+                dead = group.dead() if group is not None else []
+                if dead:
+                    d = dead[0]
+                    why = f"PX4 instance {d.index} exited ({d.proc.returncode}); {d.log_path}: {last_line(d.log_path)}"
+                    stop.set()
+                    break
+                try:
+                    await asyncio.wait_for(stop.wait(), 0.5)
+                except asyncio.TimeoutError:
+                    pass
+            for t in tasks:
+                await t
+            return why
+
+        why = asyncio.run(serve())
+        if why != "stopped":
+            print(f"catenary px4: {why}", file=sys.stderr)
+            return 1
+        return 0
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        # asyncio.run leaves SIGTERM at its default: no signal may cut the stop short and orphan PX4.
+        previous_int = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if group is not None:
+            t0 = time.monotonic()
+            group.stop(args.stop_timeout)
+            print(f"stopped {len(group.instances)} PX4 instance(s) in {time.monotonic() - t0:.1f} s", flush=True)
+        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -445,6 +538,24 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--dry-run", action="store_true", help="connect and compute setpoints; never arm, command or send")
     co.add_argument("--arm", action="store_true", help="arm the vehicles and fly the mission")
     co.set_defaults(func=cmd_connect)
+    px = sub.add_parser(
+        "px4", help="start N real PX4 SITL instances (SIH physics) on this machine, and a static box pose"
+    )
+    px.add_argument("--instances", type=int, default=4, help="how many PX4 instances (default 4: sysid 1-4)")
+    px.add_argument("--first", type=int, default=0, help="first instance number (ports shift with it; default 0)")
+    px.add_argument(
+        "--sitl", help="PX4 SITL tree with bin/px4 and etc/ (default $PX4_SITL_DIR, else ../shared/px4-sitl)"
+    )
+    px.add_argument("--out", help="working folders px4-<i>/ with px4.log (default runs/px4)")
+    px.add_argument("--box-pose", help="also publish a static box pose y,z (m, z up) as ATT_POS_MOCAP, e.g. 0,0.75")
+    px.add_argument(
+        "--box-port", type=int, default=14570, help="UDP port on 127.0.0.1 for the box pose (default 14570)"
+    )
+    px.add_argument("--box-sysid", type=int, default=200, help="the box pose's MAVLink sysid (default 200)")
+    px.add_argument("--box-rate", type=float, default=50.0, help="box pose rate, Hz (default 50)")
+    px.add_argument("--ready-timeout", type=float, default=60.0, help="s to wait for 'Ready for takeoff!' (default 60)")
+    px.add_argument("--stop-timeout", type=float, default=5.0, help="s after SIGTERM before SIGKILL (default 5)")
+    px.set_defaults(func=cmd_px4)
     from gcs.telemetry.monitor import add_parser as add_monitor_parser
 
     add_monitor_parser(sub)

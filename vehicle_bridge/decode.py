@@ -43,11 +43,37 @@ def apply_message(t: VehicleTelemetry, kind: str, msg, now_mono_s: float) -> Veh
     if kind == "EXTENDED_SYS_STATE":
         return dataclasses.replace(t, landed_state=msg.landed_state)
     if kind == "SYS_STATUS":
-        enabled = msg.onboard_control_sensors_enabled
+        unhealthy = unhealthy_sensors(
+            msg.onboard_control_sensors_present, msg.onboard_control_sensors_enabled, msg.onboard_control_sensors_health
+        )
         return dataclasses.replace(
             t,
             battery_V=msg.voltage_battery / 1000.0,
             battery_remaining_pct=msg.battery_remaining,
-            sensors_healthy=(msg.onboard_control_sensors_health & enabled) == enabled,
+            sensors_healthy=not unhealthy,
+            sensors_unhealthy=unhealthy,
         )
     return t
+
+
+def unhealthy_sensors(present: int, enabled: int, health: int) -> int:
+    """SYS_STATUS's bits of sensors that are present and enabled but not healthy.
+
+    Only present and enabled sensors count: PX4 v1.16 reports the RC receiver (0x10000) enabled but
+    neither present nor healthy when no RC is connected, which is not a fault for an offboard team.
+    """
+    judged = present & enabled
+    return judged & ~health
+
+
+def sensor_names(bits: int) -> str:
+    """``MAV_SYS_STATUS_SENSOR`` names of the set bits ("3D_GYRO, GPS"; hex for unknown ones)."""
+    enum = mavlink2.enums["MAV_SYS_STATUS_SENSOR"]
+    names = []
+    for k in range(32):
+        bit = 1 << k
+        if bits & bit:
+            entry = enum.get(bit)
+            name = entry.name.removeprefix("MAV_SYS_STATUS_").removeprefix("SENSOR_") if entry else f"0x{bit:x}"
+            names.append(name)
+    return ", ".join(names)

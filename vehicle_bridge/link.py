@@ -31,7 +31,8 @@ class VehicleTelemetry:
     rates_FRD_radps: tuple[float, float, float] | None = None
     battery_V: float | None = None
     battery_remaining_pct: int | None = None
-    sensors_healthy: bool | None = None
+    sensors_healthy: bool | None = None  # every present and enabled SYS_STATUS sensor healthy
+    sensors_unhealthy: int = 0  # SYS_STATUS bits present and enabled but not healthy
 
     @property
     def mode(self) -> str:
@@ -49,6 +50,7 @@ class LinkHealth:
     received: int
     malformed: int
     duplicate_sysid: bool  # heartbeats with our sysid from two different sources
+    unsigned_rejected: int = 0  # unsigned frames from the vehicle dropped because a signing key is set
 
     def alive(self, heartbeat_timeout_s: float = 3.0) -> bool:
         return self.heartbeat_age_s <= heartbeat_timeout_s

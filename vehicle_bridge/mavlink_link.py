@@ -79,7 +79,7 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
         self._param_acks: dict[str, asyncio.Future] = {}
         self._heartbeat = asyncio.Event()
         self._last_seq: int | None = None
-        self._received = self._lost = self._malformed = 0
+        self._received = self._lost = self._malformed = self._unsigned = 0
         self._sources: dict[tuple, float] = {}
 
     # -- transport ------------------------------------------------------------------------------
@@ -155,12 +155,25 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
             return
         for msg in msgs:
             if msg.get_type() == "BAD_DATA":
+                if self._unsigned_from_vehicle(msg):
+                    self._unsigned += 1
+                    continue
                 self._malformed += 1
             elif msg.get_srcSystem() == self.sysid:
                 self._log_frame(bytes(msg.get_msgbuf()))
                 if self.url.kind == "udpin":
                     self._peer = addr  # reply to where the vehicle speaks from
                 self._on_message(msg, addr)
+
+    def _unsigned_from_vehicle(self, bad) -> bool:
+        """A frame pymavlink refused for its missing signature (we have a key), from our vehicle: kept
+        apart from malformed input, so that preflight can say the vehicle does not sign (PX4 v1.16 never
+        does) rather than that it is silent."""
+        if getattr(bad, "reason", "") != "Invalid signature":
+            return False
+        data = bytes(bad.data)
+        unsigned = len(data) >= 10 and data[0] == mavlink2.PROTOCOL_MARKER_V2 and not data[2] & 0x01
+        return unsigned and data[5] == self.sysid
 
     def _send(self, msg) -> None:
         buf = pack(self.mav, msg)
@@ -269,4 +282,5 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
             self._received,
             self._malformed,
             len(recent) > 1,
+            self._unsigned,
         )

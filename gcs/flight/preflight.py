@@ -2,6 +2,13 @@
 
 Runs once before anything is streamed; returns the problems found (empty: go). It also sets what
 the mission relies on: telemetry at the control rate and PX4's offboard-loss action.
+
+Against PX4 as it is (v1.16, measured on SITL): it refuses SET_MESSAGE_INTERVAL for HEARTBEAT
+(MAV_RESULT_FAILED), so the mode is seen at its own 1 Hz (logged once, not a problem); its SYS_STATUS
+reports the RC receiver enabled but not present and not healthy without RC, so health is judged on
+present & enabled sensors only; it never signs, so with a signing key it is reported as unsigned,
+not as silent. Each vehicle's measured start position must lie inside the geofence (the fence is
+applied to measured positions in flight; SIH's EKF ground is 0.2-0.55 m below z = 0: configs/px4_sitl.toml).
 """
 
 from __future__ import annotations
@@ -13,7 +20,8 @@ import time
 from pymavlink.dialects.v20 import common as mavlink2
 
 from gcs.flight.box_source import MocapBoxSource
-from vehicle_bridge.link import VehicleLink
+from vehicle_bridge.decode import sensor_names
+from vehicle_bridge.link import CommandError, VehicleLink
 
 log = logging.getLogger("catenary.preflight")
 
@@ -32,6 +40,34 @@ async def _wait(predicate, timeout_s: float, poll_s: float = 0.05) -> bool:
     return True
 
 
+def _unsigned(link: VehicleLink) -> int:
+    return getattr(link.health(), "unsigned_rejected", 0)
+
+
+async def _heard(link: VehicleLink, timeout_s: float, poll_s: float = 0.05) -> bool:
+    """The first heartbeat within ``timeout_s``; False early once the vehicle is heard unsigned."""
+    heartbeat = asyncio.ensure_future(link.wait_heartbeat(timeout_s))
+    try:
+        while not heartbeat.done():
+            if _unsigned(link):
+                return False
+            await asyncio.wait({heartbeat}, timeout=poll_s)
+        return heartbeat.result()
+    finally:
+        heartbeat.cancel()
+
+
+def unsigned_line(sysids: list[int]) -> str:
+    ids = ", ".join(map(str, sysids))
+    verb = "sends" if len(sysids) == 1 else "send"
+    return f"sysid {ids} {verb} unsigned MAVLink: PX4 v1.16 does not sign; remove signing_key_hex"
+
+
+def outside(p_m: tuple[float, float], fence: tuple[tuple[float, float], tuple[float, float]]) -> bool:
+    (y0, y1), (z0, z1) = fence
+    return not (y0 <= p_m[0] <= y1 and z0 <= p_m[1] <= z1)
+
+
 async def run_preflight(
     links: list[VehicleLink],
     box: MocapBoxSource,
@@ -42,16 +78,25 @@ async def run_preflight(
     min_battery_pct: float,
     offboard_loss_action: str | None,
     offboard_loss_timeout_s: float = 1.0,
+    geofence: tuple[tuple[float, float], tuple[float, float]] | None = None,
 ) -> list[str]:
-    """All checks; ``offboard_loss_action`` None leaves the vehicles' parameters alone (dry run)."""
+    """All checks; ``offboard_loss_action`` None leaves the vehicles' parameters alone (dry run);
+    ``geofence`` ((y0, y1), (z0, z1)), world plane, z up: every vehicle must start inside it."""
     problems: list[str] = []
-    answered = await asyncio.gather(*(link.wait_heartbeat(connect_timeout_s) for link in links))
-    missing = [link.sysid for link, ok in zip(links, answered) if not ok]
-    if missing:
-        return [f"no heartbeat from sysid {', '.join(map(str, missing))} within {connect_timeout_s:g} s"]
+    answered = await asyncio.gather(*(_heard(link, connect_timeout_s) for link in links))
+    unsigned = [link.sysid for link, ok in zip(links, answered) if not ok and _unsigned(link)]
+    missing = [link.sysid for link, ok in zip(links, answered) if not ok and not _unsigned(link)]
+    if unsigned or missing:
+        return ([unsigned_line(unsigned)] if unsigned else []) + (
+            [f"no heartbeat from sysid {', '.join(map(str, missing))} within {connect_timeout_s:g} s"]
+            if missing
+            else []
+        )
     for link in links:
         if link.health().duplicate_sysid:
             problems.append(f"sysid {link.sysid}: two vehicles answer with this sysid")
+
+    heartbeat_refused: list[tuple[int, int]] = []
 
     async def configure(link: VehicleLink) -> None:
         # Vehicle state at the control rate: PX4's default 30 Hz position would be up to 33 ms old.
@@ -59,8 +104,14 @@ async def run_preflight(
             await link.set_message_interval(msg_id, period_s)
         await link.set_message_interval(SYS_STATUS, 0.5)
         # The mode travels only in HEARTBEAT: at PX4's 1 Hz a vehicle switched out of OFFBOARD would go
-        # unnoticed for up to a second while the team flies on without it.
-        await link.set_message_interval(HEARTBEAT, 0.1)
+        # unnoticed for up to a second while the team flies on without it. PX4 always refuses this one
+        # (MAV_RESULT_FAILED): expected, the mode is then seen at 1 Hz. No answer at all stays a problem.
+        try:
+            await link.set_message_interval(HEARTBEAT, 0.1)
+        except CommandError as exc:
+            if exc.result is None:
+                raise
+            heartbeat_refused.append((link.sysid, exc.result))
         if offboard_loss_action is not None:
             await link.set_param("COM_OBL_RC_ACT", OFFBOARD_LOSS_ACTIONS[offboard_loss_action], integer=True)
             await link.set_param("COM_OF_LOSS_T", offboard_loss_timeout_s)
@@ -68,6 +119,12 @@ async def run_preflight(
     for link, outcome in zip(links, await asyncio.gather(*(configure(lk) for lk in links), return_exceptions=True)):
         if isinstance(outcome, Exception):
             problems.append(f"sysid {link.sysid}: {outcome}")
+    if heartbeat_refused:
+        log.info(
+            "sysid %s refused a 10 Hz HEARTBEAT (MAV_RESULT %s; PX4 always does): modes are seen at 1 Hz",
+            ", ".join(str(i) for i, _ in sorted(heartbeat_refused)),
+            ", ".join(sorted({str(r) for _, r in heartbeat_refused})),
+        )
 
     def reported() -> bool:
         return all(lk.telemetry().sensors_healthy is not None and lk.telemetry().p_NED_m is not None for lk in links)
@@ -84,7 +141,16 @@ async def run_preflight(
     for link in links:
         t = link.telemetry()
         if t.sensors_healthy is False:
-            problems.append(f"sysid {link.sysid}: sensors or estimator unhealthy (SYS_STATUS)")
+            bad = f": {sensor_names(t.sensors_unhealthy)}" if t.sensors_unhealthy else ""
+            problems.append(f"sysid {link.sysid}: sensors or estimator unhealthy (SYS_STATUS{bad})")
+        if geofence is not None and t.p_NED_m is not None:
+            _, east, down = t.p_NED_m
+            if outside((east, -down), geofence):
+                (y0, y1), (z0, z1) = geofence
+                problems.append(
+                    f"sysid {link.sysid} stands at y = {east:.2f} m, z = {-down:.2f} m, outside the geofence "
+                    f"y [{y0:g}, {y1:g}], z [{z0:g}, {z1:g}] m ([limits]; PX4 SIH stands 0.2-0.55 m below z = 0)"
+                )
         if t.battery_remaining_pct is not None and 0 <= t.battery_remaining_pct < min_battery_pct:
             problems.append(f"sysid {link.sysid}: battery {t.battery_remaining_pct} % < {min_battery_pct:g} %")
         if t.armed or t.landed_state == mavlink2.MAV_LANDED_STATE_IN_AIR:

@@ -65,6 +65,7 @@ class FlightSettings:
     offboard_loss_action: str  # set as COM_OBL_RC_ACT in preflight (not in a dry run)
     offboard_loss_timeout_s: float
     send_setpoints: bool
+    geofence: tuple[tuple[float, float], tuple[float, float]] | None = None  # preflight: vehicles start inside
 
 
 @dataclass
@@ -131,6 +132,7 @@ class Runtime:
             min_battery_pct=s.min_battery_pct,
             offboard_loss_action=s.offboard_loss_action if s.send_setpoints else None,
             offboard_loss_timeout_s=s.offboard_loss_timeout_s,
+            geofence=s.geofence,
         )
         if not problems and self.box.state is not None:
             b = self.box.state

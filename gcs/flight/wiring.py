@@ -26,6 +26,7 @@ def flight_settings(cfg: ExperimentConfig, *, send_setpoints: bool = True) -> Fl
         offboard_loss_action=m.offboard_loss_action,
         offboard_loss_timeout_s=m.offboard_loss_timeout_s,
         send_setpoints=send_setpoints,
+        geofence=(tuple(cfg.limits.geofence_y_m), tuple(cfg.limits.geofence_z_m)),
     )
 
 
