@@ -149,7 +149,7 @@ async def run_preflight(
                 (y0, y1), (z0, z1) = geofence
                 problems.append(
                     f"sysid {link.sysid} stands at y = {east:.2f} m, z = {-down:.2f} m, outside the geofence "
-                    f"y [{y0:g}, {y1:g}], z [{z0:g}, {z1:g}] m ([limits]; PX4 SIH stands 0.2-0.55 m below z = 0)"
+                    f"y [{y0:g}, {y1:g}], z [{z0:g}, {z1:g}] m ([limits]; SIH's EKF ground is up to 0.55 m off z = 0)"
                 )
         if t.battery_remaining_pct is not None and 0 <= t.battery_remaining_pct < min_battery_pct:
             problems.append(f"sysid {link.sysid}: battery {t.battery_remaining_pct} % < {min_battery_pct:g} %")
