@@ -484,7 +484,7 @@ def cmd_px4(args) -> int:
         if group is not None:
             t0 = time.monotonic()
             group.stop(args.stop_timeout)
-            print(f"stopped {len(group.instances)} PX4 instance(s) in {time.monotonic() - t0:.1f} s", flush=True)
+            print(f"stopped {len(group.instances)} PX4 instance(s) in {time.monotonic() - t0:.2f} s", flush=True)
         signal.signal(signal.SIGTERM, previous)
         signal.signal(signal.SIGINT, previous_int)
 
