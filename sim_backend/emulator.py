@@ -73,6 +73,8 @@ SENSORS_OK = (
     | mavlink2.MAV_SYS_STATUS_AHRS
     | mavlink2.MAV_SYS_STATUS_PREARM_CHECK
 )
+# PX4 v1.16 without RC: the RC receiver is enabled but neither present nor healthy.
+SENSORS_ENABLED = SENSORS_OK | mavlink2.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
 MAX_CATCH_UP_S = 0.02  # real time: how far the plant may fall behind before it slows down instead
 # What PX4 declares: PARAM_ENCODE_BYTEWISE is its INT32 parameters' bytes in the float field.
 CAPABILITIES = (
@@ -84,8 +86,16 @@ CAPABILITIES = (
     | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
     | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
 )
-PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | mavlink2.FIRMWARE_VERSION_TYPE_OFFICIAL  # v1.14.0 release
+PX4_VERSION = (1 << 24) | (16 << 16) | (0 << 8) | mavlink2.FIRMWARE_VERSION_TYPE_OFFICIAL  # v1.16.0 release
 EARTH_RADIUS_M = 6378137.0
+STATUSTEXT_CHUNK = 50  # STATUSTEXT's text field; PX4 splits longer texts into chunks sharing an id
+# MAVLink FTP (FILE_TRANSFER_PROTOCOL): payload = seq u16, session, opcode, size, req_opcode, burst_complete,
+# padding, offset u32, data. The emulator has no files: it answers like PX4 for a file it has not.
+FTP_ACK, FTP_NAK = 128, 129
+FTP_TERMINATE_SESSION, FTP_RESET_SESSIONS = 1, 2
+FTP_READ_FILE, FTP_WRITE_FILE, FTP_BURST_READ_FILE = 5, 7, 15
+FTP_PATH_OPCODES = frozenset({3, 4, 6, 8, 9, 10, 11, 12, 13, 14})  # list, open, create, remove, ... by path
+FTP_ERR_INVALID_SESSION, FTP_ERR_UNKNOWN_COMMAND, FTP_ERR_FILE_NOT_FOUND = 4, 7, 10
 
 
 class RateLimitedLog:
@@ -257,6 +267,7 @@ class Emulator:
             key,
         )
         self._mocap_next = 0.0
+        self._text_id = 0
         self._world_hb_next = 0.0
         self.stopped = asyncio.Event()
         self.behind_s = 0.0  # real time lost to CPU starvation (the plant ran slower than the wall clock)
@@ -312,12 +323,15 @@ class Emulator:
             return
         if kind == "COMMAND_LONG":
             params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
-            ack = self.stacks.command(slot.index, msg.command, params)
+            result = self._cannot_serve(link, msg.command, params)
+            if result is None:
+                result = self.stacks.command(slot.index, msg.command, params).result
             link.send(
-                link.mav.command_ack_encode(msg.command, ack.result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+                link.mav.command_ack_encode(msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
             )
-            if ack.result == mavlink2.MAV_RESULT_ACCEPTED:
+            if result == mavlink2.MAV_RESULT_ACCEPTED:
                 self._command_side_effects(slot, link, msg.command, params)
+            self._send_texts(slot)
         elif kind == "SET_ATTITUDE_TARGET":
             if self.stacks.attitude_target(slot.index, msg.q, msg.thrust, msg.type_mask):
                 self._got_setpoint(slot)
@@ -335,6 +349,9 @@ class Emulator:
             self._params(slot, link, msg)
         elif kind == "MISSION_REQUEST_LIST":
             link.send(link.mav.mission_count_encode(msg.get_srcSystem(), msg.get_srcComponent(), 0, msg.mission_type))
+        elif kind == "FILE_TRANSFER_PROTOCOL":
+            if msg.target_component in (0, AUTOPILOT):
+                link.send(self._ftp_reply(link, msg))
         elif kind == "SETUP_SIGNING":
             link.set_key(bytes(msg.secret_key))
             log.info("%s: signing key set by SETUP_SIGNING", link.name)
@@ -368,6 +385,48 @@ class Emulator:
             return mavlink2.MAV_RESULT_DENIED
         log.info("runtime fault %d applied at t = %.2f s", kind, self.t_s)
         return mavlink2.MAV_RESULT_ACCEPTED
+
+    @staticmethod
+    def _cannot_serve(link: Link, cmd: int, p) -> int | None:
+        """Refuse, as PX4 refuses what it cannot do, a message request or interval the emulator cannot
+        honour: REQUEST_MESSAGE DENIED, SET_MESSAGE_INTERVAL FAILED (HEARTBEAT's: the PX4 model's)."""
+        if cmd not in (mavlink2.MAV_CMD_REQUEST_MESSAGE, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL):
+            return None
+        msg_id = int(p[0]) if math.isfinite(p[0]) else -1
+        if msg_id == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
+            return None
+        name = next((n for n, i in MSG_IDS.items() if i == msg_id), None)
+        if cmd == mavlink2.MAV_CMD_REQUEST_MESSAGE:
+            return None if name is not None else mavlink2.MAV_RESULT_DENIED
+        return None if name in link.rates and math.isfinite(p[1]) else mavlink2.MAV_RESULT_FAILED
+
+    def _ftp_reply(self, link: Link, msg):
+        """PX4's answer to a MAVLink FTP request for a file it has not: a NAK (an ACK to close sessions)."""
+        req = bytes(msg.payload)
+        seq, opcode = int.from_bytes(req[0:2], "little"), req[3]
+        if opcode in (FTP_TERMINATE_SESSION, FTP_RESET_SESSIONS):
+            reply, data = FTP_ACK, b""
+        elif opcode in FTP_PATH_OPCODES:
+            reply, data = FTP_NAK, bytes([FTP_ERR_FILE_NOT_FOUND])
+        elif opcode in (FTP_READ_FILE, FTP_WRITE_FILE, FTP_BURST_READ_FILE):
+            reply, data = FTP_NAK, bytes([FTP_ERR_INVALID_SESSION])
+        else:
+            reply, data = FTP_NAK, bytes([FTP_ERR_UNKNOWN_COMMAND])
+        out = ((seq + 1) & 0xFFFF).to_bytes(2, "little") + bytes([req[2], reply, len(data), opcode, 0, 0])
+        out += bytes(4) + data
+        out += bytes(251 - len(out))
+        return link.mav.file_transfer_protocol_encode(0, msg.get_srcSystem(), msg.get_srcComponent(), list(out))
+
+    def _send_texts(self, slot: VehicleSlot) -> None:
+        """The PX4 model's STATUSTEXTs on both of the vehicle's links, as PX4 sends them (ending in a tab)."""
+        for severity, text in slot.px4.take_texts():
+            raw = (text + "\t").encode()
+            chunks = [raw[k : k + STATUSTEXT_CHUNK] for k in range(0, len(raw), STATUSTEXT_CHUNK)]
+            self._text_id = (self._text_id + 1) & 0xFFFF or 1
+            text_id = self._text_id if len(chunks) > 1 else 0
+            for link in slot.links:
+                for seq, chunk in enumerate(chunks):
+                    link.send(link.mav.statustext_encode(severity, chunk, text_id, seq))
 
     def _got_setpoint(self, slot: VehicleSlot) -> None:
         slot.setpoint_since_advance = True
@@ -481,6 +540,7 @@ class Emulator:
                 )
             )
         for slot in self.vehicles:
+            self._send_texts(slot)
             for link in slot.links:
                 for name, rate in link.rates.items():
                     if rate > 0 and t >= link.next_due[name]:
@@ -501,7 +561,7 @@ class Emulator:
                 mavlink2.MAV_AUTOPILOT_PX4,
                 model.base_mode,
                 model.custom_mode_word(),
-                model.system_status,
+                model.system_status(self.t_s),
             )
         if name == "ATTITUDE":
             return m.attitude_encode(boot_ms, -phi, 0.0, 0.0, -om, 0.0, 0.0)
@@ -512,7 +572,7 @@ class Emulator:
         if name == "GLOBAL_POSITION_INT":
             return m.global_position_int_encode(boot_ms, lat, lon, alt_mm, rel_mm, 0, int(vy * 100), int(-vz * 100), 0)
         if name == "SYS_STATUS":
-            return m.sys_status_encode(SENSORS_OK, SENSORS_OK, SENSORS_OK, 200, 16000, 500, 90, 0, 0, 0, 0, 0, 0)
+            return m.sys_status_encode(SENSORS_OK, SENSORS_ENABLED, SENSORS_OK, 200, 16000, 500, 90, 0, 0, 0, 0, 0, 0)
         if name == "EXTENDED_SYS_STATE":
             landed_state = model.landed_state(self.landed(slot.index))
             return m.extended_sys_state_encode(mavlink2.MAV_VTOL_STATE_UNDEFINED, landed_state)

@@ -39,7 +39,7 @@ class FlightStacks:
         self._k = 0  # physics steps taken: the flight stacks run when it is a multiple of px4_every
         self.vehicles: list[Px4Vehicle] = []
         for j, vp in enumerate(plant.params.vehicles):
-            model = Px4Vehicle(j + 1, vp.mass_kg, plant.params.ground_z_m)
+            model = Px4Vehicle(j + 1, vp.mass_kg, plant.params.ground_z_m, vp.gear_height_m)
             model.params["MPC_THR_HOVER"], model.params["MC_ROLL_P"] = vp.thr_hover, vp.mc_roll_p
             self.vehicles.append(model)
 

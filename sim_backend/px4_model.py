@@ -1,11 +1,16 @@
 """What a PX4 vehicle does with MAVLink, as a pure state machine (no sockets, time passed in).
 
-Covers what the GCS and common clients use (see ../shared/docs/px4-mavlink-facts.md): arming and
-disarming with COMMAND_ACK (idempotent; unused params arrive as NaN), auto-disarm on the ground,
-set-mode rules with OFFBOARD refused unless setpoints are fresher than COM_OF_LOSS_T, offboard loss
-failing over to Hold or Land (COM_OBL_RC_ACT), Hold / Land / Takeoff flown by an onboard position
-controller, SET_ATTITUDE_TARGET and SET_POSITION_TARGET_LOCAL_NED in OFFBOARD, and the parameters
-the model uses. The emulator turns its outputs into messages and its setpoints into plant inputs.
+Covers what the GCS and common clients use, as measured on PX4 v1.16 SITL (../shared/px4-sitl/README.md
+and tests/integration/test_px4_conformance.py): arming and disarming with COMMAND_ACK (idempotent;
+unused params arrive as NaN) and PX4's STATUSTEXTs; while disarmed any mode is accepted, OFFBOARD
+included, but ARM is refused in OFFBOARD without setpoints fresher than COM_OF_LOSS_T (and in Land or
+Position, which need a landing to end or RC); offboard loss failing over to COM_OBL_RC_ACT's mode
+(0 Position, 4 Land, 5 Hold) with system_status CRITICAL, and back to OFFBOARD when the stream
+resumes; a land detector seconds behind touchdown, auto-disarm after it (COM_DISARM_LAND) or without
+takeoff (COM_DISARM_PRFLT), and after a disarm the last mode the user chose that allows arming;
+Hold / Land / Takeoff / Position flown by an onboard position controller; SET_ATTITUDE_TARGET and
+SET_POSITION_TARGET_LOCAL_NED in OFFBOARD; the parameters the model uses, with PX4's defaults.
+The emulator turns its outputs into messages and its setpoints into plant inputs.
 """
 
 from __future__ import annotations
@@ -22,13 +27,16 @@ from gcs.core.types import VehicleSetpoint, VehicleState
 # tests/unit/test_px4_model.py checks every one of them so they cannot drift.
 MAV_RESULT_ACCEPTED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_DENIED = 0, 1, 2
 MAV_RESULT_UNSUPPORTED, MAV_RESULT_FAILED = 3, 4
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED = 1, 128
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_AUTO_ENABLED, MAV_MODE_FLAG_GUIDED_ENABLED = 1, 4, 8
+MAV_MODE_FLAG_STABILIZE_ENABLED, MAV_MODE_FLAG_MANUAL_INPUT_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED = 16, 64, 128
+MAV_STATE_UNINIT, MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 0, 3, 4, 5
+MAV_SEVERITY_CRITICAL, MAV_SEVERITY_INFO = 2, 6
 MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_IN_AIR = 1, 2
 MAV_LANDED_STATE_TAKEOFF, MAV_LANDED_STATE_LANDING = 3, 4
 MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF = 400, 176, 21, 22
 MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE = 511, 512
 MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, MAV_CMD_GET_HOME_POSITION = 520, 410
+MAVLINK_MSG_ID_HEARTBEAT = 0
 ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE, ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE = 1, 2
 ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE = 4
 ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE, ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE = 64, 128
@@ -51,22 +59,65 @@ def requested_mode(main: int, sub: int) -> Px4Mode | None:
     return Px4Mode.LAND if (main, sub) == AUTO_RTL else Px4Mode.from_main_sub(main, sub)
 
 
+# PX4 v1.16's defaults (measured on its SITL). MPC_THR_HOVER and MC_ROLL_P are set from each
+# vehicle's configuration ([vehicle]) by FlightStacks: the plant flies what the config says.
 DEFAULT_PARAMS: dict[str, float] = {
     "MPC_THR_HOVER": 0.5,
-    "MC_ROLL_P": 12.0,
+    "MC_ROLL_P": 6.5,
     "COM_OF_LOSS_T": 1.0,
-    "COM_OBL_RC_ACT": 5.0,  # 4 Land, 5 Hold
+    "COM_OBL_RC_ACT": 0.0,  # 0 Position, 1 Altitude, 2 Manual, 3 Return, 4 Land, 5 Hold
     "COM_DISARM_PRFLT": 10.0,
     "COM_DISARM_LAND": 2.0,
     "MIS_TAKEOFF_ALT": 2.5,
-    "MPC_Z_VEL_MAX_DN": 1.0,
+    "MPC_Z_VEL_MAX_DN": 1.5,
     "MPC_LAND_SPEED": 0.7,
+    "MPC_LAND_CRWL": 0.3,
     "MAV_SYS_ID": 1.0,
 }
 
 
 # PX4 declares these INT32; on the wire their bytes travel in PARAM_VALUE's float field (bytewise).
 INT_PARAMS = frozenset({"COM_OBL_RC_ACT", "MAV_SYS_ID"})
+
+# Land: PX4 v1.16 (MPC_LAND_ALT3 1 m on its range finder) slows to MPC_LAND_CRWL about 0.7-0.8 m above
+# the ground; its land detector says "Landing detected" about 4.5 s after touchdown (11 s after a Land
+# from 2.5 m) and the preflight auto-disarm fires about 1.2 s after COM_DISARM_PRFLT (11.2 s for 10 s).
+LAND_CRAWL_HEIGHT_M = 0.7
+LAND_DETECT_DELAY_S = 4.5
+PREFLIGHT_DISARM_EXTRA_S = 1.2
+
+# PX4's STATUSTEXTs (v1.16 ends each with a tab; a client strips it).
+TEXT_ARMED = (MAV_SEVERITY_INFO, "Armed by external command")
+TEXT_ARM_DENIED = (MAV_SEVERITY_CRITICAL, "Arming denied: Resolve system health failures first")
+TEXT_DISARMED = (MAV_SEVERITY_INFO, "Disarmed by external command")
+TEXT_DISARM_DENIED = (MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")
+TEXT_PREFLIGHT_DISARM = (MAV_SEVERITY_INFO, "Disarmed by auto preflight disarming")
+TEXT_LANDED_DISARM = (MAV_SEVERITY_INFO, "Disarmed by landing")
+TEXT_FAILSAFE = (MAV_SEVERITY_CRITICAL, "Failsafe activated")
+TEXT_LAND = (MAV_SEVERITY_INFO, "Landing at current position")
+TEXT_LANDING_DETECTED = (MAV_SEVERITY_INFO, "Landing detected")
+TEXT_TAKEOFF_DETECTED = (MAV_SEVERITY_INFO, "Takeoff detected")
+MAX_TEXTS = 32
+MODE_NAMES = {Px4Mode.OFFBOARD: "Offboard", Px4Mode.POSCTL: "Position"}
+
+# HEARTBEAT base_mode flags per mode (PX4 v1.16: 29 disarmed Hold, 145 armed OFFBOARD, 157 armed Land,
+# 209 armed Position); OFFBOARD sets STABILIZE only once a setpoint ever arrived (1 before that).
+AUTO_FLAGS = MAV_MODE_FLAG_AUTO_ENABLED | MAV_MODE_FLAG_GUIDED_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED
+MODE_FLAGS = {
+    Px4Mode.HOLD: AUTO_FLAGS,
+    Px4Mode.TAKEOFF: AUTO_FLAGS,
+    Px4Mode.LAND: AUTO_FLAGS,
+    Px4Mode.POSCTL: MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED,
+    Px4Mode.OFFBOARD: MAV_MODE_FLAG_STABILIZE_ENABLED,
+}
+
+
+def offboard_loss_mode(action: int) -> Px4Mode:
+    """COM_OBL_RC_ACT's failover mode: Position for 0-2 (with no RC, PX4 holds its position), Land for
+    Return (3, an emulated vehicle has no home) and Land (4), Hold otherwise."""
+    if action in (0, 1, 2):
+        return Px4Mode.POSCTL
+    return Px4Mode.LAND if action in (3, 4) else Px4Mode.HOLD
 
 
 @dataclass
@@ -77,22 +128,34 @@ class Ack:
 
 @dataclass
 class Px4Vehicle:
-    """One vehicle's flight-stack behaviour. Times are seconds of simulated time."""
+    """One vehicle's flight-stack behaviour. Times are seconds of simulated time.
+
+    ``mode`` is what the heartbeat reports (PX4's navigation state); ``mode_after_disarm`` is the
+    last mode the user chose that allows arming (Land does not), which a disarm returns to; ``failsafe``
+    is an offboard-loss failover in progress. ``land_detected`` lags the plant's touchdown like PX4's
+    land detector. ``texts`` collects (severity, text) STATUSTEXTs for the emulator to send.
+    """
 
     sysid: int
     mass_kg: float
     ground_z_m: float
+    gear_height_m: float = 0.0
     params: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_PARAMS))
     armed: bool = False
     mode: Px4Mode = Px4Mode.HOLD
+    mode_after_disarm: Px4Mode = Px4Mode.HOLD
+    failsafe: bool = False
     armed_at_s: float = 0.0
-    landed_since_s: float | None = 0.0
+    land_detected: bool = True
+    landed_since_s: float | None = 0.0  # since the land detector said landed
+    touchdown_s: float | None = 0.0  # since the plant has been on the ground (armed)
     last_setpoint_s: float = -math.inf
     offboard_attitude: VehicleSetpoint | None = None
     offboard_position_W_m: tuple[float, float] | None = None
     hold_W_m: tuple[float, float] | None = None
     took_off: bool = False
     events: list[tuple[float, str]] = field(default_factory=list)
+    texts: list[tuple[int, str]] = field(default_factory=list)
     _z_integral: float = 0.0
 
     def __post_init__(self):
@@ -101,17 +164,23 @@ class Px4Vehicle:
     # -- what the heartbeat says ----------------------------------------------------------------
     @property
     def base_mode(self) -> int:
-        return MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+        flags = MODE_FLAGS[self.mode]
+        if self.mode is Px4Mode.OFFBOARD and self.last_setpoint_s == -math.inf:
+            flags = 0
+        return MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | flags | (MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
 
     def custom_mode_word(self) -> int:
         return self.mode.custom_mode
 
-    @property
-    def system_status(self) -> int:
-        return MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
+    def system_status(self, now_s: float) -> int:
+        """ACTIVE armed (CRITICAL in a failsafe); disarmed STANDBY, or UNINIT while arming would be refused."""
+        if self.armed:
+            return MAV_STATE_CRITICAL if self.failsafe else MAV_STATE_ACTIVE
+        return MAV_STATE_STANDBY if self.can_arm(now_s) else MAV_STATE_UNINIT
 
     def landed_state(self, landed: bool) -> int:
-        if landed:
+        """EXTENDED_SYS_STATE's landed state: armed, from the land detector; disarmed, from the plant."""
+        if self.land_detected if self.armed else landed:
             return MAV_LANDED_STATE_ON_GROUND
         if self.mode is Px4Mode.TAKEOFF:
             return MAV_LANDED_STATE_TAKEOFF
@@ -122,6 +191,20 @@ class Px4Vehicle:
     # -- inputs -----------------------------------------------------------------------------
     def setpoint_fresh(self, now_s: float) -> bool:
         return now_s - self.last_setpoint_s <= self.params["COM_OF_LOSS_T"]
+
+    def can_arm(self, now_s: float) -> bool:
+        """PX4's arming check on the mode: OFFBOARD needs a fresh stream; Land and Position (no RC) refuse."""
+        if self.mode is Px4Mode.OFFBOARD:
+            return self.setpoint_fresh(now_s)
+        return self.mode not in (Px4Mode.LAND, Px4Mode.POSCTL)
+
+    def _say(self, text: tuple[int, str]) -> None:
+        self.texts.append(text)
+        del self.texts[:-MAX_TEXTS]  # nobody reads them in-process: keep the newest few
+
+    def take_texts(self) -> list[tuple[int, str]]:
+        texts, self.texts = self.texts, []
+        return texts
 
     def command(self, cmd: int, p: list[float], now_s: float, state: VehicleState, landed: bool) -> Ack:
         """Handle a COMMAND_LONG; the result is what PX4 would acknowledge. Never raises."""
@@ -135,16 +218,25 @@ class Px4Vehicle:
             mode = requested_mode(int(p[1]), int(p[2]) if math.isfinite(p[2]) else 0)
             return Ack(cmd, self.set_mode(mode, now_s, state) if mode else MAV_RESULT_UNSUPPORTED)
         if cmd == MAV_CMD_NAV_TAKEOFF:
-            return Ack(cmd, self.set_mode(Px4Mode.TAKEOFF, now_s, state) if self.armed else MAV_RESULT_DENIED)
+            result = self.set_mode(Px4Mode.TAKEOFF, now_s, state)
+            if result == MAV_RESULT_ACCEPTED and not math.isfinite(p[6]):
+                alt = self.params["MIS_TAKEOFF_ALT"]
+                self._say((MAV_SEVERITY_INFO, f"Using default takeoff altitude: {alt:.1f} m"))
+            return Ack(cmd, result)
         if cmd == MAV_CMD_NAV_LAND:
-            return Ack(cmd, self.set_mode(Px4Mode.LAND, now_s, state))
+            result = self.set_mode(Px4Mode.LAND, now_s, state)
+            if result == MAV_RESULT_ACCEPTED:
+                self._say(TEXT_LAND)
+            return Ack(cmd, result)
+        if cmd == MAV_CMD_SET_MESSAGE_INTERVAL and math.isfinite(p[0]) and int(p[0]) == MAVLINK_MSG_ID_HEARTBEAT:
+            return Ack(cmd, MAV_RESULT_FAILED)  # PX4: the heartbeat stays at 1 Hz
         if cmd in (
             MAV_CMD_SET_MESSAGE_INTERVAL,
             MAV_CMD_REQUEST_MESSAGE,
             MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
             MAV_CMD_GET_HOME_POSITION,
         ):
-            return Ack(cmd, MAV_RESULT_ACCEPTED)  # the emulator does the sending
+            return Ack(cmd, MAV_RESULT_ACCEPTED)  # the emulator does the sending (and refuses what it cannot)
         return Ack(cmd, MAV_RESULT_UNSUPPORTED)
 
     def _arm(self, arm: float, force: float, now_s: float, landed: bool) -> int:
@@ -152,13 +244,21 @@ class Px4Vehicle:
             return MAV_RESULT_DENIED
         if arm >= 0.5:
             if not self.armed:
+                if not self.can_arm(now_s):
+                    self._say(TEXT_ARM_DENIED)
+                    return MAV_RESULT_TEMPORARILY_REJECTED
                 self.armed, self.armed_at_s, self.took_off = True, now_s, False
-                self.landed_since_s = now_s if landed else None
+                self.land_detected = landed
+                self.landed_since_s = self.touchdown_s = now_s if landed else None
                 self._z_integral = 0.0
                 self.events.append((now_s, "armed"))
+                self._say(TEXT_ARMED)
             return MAV_RESULT_ACCEPTED
-        if self.armed and not landed and force != PX4_FORCE_DISARM_MAGIC:
-            return MAV_RESULT_DENIED  # PX4 refuses to disarm in the air unless forced
+        if self.armed and not self.land_detected and force != PX4_FORCE_DISARM_MAGIC:
+            self._say(TEXT_DISARM_DENIED)
+            return MAV_RESULT_TEMPORARILY_REJECTED  # PX4 refuses to disarm in the air unless forced
+        if self.armed:
+            self._say(TEXT_DISARMED)
         self._disarm(now_s, "disarmed by command")
         return MAV_RESULT_ACCEPTED
 
@@ -166,21 +266,28 @@ class Px4Vehicle:
         if self.armed:
             self.armed = False
             self.events.append((now_s, why))
-        if self.mode in (Px4Mode.OFFBOARD, Px4Mode.TAKEOFF, Px4Mode.LAND):
-            self.mode = Px4Mode.HOLD
-        self.hold_W_m = None
+        if self.mode is not self.mode_after_disarm:
+            self.events.append((now_s, f"mode {self.mode.name} -> {self.mode_after_disarm.name} (disarmed)"))
+        self.mode, self.failsafe, self.hold_W_m = self.mode_after_disarm, False, None
 
     def set_mode(self, mode: Px4Mode, now_s: float, state: VehicleState) -> int:
-        if mode is Px4Mode.OFFBOARD and not self.setpoint_fresh(now_s):
+        """A mode the user (or a command) chose: any while disarmed; armed, OFFBOARD needs a fresh stream
+        and Position an RC, which an emulated vehicle has not."""
+        if self.armed and (mode is Px4Mode.POSCTL or (mode is Px4Mode.OFFBOARD and not self.setpoint_fresh(now_s))):
+            self._say((MAV_SEVERITY_CRITICAL, f"Switching to {MODE_NAMES[mode]} is currently not available"))
             return MAV_RESULT_TEMPORARILY_REJECTED
-        if mode is Px4Mode.POSCTL:
-            return MAV_RESULT_DENIED  # needs a stick (RC) input, which an emulated vehicle has not
+        if mode is not Px4Mode.LAND:
+            self.mode_after_disarm = mode
+        self.failsafe = False
+        self._enter(mode, now_s, state)
+        return MAV_RESULT_ACCEPTED
+
+    def _enter(self, mode: Px4Mode, now_s: float, state: VehicleState, why: str = "") -> None:
         if mode is not self.mode:
-            self.events.append((now_s, f"mode {self.mode.name} -> {mode.name}"))
+            self.events.append((now_s, why or f"mode {self.mode.name} -> {mode.name}"))
             self.mode = mode
             self.hold_W_m = tuple(float(v) for v in state.p_W_m)
             self._z_integral = 0.0
-        return MAV_RESULT_ACCEPTED
 
     def attitude_target(self, q: tuple, thrust: float, type_mask: int, now_s: float) -> bool:
         """SET_ATTITUDE_TARGET: proof of life unless attitude and rates are all ignored. Bad values drop it."""
@@ -221,21 +328,19 @@ class Px4Vehicle:
 
     # -- each step ------------------------------------------------------------------------------
     def update(self, now_s: float, dt_s: float, state: VehicleState, landed: bool) -> VehicleSetpoint | None:
-        """Run the failsafes and timers; return what the attitude loop should fly (None: motors off)."""
-        if self.armed and self.mode is Px4Mode.OFFBOARD and not self.setpoint_fresh(now_s):
-            fallback = Px4Mode.LAND if int(self.params["COM_OBL_RC_ACT"]) == 4 else Px4Mode.HOLD
-            self.events.append((now_s, f"offboard setpoints lost: failsafe to {fallback.name}"))
-            self.mode = fallback
-            self.hold_W_m = tuple(float(v) for v in state.p_W_m)
+        """Run the failsafes, the land detector and the timers; return what the attitude loop should fly
+        (None: motors off)."""
+        self._offboard_failover(now_s, state)
         if self.armed:
-            if not landed:
-                self.took_off, self.landed_since_s = True, None
-            elif self.landed_since_s is None:
-                self.landed_since_s = now_s
-            if landed and not self.took_off and now_s - self.armed_at_s > self.params["COM_DISARM_PRFLT"]:
-                self._disarm(now_s, "auto-disarmed: no takeoff")
-            elif landed and self.took_off and now_s - self.landed_since_s > self.params["COM_DISARM_LAND"]:
-                self._disarm(now_s, "auto-disarmed after landing")
+            self._detect_land(now_s, landed)
+            if self.land_detected and not self.took_off:
+                if now_s - self.armed_at_s > self.params["COM_DISARM_PRFLT"] + PREFLIGHT_DISARM_EXTRA_S:
+                    self._say(TEXT_PREFLIGHT_DISARM)
+                    self._disarm(now_s, "auto-disarmed: no takeoff")
+            elif self.land_detected and self.landed_since_s is not None:
+                if now_s - self.landed_since_s >= self.params["COM_DISARM_LAND"]:
+                    self._say(TEXT_LANDED_DISARM)
+                    self._disarm(now_s, "auto-disarmed after landing")
         if not self.armed:
             return None
         if self.mode is Px4Mode.OFFBOARD:
@@ -249,13 +354,41 @@ class Px4Vehicle:
         if self.mode is Px4Mode.TAKEOFF:
             target = self.ground_z_m + self.params["MIS_TAKEOFF_ALT"]
             if state.p_W_m[1] >= target - 0.1:
-                self.mode = Px4Mode.HOLD
+                self.mode = self.mode_after_disarm = Px4Mode.HOLD  # PX4: the user's mode becomes Hold
                 self.hold_W_m = (y, target)
                 self.events.append((now_s, "takeoff complete: HOLD"))
             return self._position_control((y, target), state, 0.0, dt_s, climb_limit=1.0)
         if self.mode is Px4Mode.LAND:
-            return self._position_control((y, state.p_W_m[1]), state, -self.params["MPC_LAND_SPEED"], dt_s)
+            height_m = state.p_W_m[1] - self.gear_height_m - self.ground_z_m
+            speed = self.params["MPC_LAND_SPEED"] if height_m > LAND_CRAWL_HEIGHT_M else self.params["MPC_LAND_CRWL"]
+            return self._position_control((y, state.p_W_m[1]), state, -speed, dt_s)
         return self._position_control((y, z), state, 0.0, dt_s)
+
+    def _offboard_failover(self, now_s: float, state: VehicleState) -> None:
+        """Offboard loss fails over to COM_OBL_RC_ACT's mode; a stream that resumes brings OFFBOARD back."""
+        fresh = self.setpoint_fresh(now_s)
+        if self.armed and self.mode is Px4Mode.OFFBOARD and not fresh:
+            fallback = offboard_loss_mode(int(self.params["COM_OBL_RC_ACT"]))
+            self._enter(fallback, now_s, state, f"offboard setpoints lost: failsafe to {fallback.name}")
+            self.failsafe = True
+            self._say(TEXT_FAILSAFE)
+        elif self.failsafe and fresh and self.mode_after_disarm is Px4Mode.OFFBOARD:
+            self._enter(Px4Mode.OFFBOARD, now_s, state, "offboard setpoints back: OFFBOARD")
+            self.failsafe = False
+
+    def _detect_land(self, now_s: float, landed: bool) -> None:
+        """PX4's land detector: takeoff at once, landing LAND_DETECT_DELAY_S after the touchdown."""
+        if not landed:
+            self.touchdown_s = self.landed_since_s = None
+            if self.land_detected:
+                self.land_detected, self.took_off = False, True
+                self._say(TEXT_TAKEOFF_DETECTED)
+            return
+        if self.touchdown_s is None:
+            self.touchdown_s = now_s
+        if not self.land_detected and now_s - self.touchdown_s >= LAND_DETECT_DELAY_S:
+            self.land_detected, self.landed_since_s = True, now_s
+            self._say(TEXT_LANDING_DETECTED)
 
     def _position_control(
         self, target_W_m, state: VehicleState, vz_ff: float, dt_s: float, climb_limit: float = 2.0

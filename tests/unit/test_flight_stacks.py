@@ -35,7 +35,7 @@ def stream(s: FlightStacks, j: int, thrust: float, seconds: float) -> None:
 
 
 def fly_offboard(s: FlightStacks, j: int, thrust: float = 0.7) -> None:
-    stream(s, j, 0.0, 0.2)  # proof of life first: PX4 refuses OFFBOARD without it
+    stream(s, j, 0.0, 0.2)  # proof of life first: PX4 refuses ARM in OFFBOARD without it
     assert s.command(j, px4.MAV_CMD_DO_SET_MODE, OFFBOARD).result == px4.MAV_RESULT_ACCEPTED
     assert s.command(j, px4.MAV_CMD_COMPONENT_ARM_DISARM, ARM).result == px4.MAV_RESULT_ACCEPTED
     stream(s, j, thrust, 1.0)
@@ -45,7 +45,9 @@ def test_armed_in_offboard_a_vehicle_climbs_on_its_setpoints():
     s = stacks()
     j = 1
     z0 = s.vehicle_state(j).p_W_m[1]
-    assert s.landed(j) and s.command(j, px4.MAV_CMD_DO_SET_MODE, OFFBOARD).result == px4.MAV_RESULT_TEMPORARILY_REJECTED
+    # PX4 v1.16: while disarmed OFFBOARD is accepted without a stream, but ARM is refused in it.
+    assert s.landed(j) and s.command(j, px4.MAV_CMD_DO_SET_MODE, OFFBOARD).result == px4.MAV_RESULT_ACCEPTED
+    assert s.command(j, px4.MAV_CMD_COMPONENT_ARM_DISARM, ARM).result == px4.MAV_RESULT_TEMPORARILY_REJECTED
     fly_offboard(s, j)
     v = s.vehicles[j]
     assert v.armed and v.mode is Px4Mode.OFFBOARD and not s.landed(j)
