@@ -125,3 +125,21 @@ def test_connect_and_dry_run_against_four_px4_sitl_instances(px4_team, tmp_path)
     assert summary["dry_run"] is True and summary["preflight_passed"] and summary["failsafes"] == []
     assert summary["phases"][-1]["name"] == "done"
     print(f"PX4 x4 ready in {px4_team['ready_s']:.1f} s (launcher start to ready line); preflight {preflight_s:.1f} s")
+
+
+def test_an_armed_flight_on_px4_sees_the_box_not_lift_and_lands_all_four(px4_team, tmp_path):
+    """`connect --arm` with the static box pose: the four real PX4 vehicles take off in OFFBOARD, the box
+    never leaves the ground, the mission releases and lands them (PX4's own land detector disarms
+    them) and exits non-zero naming why."""
+    out = tmp_path / "arm"
+    fly = catenary("connect", "--config", str(CONFIG), "--arm", "--out", str(out), timeout=BUDGET_S)
+    assert fly.returncode == 1, fly.stdout + fly.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert not summary["completed"] and summary["cause"].startswith("box never lifted"), summary["causes"]
+    names = [p["name"] for p in summary["phases"]]
+    assert names[names.index("lift") + 1 :] == ["release", "land", "done"], names
+    rows = (out / "mission.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    heights = [[float(r.split(",")[header.index(f"v{j}_z_m")]) for r in rows[1:]] for j in range(1, 5)]
+    assert all(max(z) > 0.5 for z in heights), [max(z) for z in heights]  # every vehicle flew
+    assert "box never lifted" in fly.stdout
