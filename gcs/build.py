@@ -190,6 +190,8 @@ def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController
         kv_per_s=gc.kv_per_s,
         tilt_max_rad=r(cfg.limits.tilt_max_deg),
         contact_gain_per_s=gc.contact_gain_per_s,
+        north_kp_per_s2=gc.north_kp_per_s2,
+        north_kv_per_s=gc.north_kv_per_s,
     )
     return CatenaryLayer(
         thrust=thrust,
@@ -241,6 +243,7 @@ def thresholds_of(cfg: ExperimentConfig) -> Thresholds:
         deviation_ticks=m.deviation_ticks,
         saturation_s=m.saturation_s,
         lift_clearance_m=m.lift_clearance_m,
+        out_of_plane_m=m.out_of_plane_m,
     )
 
 

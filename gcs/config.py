@@ -185,6 +185,9 @@ class GcsConfig(Strict):
     delay_s: NonNegative = 0.010  # transport delay, each way
     kp_per_s2: Positive = 36.0  # vehicle position gain as an acceleration per metre (NOTES' PX4-like retune)
     kv_per_s: Positive = 12.0
+    # Out of the plane: each vehicle's pitch from a PD on its north error (acceleration per metre).
+    north_kp_per_s2: Positive = 9.0
+    north_kv_per_s: Positive = 6.0
     contact_gain_per_s: NonNegative = 0.0  # contact estimator (0: contacts known)
 
 
@@ -288,6 +291,7 @@ class MissionConfig(Strict):
     connect_timeout_s: Positive = 10.0
     timeout_s: Positive = 300.0  # the whole mission (wall time in flight): then a team descent
     saturation_s: Positive = 0.5  # a vehicle's thrust at [limits] thrust_max_norm this long: team descent
+    out_of_plane_m: Positive = 1.0  # a vehicle or the box this far north or south of its start: team descent
     lift_clearance_m: Positive = 0.2  # the box this far above its rest height by the end of the lift, or set down
     failsafe_wait_s: Positive = 5.0  # after the stream stopped: how long to watch PX4's own failsafe take over
     # The verdict: ``completed`` only if the box was carried (gcs/core/verdict.py).

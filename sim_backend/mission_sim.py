@@ -155,10 +155,18 @@ def _measure(stacks: FlightStacks):
     """What the GCS would receive now: the box pose and each vehicle's state, mode and flags."""
     box, *states = stacks.plant.measured()
     vehicles = tuple(
-        VehicleInput(j + 1, st, 0.0, 0.0, v.mode.name, v.armed, stacks.landed(j))
+        VehicleInput(j + 1, st, 0.0, 0.0, v.mode.name, v.armed, stacks.landed(j), north_m=north_of(stacks, j))
         for j, (st, v) in enumerate(zip(states, stacks.vehicles))
     )
     return box, vehicles
+
+
+def north_of(stacks: FlightStacks, j: int) -> float:
+    """Vehicle j's NED north in the planar plant: fixed, beyond its edge's end (as the emulator reports
+    it in LOCAL_POSITION_NED); vehicles 1 and 2 north of the plane, 3 and 4 south. The box is at 0."""
+    p = stacks.plant.params
+    x = 0.5 * p.box_depth_m + p.cables[j % 2].x_offset_m
+    return x if j < 2 else -x
 
 
 def _execute(stacks: FlightStacks, cmd: Command) -> CommandOutcome:

@@ -3,7 +3,9 @@
 Commands act at once (OFFBOARD, arm, land; a Land ends landed and disarmed after ``land_s``),
 each flying vehicle sits on its reference, and the box follows its reference once the tension is
 fully ramped, or stays on the ground (``box_lifts=False``: too heavy, or not held). Fast enough
-to fly a whole mission in well under a second at 50 Hz.
+to fly a whole mission in well under a second at 50 Hz. Out of the plane, each vehicle sits at its
+``north_m`` (NED north, m; set it mid-run to displace a vehicle out of the plane) with heading
+``yaw_rad``, and the box at ``box_north_m``.
 """
 
 from __future__ import annotations
@@ -30,6 +32,10 @@ class KinematicWorld:
         self.aborts = 0
         self.link_age_s = [0.0] * n  # heartbeat and telemetry age per vehicle
         self.nan_vehicle: int | None = None
+        self.north_m = [0.3 if j < 2 else -0.3 for j in range(n)]  # out of the plane, positive north
+        self.north_mps = [0.0] * n
+        self.yaw_rad = [0.0] * n
+        self.box_north_m = 0.0
         self.outputs: list[StepOutput] = []
         y, z, th = core.ground_pose
         self.box = BoxState(0.0, (y, z), th, (0.0, 0.0), 0.0)
@@ -71,6 +77,9 @@ class KinematicWorld:
                     self.modes[j],
                     self.armed[j],
                     landed or not self.armed[j],
+                    north_m=self.north_m[j],
+                    north_mps=self.north_mps[j],
+                    yaw_rad=self.yaw_rad[j],
                 )
             )
         return tuple(out)
@@ -82,7 +91,16 @@ class KinematicWorld:
             if since is not None and t - since >= self.land_s:
                 self.armed[j] = False
         box = self._box(t)
-        inp = StepInput(t, box, self.box_age_s, self._vehicles(t, box), t, self.aborts, tuple(self.outcomes))
+        inp = StepInput(
+            t,
+            box,
+            self.box_age_s,
+            self._vehicles(t, box),
+            t,
+            self.aborts,
+            tuple(self.outcomes),
+            box_north_m=self.box_north_m,
+        )
         self.outcomes = []
         out = self.core.step(inp)
         for cmd in out.commands:

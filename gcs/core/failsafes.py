@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
-from gcs.core.frames import planar_angle_to_q_ned_frd, q_ned_frd_to_planar_angle
+from gcs.core.frames import attitude_q_ned_frd, q_ned_frd_to_attitude
 from gcs.core.types import AllocationStatus, Cone, VehicleSetpoint
 
 
@@ -33,6 +33,7 @@ class Thresholds:
     deviation_ticks: int  # ... for this many ticks is not following its setpoints
     saturation_s: float  # a vehicle's thrust at the limit this long: the team cannot carry the box
     lift_clearance_m: float  # the box must be this far above its rest height at the end of the lift
+    out_of_plane_m: float = 1.0  # a vehicle or the box this far north or south of its start: team descent
 
 
 def outside_cone_rad(angle_rad: float, cone: Cone) -> float:
@@ -45,12 +46,14 @@ def outside_cone_rad(angle_rad: float, cone: Cone) -> float:
 
 
 def limited(sp: VehicleSetpoint, tilt_max_rad: float, thrust_max_norm: float) -> VehicleSetpoint:
-    """A setpoint within the configured tilt and thrust limits (planar tilt about x; unchanged if inside)."""
-    phi = q_ned_frd_to_planar_angle(sp.q_NED_FRD)
-    if abs(phi) <= tilt_max_rad and sp.thrust_norm <= thrust_max_norm:
+    """A setpoint within the configured tilt and thrust limits: planar tilt and pitch each within the
+    tilt limit, the heading kept (unchanged if inside)."""
+    phi, pitch, yaw = q_ned_frd_to_attitude(sp.q_NED_FRD)
+    if abs(phi) <= tilt_max_rad and abs(pitch) <= tilt_max_rad and sp.thrust_norm <= thrust_max_norm:
         return sp
     phi = max(-tilt_max_rad, min(tilt_max_rad, phi))
-    return VehicleSetpoint(planar_angle_to_q_ned_frd(phi), min(sp.thrust_norm, thrust_max_norm))
+    pitch = max(-tilt_max_rad, min(tilt_max_rad, pitch))
+    return VehicleSetpoint(attitude_q_ned_frd(phi, pitch, yaw), min(sp.thrust_norm, thrust_max_norm))
 
 
 def outside_fence(p_W_m: Sequence[float], limits: Limits) -> bool:

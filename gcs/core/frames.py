@@ -79,6 +79,55 @@ def q_ned_frd_to_planar_angle(q: tuple[float, float, float, float]) -> float:
     return -roll
 
 
+def attitude_q_ned_frd(phi_rad: float, pitch_rad: float, yaw_rad: float) -> tuple[float, float, float, float]:
+    """Quaternion [w, x, y, z] (body FRD to NED) with planar tilt phi, pitch and heading yaw.
+
+    phi and pitch fix the thrust axis -z_FRD in the world, whatever the heading: it is the thrust
+    axis of the ZYX Euler attitude (yaw 0, pitch, roll -phi), i.e. in NED
+    ``[-sin(pitch) cos(phi), -sin(phi), -cos(pitch) cos(phi)]`` (north, east, down): a positive pitch
+    (nose up at yaw 0) tilts it south, so accelerating north needs a negative pitch; phi tilts it in
+    the plane as ``planar_angle_to_q_ned_frd`` does. yaw is the ZYX Euler heading (from north towards
+    east) of the attitude with that thrust axis (PX4's body-z-to-attitude construction), so at
+    yaw 0 this is exactly the ZYX Euler attitude (0, pitch, -phi), and at pitch 0 and yaw 0 the
+    planar roll of ``planar_angle_to_q_ned_frd``."""
+    if yaw_rad == 0.0:
+        roll, pitch = -phi_rad, pitch_rad
+    else:  # the same thrust axis seen from the heading frame: its yaw-0 Euler roll and pitch there
+        n, e, d = _thrust_axis_ned(phi_rad, pitch_rad)
+        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+        n, e = c * n + s * e, -s * n + c * e
+        roll, pitch = math.atan2(e, math.hypot(n, d)), math.atan2(-n, -d)
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw_rad), math.sin(0.5 * yaw_rad)
+    return (
+        cy * cp * cr + sy * sp * sr,
+        cy * cp * sr - sy * sp * cr,
+        cy * sp * cr + sy * cp * sr,
+        sy * cp * cr - cy * sp * sr,
+    )
+
+
+def q_ned_frd_to_attitude(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
+    """(phi, pitch, yaw) of an FRD->NED quaternion [w, x, y, z]: the inverse of ``attitude_q_ned_frd``
+    (planar tilt and pitch of its thrust axis in the world, its ZYX Euler heading)."""
+    w, x, y, z = q
+    # Thrust axis -z_FRD in NED: minus the third column of the rotation matrix.
+    n = -2.0 * (x * z + w * y)
+    e = -2.0 * (y * z - w * x)
+    d = -(1.0 - 2.0 * (x * x + y * y))
+    phi = -math.atan2(e, math.hypot(n, d))
+    pitch = math.atan2(-n, -d)
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return phi, pitch, yaw
+
+
+def _thrust_axis_ned(phi_rad: float, pitch_rad: float) -> tuple[float, float, float]:
+    """Thrust axis (north, east, down) of planar tilt phi and pitch (see ``attitude_q_ned_frd``)."""
+    cf = math.cos(phi_rad)
+    return -math.sin(pitch_rad) * cf, -math.sin(phi_rad), -math.cos(pitch_rad) * cf
+
+
 def thrust_axis(phi_rad: float) -> tuple[float, float]:
     """b3 = [-sin phi, cos phi]: the direction of collective thrust in the plane."""
     return -math.sin(phi_rad), math.cos(phi_rad)

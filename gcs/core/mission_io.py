@@ -27,6 +27,13 @@ class VehicleInput:
     mode: str  # PX4 mode name (gcs.core.px4_modes), e.g. "OFFBOARD", "HOLD", "LAND"
     armed: bool
     landed: bool | None = None  # EXTENDED_SYS_STATE's landed state, None where not reported
+    # Out of the plane (NED north, positive north; 0 in the planar simulation's own frame), with
+    # ``state``: north position and velocity (LOCAL_POSITION_NED x, vx), and the pitch of the thrust
+    # axis and the heading (gcs.core.frames.q_ned_frd_to_attitude of ATTITUDE_QUATERNION).
+    north_m: float = 0.0
+    north_mps: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
 
 
 class CommandKind(str, enum.Enum):
@@ -61,6 +68,7 @@ class StepInput:
     elapsed_s: float  # since the mission loop began (wall time in flight, simulated time in simulation)
     aborts: int = 0  # operator aborts (Ctrl-C) so far
     outcomes: tuple[CommandOutcome, ...] = ()  # commands finished since the last step
+    box_north_m: float = 0.0  # the box's NED north (ATT_POS_MOCAP x): out of the plane, positive north
 
 
 @dataclass(frozen=True)

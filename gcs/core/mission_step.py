@@ -12,8 +12,9 @@ land -> done. Failsafes:
 - a lost vehicle (link silent, state stale, out of OFFBOARD or disarmed in flight, off its
   reference), allocation infeasible, a cable's allocated or measured angle out of its cone, a
   vehicle's thrust saturated, the geofence, the box not lifted by the end of the lift, the mission
-  timeout or the operator's first abort: the coordinated team descent (``DescentPlan``) without
-  the lost vehicles; a second abort lands everyone at once.
+  timeout, a vehicle or the box farther out of the plane (north or south of where it was when the
+  plan began) than ``out_of_plane_m`` or the operator's first abort: the coordinated team descent
+  (``DescentPlan``) without the lost vehicles; a second abort lands everyone at once.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import math
 
 from gcs.core.checks import MassCapacity, box_mass_model_kg, plan_checks
 from gcs.core.control.box_controller import BoxController
-from gcs.core.control.vehicles import CatenaryLayer
+from gcs.core.control.vehicles import CatenaryLayer, OutOfPlane
 from gcs.core.failsafes import FailsafeMonitor, limited
 from gcs.core.frames import planar_angle_to_q_ned_frd
 from gcs.core.mission import DescentPlan, MissionPlan, Phase, Step
@@ -106,6 +107,11 @@ class MissionCore:
         self._events: list[MissionEvent] = []
         self._commands: list[Command] = []
         self._vehicles_in: tuple[VehicleInput, ...] = ()
+        # Out of the plane: each vehicle's north and heading and the box's north when the plan began.
+        self._box_north_m = 0.0
+        self.north_ref_m: list[float] = [0.0] * n
+        self.yaw_ref_rad: list[float] = [0.0] * n
+        self.box_north_ref_m = 0.0
 
     def preflight_problems(self) -> list[str]:
         """The plan checks of gcs.core.checks for a mission starting from the ground pose (it also
@@ -119,6 +125,7 @@ class MissionCore:
     # -- the step -------------------------------------------------------------------------------
     def step(self, inp: StepInput) -> StepOutput:
         self._events, self._commands, self._vehicles_in = [], [], inp.vehicles
+        self._box_north_m = inp.box_north_m
         setpoints: tuple[VehicleSetpoint | None, ...] = (None,) * len(self.sysids)
         record = None
         if not self.phases:
@@ -348,6 +355,10 @@ class MissionCore:
         if self._capacity is None:
             self.preflight_problems()
         self.plan = MissionPlan(self.ground_pose, self.track, t_s, self.settings.timing)
+        # The plane's references out of it: where each vehicle and the box are now, on the ground.
+        self.north_ref_m = [v.north_m for v in self._vehicles_in]
+        self.yaw_ref_rad = [v.yaw_rad for v in self._vehicles_in]
+        self.box_north_ref_m = self._box_north_m
         self._enter(Phase.TAKE_UP_SLACK, t_s)
 
     def _plan_step(self, box: BoxState, t_s: float) -> Step:
@@ -393,12 +404,20 @@ class MissionCore:
         tensions = Tensions(cmd.allocation.tensions.T_B_N * step.tension_scale)
         if step.adapt:
             self.layer.update_contacts(box, vehicles, self.period_s)
-        raw, refs = self.layer.setpoints(reference, t, tensions, box, vehicles)
+        north_err = [v.north_m - r for v, r in zip(self._vehicles_in, self.north_ref_m)]
+        box_north_err = self._box_north_m - self.box_north_ref_m
+        out_of_plane = [
+            OutOfPlane(e, v.north_mps, v.pitch_rad, yaw)
+            for e, v, yaw in zip(north_err, self._vehicles_in, self.yaw_ref_rad)
+        ]
+        raw, refs = self.layer.setpoints(reference, t, tensions, box, vehicles, out_of_plane)
         lim = s.limits
         commanded = [limited(sp, lim.tilt_max_rad, lim.thrust_max_norm) for sp in raw]
         angles = cable_angles_B_rad(box, vehicles, self.layer.contacts_B_m)
         if self.descent is None and step.phase is not Phase.LAND:
-            self._judge_flight(t, step, box, vehicles, raw, refs, cmd.allocation, tensions, angles)
+            self._judge_flight(
+                t, step, box, vehicles, raw, refs, cmd.allocation, tensions, angles, north_err, box_north_err
+            )
         sent: list[VehicleSetpoint] = []
         out: list[VehicleSetpoint | None] = [None] * len(self.sysids)
         # Nothing is streamed once landing: should a Land command have failed, PX4's own
@@ -425,6 +444,8 @@ class MissionCore:
             tuple(vehicles),
             tuple(commanded),
             tuple(sent),
+            out_of_plane_m=tuple(north_err),
+            box_out_of_plane_m=box_north_err,
         )
         return tuple(out), record
 
@@ -447,7 +468,21 @@ class MissionCore:
             f"{capacity:.2f} kg within the {self.settings.limits.thrust_max_norm:g} thrust limit"
         )
 
-    def _judge_flight(self, t, step, box, vehicles, raw, refs, allocation, tensions, angles) -> None:
+    def _out_of_plane(self, north_err: list[float], box_north_err: float) -> str | None:
+        """The first vehicle, or else the box, farther out of the plane than allowed (sign: north +)."""
+        limit = self.settings.thresholds.out_of_plane_m
+        for j, e in enumerate(north_err):
+            if j not in self.lost and not abs(e) <= limit:
+                return (
+                    f"vehicle {self.sysids[j]}: {abs(e):.1f} m out of the plane ({e:+.2f} m north, limit {limit:g} m)"
+                )
+        if not abs(box_north_err) <= limit:
+            return f"box: {abs(box_north_err):.1f} m out of the plane ({box_north_err:+.2f} m north, limit {limit:g} m)"
+        return None
+
+    def _judge_flight(
+        self, t, step, box, vehicles, raw, refs, allocation, tensions, angles, north_err, box_north_err
+    ) -> None:
         """The in-flight failsafes of the plan (the descent has none but the links'). In a dry run
         the vehicles do not fly our setpoints: only what does not depend on their response is judged."""
         mon = self.monitor
@@ -462,6 +497,10 @@ class MissionCore:
             if why is not None:
                 self._failsafe(why + "; team descent", t)
                 self._start_descent(t)
+            return
+        if (off_plane := self._out_of_plane(north_err, box_north_err)) is not None:
+            self._failsafe(off_plane + "; team descent", t)
+            self._start_descent(t)
             return
         thrusts = [None if j in self.lost else sp.thrust_norm for j, sp in enumerate(raw)]
         saturated = mon.saturated(t, thrusts)

@@ -45,6 +45,10 @@ class TickRecord:
     # for the telemetry publisher; empty in simulation.
     telemetry: tuple[Any, ...] = ()
     health: tuple[Any, ...] = ()
+    # Out of the plane (m, NED north positive): each vehicle's and the box's north position less
+    # its north when the plan began.
+    out_of_plane_m: tuple[float, ...] = ()
+    box_out_of_plane_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -86,6 +90,7 @@ RUN_COLUMNS = (
     "cable1_angle_B_deg",
     "cable2_angle_B_deg",
 ) + tuple(f"v{j}_{q}" for j in range(1, 5) for q in ("y_m", "z_m", "phi_deg", "thrust_norm"))
+RUN_COLUMNS += ("box_out_of_plane_m",) + tuple(f"v{j}_out_of_plane_m" for j in range(1, 5))
 TEXT_COLUMNS = ("phase", "alloc_status")
 
 
@@ -115,4 +120,6 @@ def run_row(r: TickRecord) -> tuple:
     ]
     for v, sp in zip(r.vehicles, r.commanded):
         row += [v.p_W_m[0], v.p_W_m[1], math.degrees(v.phi_rad), sp.thrust_norm]
+    oop = r.out_of_plane_m or (math.nan,) * len(r.vehicles)
+    row += [r.box_out_of_plane_m, *oop]
     return tuple(float(x) if not isinstance(x, str) else x for x in row)

@@ -46,6 +46,7 @@ class MocapBoxSource(asyncio.DatagramProtocol):
         self.mav.robust_parsing = True
         self.filters = [AlphaBeta(), AlphaBeta(), AlphaBeta()]
         self.state: BoxState | None = None
+        self.north_m = 0.0  # NED north of the latest pose (ATT_POS_MOCAP x): out of the plane, positive north
         self.received_mono_s: float | None = None
         self.new_pose = asyncio.Event()
         self._transport = None
@@ -73,6 +74,7 @@ class MocapBoxSource(asyncio.DatagramProtocol):
                 _, vz = self.filters[1].update(t, z)
                 _, om = self.filters[2].update(t, th)
                 self.state = BoxState(t, (y, z), th, (vy, vz), om)
+                self.north_m = float(m.x)
                 self.received_mono_s = time.monotonic()
                 self.new_pose.set()
 

@@ -18,7 +18,7 @@ from typing import Callable, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from gcs.core.frames import q_ned_frd_to_planar_angle
+from gcs.core.frames import q_ned_frd_to_attitude
 from gcs.core.mission_io import Command, CommandKind, CommandOutcome, StepInput, VehicleInput
 from gcs.core.mission_step import MissionCore
 from gcs.core.records import MissionEvent, Observer, TickRecord, run_row
@@ -31,26 +31,46 @@ log = logging.getLogger("catenary.runtime")
 
 
 def vehicle_state(link: VehicleLink, t_s: float) -> VehicleState | None:
-    """A link's telemetry in the plane (y east, z up), or None before position and attitude arrived."""
+    """A link's telemetry in the plane (y east, z up), or None before position and attitude arrived.
+
+    The planar tilt is that of the thrust axis in the world (gcs.core.frames.q_ned_frd_to_attitude),
+    whatever the vehicle's heading."""
     tel = link.telemetry()
     if tel.p_NED_m is None or tel.q_NED_FRD is None or tel.v_NED_mps is None or tel.rates_FRD_radps is None:
         return None
     _, east, down = tel.p_NED_m
     _, ve, vd = tel.v_NED_mps
-    return VehicleState(
-        t_s, (east, -down), (ve, -vd), q_ned_frd_to_planar_angle(tel.q_NED_FRD), -tel.rates_FRD_radps[0]
-    )
+    phi, _, _ = q_ned_frd_to_attitude(tel.q_NED_FRD)
+    return VehicleState(t_s, (east, -down), (ve, -vd), phi, -tel.rates_FRD_radps[0])
 
 
 def vehicle_input(link: VehicleLink, t_s: float) -> VehicleInput:
+    """The link's state with what lies out of the plane: NED north position and velocity
+    (LOCAL_POSITION_NED x, vx; positive north), the thrust axis's pitch and the heading."""
     tel, h = link.telemetry(), link.health()
     landed = (
         None
         if tel.landed_state == mavlink2.MAV_LANDED_STATE_UNDEFINED
         else tel.landed_state == mavlink2.MAV_LANDED_STATE_ON_GROUND
     )
+    state = vehicle_state(link, t_s)
+    north = north_v = pitch = yaw = 0.0
+    if state is not None:
+        assert tel.p_NED_m is not None and tel.v_NED_mps is not None and tel.q_NED_FRD is not None
+        north, north_v = tel.p_NED_m[0], tel.v_NED_mps[0]
+        _, pitch, yaw = q_ned_frd_to_attitude(tel.q_NED_FRD)
     return VehicleInput(
-        link.sysid, vehicle_state(link, t_s), h.heartbeat_age_s, h.telemetry_age_s, tel.mode, tel.armed, landed
+        link.sysid,
+        state,
+        h.heartbeat_age_s,
+        h.telemetry_age_s,
+        tel.mode,
+        tel.armed,
+        landed,
+        north_m=north,
+        north_mps=north_v,
+        pitch_rad=pitch,
+        yaw_rad=yaw,
     )
 
 
@@ -188,6 +208,7 @@ class Runtime:
             elapsed_s,
             self._aborts,
             outcomes,
+            box_north_m=self.box.north_m,
         )
         out = core.step(inp)
         sent = False

@@ -29,6 +29,7 @@ SCHEMA: dict[str, dict[str, str]] = {
         "omega_radps": "num",
         "pos_err_m": "num",
         "theta_err_rad": "num",
+        "out_of_plane_m": "num",
     },
     "box/reference": {
         "t_mission_s": "num",
@@ -76,6 +77,7 @@ SCHEMA: dict[str, dict[str, str]] = {
         "battery_V": "num?",
         "battery_pct": "num?",
         "sensors_healthy": "bool?",
+        "out_of_plane_m": "num?",
     },
     "vehicle/<n>/setpoint": {
         "n": "int",
@@ -178,6 +180,7 @@ def box_state(r: TickRecord) -> dict:
         "omega_radps": num(b.omega_radps),
         "pos_err_m": num(math.hypot(ey, ez)),
         "theta_err_rad": num(b.theta_rad - ref.theta_rad),
+        "out_of_plane_m": num(r.box_out_of_plane_m),
     }
 
 
@@ -247,6 +250,7 @@ def vehicle_state(r: TickRecord, i: int) -> dict:
         "battery_V": None if tel.battery_V is None else num(tel.battery_V),
         "battery_pct": None if tel.battery_remaining_pct is None else num(tel.battery_remaining_pct),
         "sensors_healthy": tel.sensors_healthy,
+        "out_of_plane_m": num(r.out_of_plane_m[i]) if i < len(r.out_of_plane_m) else None,
     }
 
 

@@ -209,3 +209,79 @@ def test_thrust_changes_smoothly_across_every_phase_switch_of_the_shipped_missio
         else:
             worst_inside = max(worst_inside, jump)
     assert worst_switch < 0.02 and worst_inside < 0.02, (worst_switch, worst_inside)
+
+
+# -- out of the plane -------------------------------------------------------------------------------
+def _tracking(w: KinematicWorld) -> bool:
+    return w.core.phase is Phase.TRACK
+
+
+def test_a_vehicle_out_of_the_plane_starts_the_team_descent():
+    w = world()
+    w.run(until=_tracking)
+    assert not w.core.failsafes and w.core.north_ref_m == [0.3, 0.3, -0.3, -0.3]
+    w.north_m[2] = -0.3 + 1.5  # vehicle 3, 1.5 m north of where it started
+    core = w.run(until=lambda w: w.core.failsafes)
+    assert core.failsafes[0].startswith("vehicle 3: 1.5 m out of the plane"), core.failsafes
+    assert core.failsafes[0].endswith("team descent")
+    assert core.descent is not None and core.phase is Phase.DESCEND
+    assert 3 - 1 not in core.lost  # still commanded: it flies the descent, pitching back
+    core = w.run()
+    assert phases(core)[-1] == "done"
+
+
+def test_the_box_out_of_the_plane_starts_the_team_descent():
+    w = world()
+    w.run(until=_tracking)
+    w.box_north_m = -1.2
+    core = w.run(until=lambda w: w.core.failsafes)
+    assert core.failsafes[0].startswith("box: 1.2 m out of the plane"), core.failsafes
+    assert core.phase is Phase.DESCEND
+
+
+def test_within_the_limit_out_of_the_plane_is_logged_and_does_not_stop_the_mission():
+    w = world(config(out_of_plane_m=2.0))
+    w.run(until=_tracking)
+    w.north_m[0] += 1.5
+    out = w.step()
+    assert out.record is not None and out.record.out_of_plane_m[0] == pytest.approx(1.5)
+    assert out.record.out_of_plane_m[1:] == (0.0, 0.0, 0.0) and out.record.box_out_of_plane_m == 0.0
+    assert not w.core.failsafes
+
+
+def _pitch(sp) -> float:
+    from gcs.core.frames import q_ned_frd_to_attitude
+
+    return q_ned_frd_to_attitude(sp.q_NED_FRD)[1]
+
+
+def test_the_pitch_setpoint_corrects_a_north_error_and_the_heading_is_held():
+    import numpy as np
+
+    w = world()
+    w.yaw_rad = [0.4, 0.4, 0.4, 0.4]  # the heading they had on the ground, to be held
+    w.run(until=_tracking)
+    level = w.step().setpoints
+    assert all(abs(_pitch(sp)) < 1e-12 for sp in level)  # on its north reference: no pitch
+    w.north_m[0] += 0.2  # vehicle 1 north of its reference, vehicle 4 south of it
+    w.north_m[3] -= 0.2
+    sps = w.step().setpoints
+    # Back south: thrust axis tilted south = nose up = positive pitch (FRD/NED); back north: negative.
+    assert _pitch(sps[0]) > 0.05 and _pitch(sps[3]) < -0.05
+    for sp, north_sign in ((sps[0], -1.0), (sps[3], 1.0)):
+        w_, x, y, z = sp.q_NED_FRD
+        R = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - w_ * z), 2 * (x * z + w_ * y)],
+                [2 * (x * y + w_ * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w_ * x)],
+                [2 * (x * z - w_ * y), 2 * (y * z + w_ * x), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        thrust_ned = -R[:, 2]
+        assert np.sign(thrust_ned[0]) == north_sign  # the thrust axis pulls it back to the plane
+        assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(0.4)  # heading held
+    # The in-plane tilts are those of the level case (the north force only adds to the vertical).
+    from gcs.core.frames import q_ned_frd_to_attitude
+
+    assert abs(q_ned_frd_to_attitude(sps[1].q_NED_FRD)[0] - q_ned_frd_to_attitude(level[1].q_NED_FRD)[0]) < 0.05
+    assert w.core.north_ref_m == [0.3, 0.3, -0.3, -0.3] and w.core.yaw_ref_rad == [0.4] * 4

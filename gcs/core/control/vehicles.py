@@ -10,6 +10,10 @@ Corrected eqs. (15)-(18) with the recipe of NOTES ("Quadrotor layer", "Under PX4
   F_j = m (g e_z + rdd_j^d + Kp e_j + Kv edot_j) + 1/2 R(theta) T_i; the attitude setpoint is the
   direction of F_j, the thrust its projection on the current thrust axis b3.
 - The caller evaluates everything at the measured state's timestamp, not its own clock (delay).
+- Out of the plane (north, NED x): the caller may pass each vehicle's north error and velocity,
+  measured pitch and the heading to hold (``OutOfPlane``); the setpoint then also tilts the thrust
+  axis by a pitch from a PD on the north error (an acceleration per metre, like kp/kv) and holds the
+  heading. With no north error the setpoint is the planar one.
 - Unknown contacts: an optional slow estimator moves each nominal contact p_i along the measured
   cable direction until the measured vehicle-to-contact distance equals the free cable length (a
   gradient step on (|d| - L)^2, positions only). It replaces the tension-error radial correction that
@@ -25,7 +29,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from gcs.core.control.allocation import Allocator
-from gcs.core.frames import planar_angle_to_q_ned_frd
+from gcs.core.frames import attitude_q_ned_frd, planar_angle_to_q_ned_frd
 from gcs.core.thrust import ThrustModel
 from gcs.core.trajectory import Trajectory
 from gcs.core.types import BoxState, Tensions, VehicleSetpoint, VehicleState
@@ -45,6 +49,18 @@ class LayerGains:
     # allocation (its active set changing) gives a bounded acceleration step over 2h, not a spike of
     # (velocity jump) / h; on a smooth reference its error is about (omega h)^2 / 12, 0.05 % at 1.5 rad/s.
     fd_step_s: float = 0.05
+    north_kp_per_s2: float = 9.0  # out of the plane: north position gain as an acceleration per metre
+    north_kv_per_s: float = 6.0
+
+
+@dataclass(frozen=True)
+class OutOfPlane:
+    """One vehicle out of the plane (NED north = out of the plane, positive north)."""
+
+    error_m: float  # north position minus its north reference (the plan's start)
+    rate_mps: float  # north velocity
+    pitch_rad: float  # measured pitch of the thrust axis (q_ned_frd_to_attitude), for the thrust
+    yaw_rad: float  # the heading to hold (the vehicle's at the plan's start)
 
 
 def planar_free_length_m(cable_length_m: float, box_depth_m: float, x_offset_m: float) -> float:
@@ -175,8 +191,13 @@ class CatenaryLayer:
         tensions: Tensions,
         box: BoxState,
         vehicles: Sequence[VehicleState],
+        out_of_plane: Sequence[OutOfPlane] | None = None,
     ) -> tuple[list[VehicleSetpoint], VehicleRefs]:
-        """Setpoints for the four vehicles; every input is the measurement taken at ``t_s``."""
+        """Setpoints for the four vehicles; every input is the measurement taken at ``t_s``.
+
+        With ``out_of_plane`` each setpoint also pitches against the vehicle's north error and holds its
+        heading: F_north = m (-kn e_n - kvn v_n), pitch = atan2(-F_north, F_z) (a positive pitch tilts
+        the thrust axis south), phi the planar tilt of the thrust axis along (F_north, F_y, F_z)."""
         P, V, A = self._reference_lists(traj, t_s)
         k = self.gains
         kp, kv, tilt_max, g = k.kp_per_s2, k.kv_per_s, k.tilt_max_rad, self.g
@@ -192,7 +213,20 @@ class CatenaryLayer:
             pull = pulls[ROBOT_OF_VEHICLE[j]]
             Fy = m * ay + 0.5 * pull[0]
             Fz = m * (az + g) + 0.5 * pull[1]
-            phi_d = max(-tilt_max, min(tilt_max, math.atan2(-Fy, Fz)))
-            force = -math.sin(veh.phi_rad) * Fy + math.cos(veh.phi_rad) * Fz  # F . b3
-            out.append(VehicleSetpoint(planar_angle_to_q_ned_frd(phi_d), self.thrust[j].to_norm(force)))
+            if out_of_plane is None:
+                phi_d = max(-tilt_max, min(tilt_max, math.atan2(-Fy, Fz)))
+                force = -math.sin(veh.phi_rad) * Fy + math.cos(veh.phi_rad) * Fz  # F . b3
+                out.append(VehicleSetpoint(planar_angle_to_q_ned_frd(phi_d), self.thrust[j].to_norm(force)))
+                continue
+            oop = out_of_plane[j]
+            Fn = m * (-k.north_kp_per_s2 * oop.error_m - k.north_kv_per_s * oop.rate_mps)
+            pitch_d = max(-tilt_max, min(tilt_max, math.atan2(-Fn, Fz)))
+            # The vertical of the pitched plane: exactly Fz when there is no north force.
+            Fv = math.copysign(math.hypot(Fn, Fz), Fz)
+            phi_d = max(-tilt_max, min(tilt_max, math.atan2(-Fy, Fv)))
+            cphi, sphi = math.cos(veh.phi_rad), math.sin(veh.phi_rad)
+            cp, sp = math.cos(oop.pitch_rad), math.sin(oop.pitch_rad)
+            force = -sphi * Fy + cphi * cp * Fz - sp * cphi * Fn  # F . b3 (north, y, z)
+            q = attitude_q_ned_frd(phi_d, pitch_d, oop.yaw_rad)
+            out.append(VehicleSetpoint(q, self.thrust[j].to_norm(force)))
         return out, VehicleRefs(P, V, A)
