@@ -332,6 +332,8 @@ class Emulator:
             if result == mavlink2.MAV_RESULT_ACCEPTED:
                 self._command_side_effects(slot, link, msg.command, params)
             self._send_texts(slot)
+            if self._wake is not None:  # lockstep: a mode change may free the gate from waiting on it
+                _resolve(self._wake)
         elif kind == "SET_ATTITUDE_TARGET":
             if self.stacks.attitude_target(slot.index, msg.q, msg.thrust, msg.type_mask):
                 self._got_setpoint(slot)
@@ -647,8 +649,9 @@ class Emulator:
     async def _lockstep_gate(self) -> None:
         """Wait until every vehicle being streamed to sent a setpoint for this period (or time out).
 
-        A vehicle counts as streamed to while its setpoints came within the last two periods and its
-        links are up: one whose stream stopped (a failsafe) or whose link is cut runs on without it.
+        A vehicle counts as streamed to while it flies its setpoints (armed in OFFBOARD), they came
+        within the last two periods and its links are up: one whose stream stopped (a failsafe), whose
+        link is cut or that was sent to another mode (a Land: the GCS stops streaming) runs on without it.
         """
         loop = asyncio.get_running_loop()
         deadline = loop.time() + self.ecfg.lockstep_timeout_s
@@ -657,7 +660,10 @@ class Emulator:
             required = [
                 s
                 for s in self.vehicles
-                if self.t_s - s.px4.last_setpoint_s <= window_s and not any(link.cut() for link in s.links)
+                if s.px4.armed
+                and s.px4.mode is Px4Mode.OFFBOARD
+                and self.t_s - s.px4.last_setpoint_s <= window_s
+                and not any(link.cut() for link in s.links)
             ]
             if required and all(s.setpoint_since_advance for s in required):
                 break

@@ -11,7 +11,7 @@ from tests.conftest import ROOT
 from tests.integration.emulator_fixtures import MavClient, emulator_config, running_emulator
 
 pytestmark = pytest.mark.slow
-HOLD = (4 << 16) | (3 << 24)
+POSCTL = 3 << 16  # PX4's offboard-loss failover by default (COM_OBL_RC_ACT 0: Position)
 
 
 def test_mavsdk_discovers_arms_flies_offboard_and_sees_the_failsafe(tmp_path):
@@ -33,7 +33,7 @@ def test_mavsdk_discovers_arms_flies_offboard_and_sees_the_failsafe(tmp_path):
             assert seen["flight_mode_offboard"] == "OFFBOARD" and seen["armed"]
             assert seen["relative_altitude_m_after"] > seen["relative_altitude_m_before"] + 0.3
             observer.drain()
-            hold = observer.wait("HEARTBEAT", 5, lambda m: m.custom_mode == HOLD)
+            hold = observer.wait("HEARTBEAT", 5, lambda m: m.custom_mode == POSCTL)
             assert hold is not None
             # Heartbeats come at 1 Hz, so the mode is seen up to 1 s after it changed.
             assert time.time() - seen["stopped_streaming_at"] < 1.5 + 1.0

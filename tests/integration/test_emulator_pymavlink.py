@@ -29,9 +29,9 @@ def test_offboard_rules_arming_and_a_parameter_that_changes_behaviour(tmp_path):
             hb = c.wait("HEARTBEAT", 5)
             assert hb is not None and hb.get_srcSystem() == 1 and hb.autopilot == mavlink2.MAV_AUTOPILOT_PX4
             assert hb.base_mode & 1 and not hb.base_mode & 128
-            # OFFBOARD without a setpoint stream: refused
-            ack = c.command(1, 176, *OFFBOARD)
-            assert ack.result == mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+            # PX4 v1.16: OFFBOARD accepted while disarmed without a stream, but ARM refused in it
+            assert c.command(1, 176, *OFFBOARD).result == mavlink2.MAV_RESULT_ACCEPTED
+            assert c.command(1, 400, 1).result == mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
             stream(c, 1, 0.0, 1.2)
             ack = c.command(1, 176, *OFFBOARD)
             assert ack.result == mavlink2.MAV_RESULT_ACCEPTED
@@ -39,7 +39,8 @@ def test_offboard_rules_arming_and_a_parameter_that_changes_behaviour(tmp_path):
             ack = c.command(1, 400, 1)
             assert ack.result == mavlink2.MAV_RESULT_ACCEPTED
             assert c.command(1, 400, 1).result == mavlink2.MAV_RESULT_ACCEPTED  # idempotent
-            # climb with thrust above hover, then stop streaming: failsafe to Hold within 1.5 s
+            # climb with thrust above hover, then stop streaming: failsafe within 1.5 s to Position
+            # (COM_OBL_RC_ACT 0, PX4's default; without RC it holds its position)
             c.drain()
             z0 = c.wait("LOCAL_POSITION_NED", 2).z
             stream(c, 1, 0.62, 1.5)
@@ -48,7 +49,7 @@ def test_offboard_rules_arming_and_a_parameter_that_changes_behaviour(tmp_path):
             assert z1 < z0 - 0.2, (z0, z1)  # NED: up is negative z
             t_stop = time.monotonic()
             c.drain()
-            hold = c.wait("HEARTBEAT", 3, lambda m: m.custom_mode == (4 << 16) | (3 << 24))
+            hold = c.wait("HEARTBEAT", 3, lambda m: m.custom_mode == 3 << 16 and m.system_status == 5)
             assert hold is not None and time.monotonic() - t_stop < 1.5 + 1.0  # + one heartbeat period
             # COM_OF_LOSS_T set to 5 s: the same stop no longer triggers the failsafe within 2 s
             c.send(c.mav.param_set_encode(1, 1, b"COM_OF_LOSS_T", 5.0, mavlink2.MAV_PARAM_TYPE_REAL32))

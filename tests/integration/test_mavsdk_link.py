@@ -81,8 +81,9 @@ async def fly(ports):
         h = one.health()
         assert h.alive() and h.telemetry_age_s < 0.1 and h.received > 100 and math.isnan(h.packet_loss)
 
+        await one.set_mode("OFFBOARD")  # PX4 v1.16: any mode while disarmed, without a stream too
         with pytest.raises(CommandError) as refused:
-            await one.set_mode("OFFBOARD")  # no setpoint stream yet
+            await one.arm()  # but no ARM in OFFBOARD without a setpoint stream
         assert refused.value.result == mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
         assert await one.command(31999) == mavlink2.MAV_RESULT_UNSUPPORTED
 

@@ -45,8 +45,9 @@ async def fly(ports):
         t = link.telemetry()
         assert t.mode == "HOLD" and not t.armed and t.sensors_healthy
         assert t.p_NED_m[2] == pytest.approx(-0.1, abs=0.05) and t.q_NED_FRD[0] == pytest.approx(1.0, abs=1e-3)
+        await link.set_mode("OFFBOARD")  # PX4 v1.16: any mode while disarmed, without a stream too
         with pytest.raises(CommandError) as refused:
-            await link.set_mode("OFFBOARD")  # no setpoint stream yet
+            await link.arm()  # but no ARM in OFFBOARD without a setpoint stream
         assert refused.value.result == mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
         q = planar_angle_to_q_ned_frd(0.0)
         for _ in range(25):
