@@ -117,6 +117,21 @@ def test_a_stale_box_pose_stops_the_stream():
     assert not verdict(w).completed
 
 
+def test_a_mission_given_up_is_never_resumed_when_the_pose_comes_back():
+    """PX4 returns to OFFBOARD by itself when setpoints resume after its failover: once the stream
+    stopped, the GCS must send nothing more, even with a fresh pose and vehicles still in OFFBOARD."""
+    w = world()
+    w.run(until=lambda w: w.core.phase is Phase.TRACK)
+    w.box_age_s = 1.0
+    w.step()
+    w.box_age_s = 0.0
+    outs = [w.step() for _ in range(20)]
+    assert all(sp is None for out in outs for sp in out.setpoints)
+    assert all(out.commands == () for out in outs)
+    w.modes = ["LAND"] * 4  # PX4's own failsafe took over: the mission ends
+    assert w.step().done
+
+
 def test_a_lost_link_descends_without_that_vehicle():
     w = world()
     w.run(until=lambda w: w.core.phase is Phase.TRACK)
