@@ -20,7 +20,8 @@ import struct
 import time
 from dataclasses import dataclass, field
 
-from pymavlink.dialects.v20 import common as mavlink2
+# The development dialect: common plus CURRENT_MODE (436), which PX4 v1.16 streams (identical common messages).
+from pymavlink.dialects.v20 import development as mavlink2
 
 from gcs.config import EmulatorConfig, ExperimentConfig
 from gcs.core.frames import planar_angle_to_q_ned_frd
@@ -46,6 +47,7 @@ API_RATES = {
     "BATTERY_STATUS": 1.0,
     "GPS_RAW_INT": 5.0,
     "HOME_POSITION": 0.5,
+    "CURRENT_MODE": 0.5,
 }
 GCS_RATES = {
     "HEARTBEAT": 1.0,
@@ -58,7 +60,11 @@ GCS_RATES = {
     "BATTERY_STATUS": 0.5,
     "GPS_RAW_INT": 1.0,
     "HOME_POSITION": 0.5,
+    "CURRENT_MODE": 0.5,
 }
+# PX4 v1.16 sends CURRENT_MODE when its vehicle_status is new: that is published at 2 Hz and on every
+# change, so a 10 Hz request gives 2 Hz, plus a mode change within one requested period (measured on SITL).
+CURRENT_MODE_REPEAT_S = 0.5
 MSG_IDS = {name: getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in API_RATES}
 MSG_IDS["AUTOPILOT_VERSION"] = mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 AUTOPILOT = mavlink2.MAV_COMP_ID_AUTOPILOT1  # each vehicle's, and the mocap source's, component
@@ -143,6 +149,7 @@ class Link(asyncio.DatagramProtocol):
         self.stats: collections.Counter = collections.Counter()
         self.rates = dict(API_RATES if name.startswith("api") else GCS_RATES) if vehicle is not None else {}
         self.next_due = {k: 0.0 for k in self.rates}
+        self.current_mode_sent: tuple[tuple[int, int, int], float] | None = None  # (fields, t_s) last sent
         if key:
             self.set_key(key)
 
@@ -440,6 +447,7 @@ class Emulator:
             name = next((n for n, i in MSG_IDS.items() if i == int(p[0])), None)
             if name in link.rates:
                 link.rates[name] = 0.0 if p[1] < 0 else (API_RATES[name] if p[1] == 0 else 1e6 / p[1])
+                link.next_due[name] = min(link.next_due[name], self.t_s)  # the new rate from now, as PX4
         elif cmd == mavlink2.MAV_CMD_REQUEST_MESSAGE and math.isfinite(p[0]):
             self._send_named(slot, link, int(p[0]))
         elif cmd == mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
@@ -547,7 +555,17 @@ class Emulator:
                 for name, rate in link.rates.items():
                     if rate > 0 and t >= link.next_due[name]:
                         link.next_due[name] = max(link.next_due[name] + 1.0 / rate, t)
+                        if name == "CURRENT_MODE" and not self._current_mode_news(slot, link):
+                            continue
                         link.send(self._telemetry(slot, link, name))
+
+    def _current_mode_news(self, slot: VehicleSlot, link: Link) -> bool:
+        """Whether PX4 would send CURRENT_MODE now: its vehicle_status changed, or is 0.5 s newer."""
+        fields, last = slot.px4.current_mode(), link.current_mode_sent
+        if last is not None and last[0] == fields and self.t_s - last[1] < CURRENT_MODE_REPEAT_S - 1e-6:
+            return False
+        link.current_mode_sent = (fields, self.t_s)
+        return True
 
     def _telemetry(self, slot: VehicleSlot, link: Link, name: str):
         m, model, e = link.mav, slot.px4, self.ecfg
@@ -565,6 +583,8 @@ class Emulator:
                 model.custom_mode_word(),
                 model.system_status(self.t_s),
             )
+        if name == "CURRENT_MODE":
+            return m.current_mode_encode(*model.current_mode())
         if name == "ATTITUDE":
             return m.attitude_encode(boot_ms, -phi, 0.0, 0.0, -om, 0.0, 0.0)
         if name == "ATTITUDE_QUATERNION":

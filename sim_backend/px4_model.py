@@ -112,6 +112,11 @@ MODE_FLAGS = {
 }
 
 
+# CURRENT_MODE's standard_mode (MAV_STANDARD_MODE) per mode, PX4 v1.16 (measured on SITL: Position 1,
+# Land 7; Hold and Offboard 0, non-standard). Takeoff: PX4's mapping of AUTO_TAKEOFF.
+STANDARD_MODES = {Px4Mode.POSCTL: 1, Px4Mode.LAND: 7, Px4Mode.TAKEOFF: 8}
+
+
 def offboard_loss_mode(action: int) -> Px4Mode:
     """COM_OBL_RC_ACT's failover mode: Position for 0-2 (with no RC, PX4 holds its position), Land for
     Return (3, an emulated vehicle has no home) and Land (4), Hold otherwise."""
@@ -171,6 +176,14 @@ class Px4Vehicle:
 
     def custom_mode_word(self) -> int:
         return self.mode.custom_mode
+
+    def intended_mode(self) -> Px4Mode:
+        """The user's mode: the one flown, but in an offboard-loss failover the one it failed over from."""
+        return self.mode_after_disarm if self.failsafe else self.mode
+
+    def current_mode(self) -> tuple[int, int, int]:
+        """CURRENT_MODE's (standard_mode, custom_mode, intended_custom_mode), as PX4 v1.16 reports them."""
+        return STANDARD_MODES.get(self.mode, 0), self.mode.custom_mode, self.intended_mode().custom_mode
 
     def system_status(self, now_s: float) -> int:
         """ACTIVE armed (CRITICAL in a failsafe); disarmed STANDBY, or UNINIT while arming would be refused."""

@@ -1,8 +1,12 @@
 """Telemetry messages into ``VehicleTelemetry``, for every link backend.
 
 ``msg`` is anything with MAVLink's field names as attributes: a pymavlink message, or MAVSDK's
-JSON fields in a ``SimpleNamespace``. Filtering by sender (system, component 1 for HEARTBEAT) is
-the caller's job.
+JSON fields in a ``SimpleNamespace``. Filtering by sender (system, component 1 for HEARTBEAT and
+CURRENT_MODE: ``AUTOPILOT_KINDS``) is the caller's job.
+
+The mode (``custom_mode``) comes from HEARTBEAT and from CURRENT_MODE (id 436, MAVLink's development
+dialect): PX4 v1.16 refuses a faster HEARTBEAT but streams CURRENT_MODE on request, and sends it at
+once when the mode changes. Whichever arrived last is the mode; armed comes from HEARTBEAT only.
 """
 
 from __future__ import annotations
@@ -14,8 +18,9 @@ from pymavlink.dialects.v20 import common as mavlink2
 from vehicle_bridge.link import VehicleTelemetry
 
 TELEMETRY_KINDS = frozenset(
-    {"HEARTBEAT", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "EXTENDED_SYS_STATE", "SYS_STATUS"}
+    {"HEARTBEAT", "CURRENT_MODE", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "EXTENDED_SYS_STATE", "SYS_STATUS"}
 )
+AUTOPILOT_KINDS = frozenset({"HEARTBEAT", "CURRENT_MODE"})  # the autopilot's state: from its component only
 
 
 def apply_message(t: VehicleTelemetry, kind: str, msg, now_mono_s: float) -> VehicleTelemetry:
@@ -23,8 +28,15 @@ def apply_message(t: VehicleTelemetry, kind: str, msg, now_mono_s: float) -> Veh
     if kind == "HEARTBEAT":
         armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
         return dataclasses.replace(
-            t, heartbeat_mono_s=now_mono_s, armed=armed, custom_mode=msg.custom_mode, system_status=msg.system_status
+            t,
+            heartbeat_mono_s=now_mono_s,
+            mode_mono_s=now_mono_s,
+            armed=armed,
+            custom_mode=msg.custom_mode,
+            system_status=msg.system_status,
         )
+    if kind == "CURRENT_MODE":  # custom_mode: the mode flown (intended_custom_mode: the user's choice)
+        return dataclasses.replace(t, mode_mono_s=now_mono_s, custom_mode=msg.custom_mode)
     if kind == "LOCAL_POSITION_NED":
         return dataclasses.replace(
             t,

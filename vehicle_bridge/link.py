@@ -19,7 +19,8 @@ class VehicleTelemetry:
     sysid: int
     heartbeat_mono_s: float | None = None
     armed: bool = False
-    custom_mode: int = 0
+    custom_mode: int = 0  # the mode flown, from the latest HEARTBEAT or CURRENT_MODE
+    mode_mono_s: float | None = None  # when that one arrived
     system_status: int = 0
     landed_state: int = 0
     position_mono_s: float | None = None

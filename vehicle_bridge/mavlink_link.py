@@ -15,11 +15,13 @@ import os
 import struct
 import time
 
-from pymavlink.dialects.v20 import common as mavlink2
+# The development dialect: common (identical messages, CRCs and signing) plus CURRENT_MODE (436),
+# which PX4 v1.16 streams on request and sends at once on a mode change.
+from pymavlink.dialects.v20 import development as mavlink2
 
 from vehicle_bridge.codec import pack
 from vehicle_bridge.commands import AUTOPILOT, RATES_IGNORED, CommandVerbs
-from vehicle_bridge.decode import apply_message
+from vehicle_bridge.decode import AUTOPILOT_KINDS, apply_message
 from vehicle_bridge.link import CommandError, LinkHealth, VehicleTelemetry
 from vehicle_bridge.serial_port import open_serial
 from vehicle_bridge.urls import parse_url
@@ -208,9 +210,9 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
             self._last_seq = seq
             self._received += 1
         kind = msg.get_type()
+        if kind in AUTOPILOT_KINDS and msg.get_srcComponent() != AUTOPILOT:
+            return  # a camera or gimbal of the vehicle: not its autopilot's state
         if kind == "HEARTBEAT":
-            if msg.get_srcComponent() != AUTOPILOT:
-                return  # a camera or gimbal of the vehicle: not its autopilot's state
             self._sources[addr] = now
             self._heartbeat.set()
         elif kind == "PARAM_VALUE":

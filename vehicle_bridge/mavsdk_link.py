@@ -48,7 +48,7 @@ from mavsdk.plugins.param import Param, ParamError
 from pymavlink.dialects.v20 import common as mavlink2
 
 from vehicle_bridge.commands import AUTOPILOT, RATES_IGNORED, CommandVerbs
-from vehicle_bridge.decode import TELEMETRY_KINDS, apply_message
+from vehicle_bridge.decode import AUTOPILOT_KINDS, TELEMETRY_KINDS, apply_message
 from vehicle_bridge.link import CommandError, LinkHealth, VehicleTelemetry
 from vehicle_bridge.urls import mavsdk_url, parse_url
 
@@ -168,7 +168,9 @@ class MavsdkLink(CommandVerbs):
         if msg.system_id != self.sysid or self._loop.is_closed():
             return
         self._received += 1  # only this thread writes it
-        if msg.message_name in TELEMETRY_KINDS and (msg.message_name != "HEARTBEAT" or msg.component_id == AUTOPILOT):
+        if msg.message_name in TELEMETRY_KINDS and (
+            msg.message_name not in AUTOPILOT_KINDS or msg.component_id == AUTOPILOT
+        ):
             self._loop.call_soon_threadsafe(self._on_message, msg.message_name, msg.fields_json, now)
 
     def _on_message(self, kind: str, fields_json: str, now: float) -> None:

@@ -4,7 +4,9 @@ Runs once before anything is streamed; returns the problems found (empty: go). I
 the mission relies on: telemetry at the control rate and PX4's offboard-loss action.
 
 Against PX4 as it is (v1.16, measured on SITL): it refuses SET_MESSAGE_INTERVAL for HEARTBEAT
-(MAV_RESULT_FAILED), so the mode is seen at its own 1 Hz (logged once, not a problem); its SYS_STATUS
+(MAV_RESULT_FAILED), so the mode comes from CURRENT_MODE (436), requested at the same 10 Hz (PX4 sends it
+at 2 Hz and at once on a change); a vehicle that refuses that too is seen at the heartbeat's 1 Hz (logged
+once, not a problem); its SYS_STATUS
 reports the RC receiver enabled but not present and not healthy without RC, so health is judged on
 present & enabled sensors only; it never signs, so with a signing key it is reported as unsigned,
 not as silent. Each vehicle's measured start position must lie inside the geofence (the fence is
@@ -27,6 +29,8 @@ log = logging.getLogger("catenary.preflight")
 
 HEARTBEAT, LOCAL_POSITION_NED = mavlink2.MAVLINK_MSG_ID_HEARTBEAT, mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 ATTITUDE_QUATERNION, SYS_STATUS = mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink2.MAVLINK_MSG_ID_SYS_STATUS
+CURRENT_MODE = 436  # MAVLINK_MSG_ID_CURRENT_MODE, in MAVLink's development dialect (not in common)
+MODE_PERIOD_S = 0.1  # the mode at 10 Hz: a vehicle leaving OFFBOARD is noticed within 0.1 s
 # PX4 COM_OBL_RC_ACT: what a vehicle does when our setpoints stop (4 Land, 5 Hold).
 OFFBOARD_LOSS_ACTIONS = {"land": 4, "hold": 5}
 
@@ -97,6 +101,7 @@ async def run_preflight(
             problems.append(f"sysid {link.sysid}: two vehicles answer with this sysid")
 
     heartbeat_refused: list[tuple[int, int]] = []
+    current_mode_refused: list[tuple[int, int]] = []
 
     async def configure(link: VehicleLink) -> None:
         # Vehicle state at the control rate: PX4's default 30 Hz position would be up to 33 ms old.
@@ -107,11 +112,18 @@ async def run_preflight(
         # unnoticed for up to a second while the team flies on without it. PX4 always refuses this one
         # (MAV_RESULT_FAILED): expected, the mode is then seen at 1 Hz. No answer at all stays a problem.
         try:
-            await link.set_message_interval(HEARTBEAT, 0.1)
+            await link.set_message_interval(HEARTBEAT, MODE_PERIOD_S)
         except CommandError as exc:
             if exc.result is None:
                 raise
             heartbeat_refused.append((link.sysid, exc.result))
+        # So the mode comes from CURRENT_MODE, which PX4 streams on request; refused, it stays at 1 Hz.
+        try:
+            await link.set_message_interval(CURRENT_MODE, MODE_PERIOD_S)
+        except CommandError as exc:
+            if exc.result is None:
+                raise
+            current_mode_refused.append((link.sysid, exc.result))
         if offboard_loss_action is not None:
             await link.set_param("COM_OBL_RC_ACT", OFFBOARD_LOSS_ACTIONS[offboard_loss_action], integer=True)
             await link.set_param("COM_OF_LOSS_T", offboard_loss_timeout_s)
@@ -121,9 +133,16 @@ async def run_preflight(
             problems.append(f"sysid {link.sysid}: {outcome}")
     if heartbeat_refused:
         log.info(
-            "sysid %s refused a 10 Hz HEARTBEAT (MAV_RESULT %s; PX4 always does): modes are seen at 1 Hz",
+            "sysid %s refused a 10 Hz HEARTBEAT (MAV_RESULT %s; PX4 always does): heartbeats stay at 1 Hz, "
+            "modes come from CURRENT_MODE",
             ", ".join(str(i) for i, _ in sorted(heartbeat_refused)),
             ", ".join(sorted({str(r) for _, r in heartbeat_refused})),
+        )
+    if current_mode_refused:
+        log.info(
+            "sysid %s refused a 10 Hz CURRENT_MODE (MAV_RESULT %s): modes are seen at the heartbeat's 1 Hz",
+            ", ".join(str(i) for i, _ in sorted(current_mode_refused)),
+            ", ".join(sorted({str(r) for _, r in current_mode_refused})),
         )
 
     def reported() -> bool:

@@ -8,7 +8,8 @@ import socket
 import time
 from pathlib import Path
 
-from pymavlink.dialects.v20 import common as mavlink2
+# The development dialect (common plus CURRENT_MODE, which PX4 v1.16 streams): peers decode it too.
+from pymavlink.dialects.v20 import development as mavlink2
 
 from sim_backend.emulator_process import emulator_process
 from tests.conftest import ROOT

@@ -101,6 +101,7 @@ class Session:
     streaming: bool = False
     target_NED: tuple[float, float, float] = (0.0, 0.0, 0.0)
     heartbeats: list[tuple[float, int, int, int]] = field(default_factory=list)
+    current_modes: list[tuple[float, int, int, int]] = field(default_factory=list)  # t, standard, custom, intended
     texts: list[tuple[float, int, str]] = field(default_factory=list)
     landed_states: list[int] = field(default_factory=list)
     heights: list[tuple[float, float, float]] = field(default_factory=list)  # t, height, descent speed
@@ -150,6 +151,8 @@ class Session:
             return
         if kind == "HEARTBEAT":
             self.heartbeats.append((t, m.base_mode, m.custom_mode, m.system_status))
+        elif kind == "CURRENT_MODE":
+            self.current_modes.append((t, m.standard_mode, m.custom_mode, m.intended_custom_mode))
         elif kind == "STATUSTEXT":
             text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
             if m.id == 0:
@@ -214,6 +217,21 @@ class Session:
         self.pump(seconds, lambda: found() is not None)
         return found()
 
+    def current_mode_after(self, start: float, seconds: float = 1.0) -> tuple[int, str, str] | None:
+        """The first CURRENT_MODE heard after ``start``: (standard_mode, mode name, intended mode name)."""
+        after = lambda: [c for c in self.current_modes if c[0] > start]  # noqa: E731
+        self.pump(seconds, lambda: after())
+        cm = after()
+        if not cm:
+            return None
+        _, standard, mode, intended = cm[0]
+        return standard, MODE_NAMES.get(mode, hex(mode)), MODE_NAMES.get(intended, hex(intended))
+
+    def current_mode_rate(self, seconds: float) -> float:
+        start = self.now()
+        self.pump(seconds)
+        return len([c for c in self.current_modes if c[0] > start]) / seconds
+
     def param(self, name: str) -> float | None:
         self.params.pop(name, None)
         self.client.send(self.client.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1))
@@ -271,6 +289,9 @@ def scenario(s: Session) -> dict[str, object]:
     )
     out["SET_MESSAGE_INTERVAL HEARTBEAT 10 Hz"] = s.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 100000)
     out["SET_MESSAGE_INTERVAL HEARTBEAT default"] = s.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 0)
+    out["SET_MESSAGE_INTERVAL CURRENT_MODE 10 Hz"] = s.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 436, 100000)
+    out["CURRENT_MODE per s at 10 Hz requested, steady"] = s.current_mode_rate(2.0)
+    out["CURRENT_MODE at boot (standard, mode, intended)"] = s.current_mode_after(s.now())
     out["SET_MESSAGE_INTERVAL LOCAL_POSITION_NED 50 Hz"] = s.command(
         mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 20000
     )
@@ -298,6 +319,7 @@ def scenario(s: Session) -> dict[str, object]:
     out["ARM after 1.5 s of stream"] = s.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     out["ARM accepted: STATUSTEXT"] = _text(s.wait_text(t, "Armed", 1.0))
     out["heartbeat: armed OFFBOARD"] = s.heartbeat_after(s.now())
+    out["CURRENT_MODE armed OFFBOARD"] = s.current_mode_after(s.now())
     out["climb: STATUSTEXT"] = _text(s.wait_text(t, "Takeoff detected", 4.0))
     climbed = s.pump(10.0, lambda: s.height_m() > CLIMB_M - 0.3)
     s.pump(1.5)
@@ -314,6 +336,9 @@ def scenario(s: Session) -> dict[str, object]:
     delay = failsafe[0] - last if failsafe else math.nan
     out["failover delay after the last setpoint (s)"] = round(delay, 2)
     out["heartbeat in the failover (COM_OBL_RC_ACT 0)"] = s.heartbeat_after(failsafe[0] if failsafe else s.now())
+    seen = next((c[0] for c in s.current_modes if c[2] == POSCTL and c[0] > last), None)
+    out["failover: CURRENT_MODE after the STATUSTEXT (s)"] = round(seen - failsafe[0], 2) if seen and failsafe else None
+    out["CURRENT_MODE in the failover"] = s.current_mode_after(seen if seen is not None else s.now())
     s.pump(1.0)
     s.streaming = True
     t = s.now()
@@ -327,6 +352,7 @@ def scenario(s: Session) -> dict[str, object]:
     s.streaming = False  # as the GCS: no setpoints once landing
     out["Land: STATUSTEXT"] = _text(s.wait_text(t_land, "Landing at", 1.0))
     out["heartbeat in Land"] = s.heartbeat_after(s.now())
+    out["CURRENT_MODE in Land"] = s.current_mode_after(s.now())
     detected = s.wait_text(t_land, "Landing detected", 16.0)
     disarmed = s.wait_text(t_land, "Disarmed by landing", 4.0)
     out["descent speed from 2.0 to 1.2 m (m/s)"] = round(speed_between(s, t_land, 1.2, 2.0), 2)
@@ -336,6 +362,7 @@ def scenario(s: Session) -> dict[str, object]:
         round(disarmed[0] - detected[0], 1) if detected and disarmed else None
     )
     out["heartbeat after the disarm"] = s.heartbeat_after(disarmed[0] if disarmed else s.now())
+    out["CURRENT_MODE after the disarm"] = s.current_mode_after(s.now())
     out["landed_state sequence"] = tuple(s.landed_states)
     return out
 
@@ -348,6 +375,8 @@ def _text(x) -> str | None:
 BOUNDS = {
     "failover delay after the last setpoint (s)": (0.9, 1.6),  # COM_OF_LOSS_T 1 s (+ 20 Hz stream gap)
     "stream resumed: back to OFFBOARD within (s)": (0.0, 1.5),  # seen at the next 1 Hz heartbeat
+    "CURRENT_MODE per s at 10 Hz requested, steady": (1.5, 2.5),  # PX4: vehicle_status's 2 Hz, not 10
+    "failover: CURRENT_MODE after the STATUSTEXT (s)": (-0.15, 0.15),  # sent on the change, not at 2 Hz
     "descent speed from 2.0 to 1.2 m (m/s)": (0.45, 0.8),
     "descent speed 1.5-0.3 s before touchdown (m/s)": (0.15, 0.45),
     "Landing detected after the Land (s)": (7.0, 13.0),

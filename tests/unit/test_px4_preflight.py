@@ -1,5 +1,6 @@
 """Preflight against PX4 as it is (fast, no PX4): the SYS_STATUS health rule, the refused HEARTBEAT
-interval, unsigned vehicles with a signing key, the fence on start positions; `catenary px4`'s inputs."""
+interval and the mode from CURRENT_MODE, unsigned vehicles with a signing key, the fence on start
+positions; `catenary px4`'s inputs."""
 
 import asyncio
 import dataclasses
@@ -9,10 +10,11 @@ import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
+from pymavlink.dialects.v20 import development
 
 from gcs.cli import main
 from gcs.flight.box_source import MocapBoxSource
-from gcs.flight.preflight import HEARTBEAT, run_preflight
+from gcs.flight.preflight import CURRENT_MODE, HEARTBEAT, run_preflight
 from gcs.flight.px4_sitl import BoxPosePublisher, SitlError, parse_box_pose, resolve_sitl_dir
 from vehicle_bridge.decode import apply_message, sensor_names, unhealthy_sensors
 from vehicle_bridge.link import CommandError, LinkHealth, VehicleTelemetry
@@ -44,8 +46,10 @@ def test_health_judges_present_and_enabled_sensors_only():
 class FakeLink:
     """What preflight needs of a link, PX4-like: HEARTBEAT interval refused with MAV_RESULT_FAILED."""
 
-    def __init__(self, sysid, *, heard=True, unsigned=0, p_NED_m=(0.0, 0.0, -0.3), health=PX4_HEALTH):
-        self.sysid, self.heard, self.unsigned = sysid, heard, unsigned
+    def __init__(
+        self, sysid, *, heard=True, unsigned=0, p_NED_m=(0.0, 0.0, -0.3), health=PX4_HEALTH, current_mode=True
+    ):
+        self.sysid, self.heard, self.unsigned, self.current_mode = sysid, heard, unsigned, current_mode
         self.intervals, self.params = [], []
         self.tel = apply_message(
             VehicleTelemetry(sysid, heartbeat_mono_s=time.monotonic(), p_NED_m=p_NED_m),
@@ -60,9 +64,9 @@ class FakeLink:
         return self.heard
 
     async def set_message_interval(self, message_id, interval_s):
-        if message_id == HEARTBEAT:
+        if message_id == HEARTBEAT or (message_id == CURRENT_MODE and not self.current_mode):
             raise CommandError(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink2.MAV_RESULT_FAILED)
-        self.intervals.append(message_id)
+        self.intervals.append((message_id, interval_s))
 
     async def set_param(self, name, value, integer=False):
         self.params.append(name)
@@ -95,6 +99,30 @@ def test_refused_heartbeat_interval_is_expected_and_logged_once(caplog):
     assert "sysid 1, 2, 3, 4" in refusals[0].getMessage() and "1 Hz" in refusals[0].getMessage()
     # The refusal does not stop the rest of the configuration: the parameters are still written.
     assert all(lk.params == ["COM_OBL_RC_ACT", "COM_OF_LOSS_T"] for lk in links)
+
+
+def test_mode_is_requested_as_current_mode_and_a_refusal_is_logged_once(caplog):
+    links = [FakeLink(1, current_mode=False), FakeLink(2), FakeLink(3, current_mode=False), FakeLink(4)]
+    with caplog.at_level(logging.INFO, logger="catenary.preflight"):
+        assert preflight(links) == []
+    assert all((CURRENT_MODE, 0.1) in lk.intervals for lk in (links[1], links[3]))
+    refusals = [r for r in caplog.records if "CURRENT_MODE (MAV_RESULT" in r.getMessage()]
+    assert len(refusals) == 1 and refusals[0].levelno == logging.INFO
+    assert "sysid 1, 3 refused" in refusals[0].getMessage() and "1 Hz" in refusals[0].getMessage()
+
+
+def test_current_mode_updates_the_mode_and_heartbeat_the_armed_state():
+    dev = development.MAVLink(None, srcSystem=1, srcComponent=1)
+    hold, offboard = (4 << 16) | (3 << 24), 6 << 16
+    t = apply_message(VehicleTelemetry(1), "HEARTBEAT", dev.heartbeat_encode(2, 12, 145, offboard, 4), 1.0)
+    assert t.mode == "OFFBOARD" and t.armed and t.mode_mono_s == 1.0
+    t = apply_message(t, "CURRENT_MODE", dev.current_mode_encode(0, hold, hold), 1.2)
+    assert t.mode == "HOLD" and t.armed and t.mode_mono_s == 1.2 and t.heartbeat_mono_s == 1.0
+    link = MavlinkLink("udpin:127.0.0.1:1", sysid=1)
+    camera = development.MAVLink(None, srcSystem=1, srcComponent=100)
+    link.datagram_received(dev.current_mode_encode(0, hold, offboard).pack(dev), ("127.0.0.1", 14580))
+    link.datagram_received(camera.current_mode_encode(0, offboard, offboard).pack(camera), ("127.0.0.1", 14580))
+    assert link.telemetry().mode == "HOLD" and link.health().malformed == 0
 
 
 def test_an_unhealthy_sensor_is_named():
