@@ -253,6 +253,10 @@ class LinksConfig(Strict):
     mocap_sysid: Annotated[int, Field(ge=1, le=255)] = 200
     gcs_sysid: Annotated[int, Field(ge=1, le=255)] = 255
     signing_key_hex: str | None = None  # default: the emulator's key
+    # Each vehicle's height at preflight is taken as this (m, the box's frame) and its EKF's ground
+    # offset removed from every later height: for EKFs whose ground is not the box's (PX4 SITL: up to
+    # 0.7 m off). None: heights as reported (EKFs fusing the box's motion capture).
+    vehicle_ground_z_m: float | None = None
 
     @model_validator(mode="after")
     def _four(self):

@@ -30,8 +30,9 @@ from vehicle_bridge.link import VehicleLink
 log = logging.getLogger("catenary.runtime")
 
 
-def vehicle_state(link: VehicleLink, t_s: float) -> VehicleState | None:
-    """A link's telemetry in the plane (y east, z up), or None before position and attitude arrived.
+def vehicle_state(link: VehicleLink, t_s: float, dz_m: float = 0.0) -> VehicleState | None:
+    """A link's telemetry in the plane (y east, z up; ``dz_m`` subtracted from z), or None before
+    position and attitude arrived.
 
     The planar tilt is that of the thrust axis in the world (gcs.core.frames.q_ned_frd_to_attitude),
     whatever the vehicle's heading."""
@@ -41,10 +42,10 @@ def vehicle_state(link: VehicleLink, t_s: float) -> VehicleState | None:
     _, east, down = tel.p_NED_m
     _, ve, vd = tel.v_NED_mps
     phi, _, _ = q_ned_frd_to_attitude(tel.q_NED_FRD)
-    return VehicleState(t_s, (east, -down), (ve, -vd), phi, -tel.rates_FRD_radps[0])
+    return VehicleState(t_s, (east, -down - dz_m), (ve, -vd), phi, -tel.rates_FRD_radps[0])
 
 
-def vehicle_input(link: VehicleLink, t_s: float) -> VehicleInput:
+def vehicle_input(link: VehicleLink, t_s: float, dz_m: float = 0.0) -> VehicleInput:
     """The link's state with what lies out of the plane: NED north position and velocity
     (LOCAL_POSITION_NED x, vx; positive north), the thrust axis's pitch and the heading."""
     tel, h = link.telemetry(), link.health()
@@ -53,7 +54,7 @@ def vehicle_input(link: VehicleLink, t_s: float) -> VehicleInput:
         if tel.landed_state == mavlink2.MAV_LANDED_STATE_UNDEFINED
         else tel.landed_state == mavlink2.MAV_LANDED_STATE_ON_GROUND
     )
-    state = vehicle_state(link, t_s)
+    state = vehicle_state(link, t_s, dz_m)
     north = north_v = pitch = yaw = 0.0
     if state is not None:
         assert tel.p_NED_m is not None and tel.v_NED_mps is not None and tel.q_NED_FRD is not None
@@ -86,6 +87,9 @@ class FlightSettings:
     offboard_loss_timeout_s: float
     send_setpoints: bool
     geofence: tuple[tuple[float, float], tuple[float, float]] | None = None  # preflight: vehicles start inside
+    # Each vehicle's height at preflight is taken as this (m, z up, the box's frame): its EKF's ground
+    # offset is removed from every later z. None: heights as reported (an EKF fusing the same mocap).
+    vehicle_ground_z_m: float | None = None
 
 
 @dataclass
@@ -136,6 +140,7 @@ class Runtime:
         self._aborts = 0
         self._outcomes: list[CommandOutcome] = []
         self._tasks: set[asyncio.Task] = set()
+        self._dz_m = [0.0] * len(links)  # each vehicle's EKF ground offset (FlightSettings.vehicle_ground_z_m)
 
     def abort(self) -> None:
         """The operator's Ctrl-C: first a team descent, the second time land everyone now."""
@@ -156,6 +161,10 @@ class Runtime:
         )
         if not problems and self.box.state is not None:
             b = self.box.state
+            if s.vehicle_ground_z_m is not None:
+                starts = [vehicle_state(link, 0.0) for link in self.links]
+                self._dz_m = [0.0 if v is None else float(v.p_W_m[1]) - s.vehicle_ground_z_m for v in starts]
+                log.info("vehicle ground offsets (m): %s", ", ".join(f"{dz:+.2f}" for dz in self._dz_m))
             result.core = self.make_core((float(b.p_W_m[0]), float(b.p_W_m[1]), b.theta_rad))
             problems = result.core.preflight_problems()
         result.preflight_problems = problems
@@ -204,7 +213,7 @@ class Runtime:
             t,
             box,
             self.box.age_s(),
-            tuple(vehicle_input(link, t) for link in self.links),
+            tuple(vehicle_input(link, t, dz) for link, dz in zip(self.links, self._dz_m)),
             elapsed_s,
             self._aborts,
             outcomes,

@@ -27,6 +27,7 @@ def flight_settings(cfg: ExperimentConfig, *, send_setpoints: bool = True) -> Fl
         offboard_loss_timeout_s=m.offboard_loss_timeout_s,
         send_setpoints=send_setpoints,
         geofence=(tuple(cfg.limits.geofence_y_m), tuple(cfg.limits.geofence_z_m)),
+        vehicle_ground_z_m=cfg.links.vehicle_ground_z_m,
     )
 
 

@@ -49,3 +49,18 @@ def test_the_box_north_is_att_pos_mocap_x():
     src.datagram_received(mav.att_pos_mocap_encode(1_000_000, q, -0.75, 0.5, -1.0).pack(mav), ("127.0.0.1", 1))
     assert src.state is not None and src.state.p_W_m.tolist() == [0.5, 1.0]
     assert src.north_m == pytest.approx(-0.75) and math.isfinite(src.north_m)
+
+
+def test_an_ekf_ground_offset_is_removed_from_every_height():
+    """[links] vehicle_ground_z_m: a vehicle whose EKF put it 0.67 m below the ground at preflight is
+    seen at its true height (SIH's EKF ground is up to 0.7 m off)."""
+    tel = VehicleTelemetry(
+        1,
+        p_NED_m=(0.0, 0.2, 0.67 - 1.5),
+        v_NED_mps=(0.0, 0.0, 0.0),
+        q_NED_FRD=(1.0, 0.0, 0.0, 0.0),
+        rates_FRD_radps=(0, 0, 0),
+    )
+    dz = -0.67 - 0.1  # measured on the ground at -0.67 m, taken as 0.1 m
+    v = vehicle_input(FakeLink(tel), 7.0, dz)
+    assert v.state is not None and v.state.p_W_m[1] == pytest.approx(1.5 - 0.67 + 0.77)
