@@ -18,7 +18,7 @@ from typing import Callable, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from gcs.core.frames import q_ned_frd_to_planar_angle
+from gcs.core.frames import q_ned_frd_to_attitude
 from gcs.core.mission_io import Command, CommandKind, CommandOutcome, StepInput, VehicleInput
 from gcs.core.mission_step import MissionCore
 from gcs.core.records import MissionEvent, Observer, TickRecord, run_row
@@ -30,27 +30,48 @@ from vehicle_bridge.link import VehicleLink
 log = logging.getLogger("catenary.runtime")
 
 
-def vehicle_state(link: VehicleLink, t_s: float) -> VehicleState | None:
-    """A link's telemetry in the plane (y east, z up), or None before position and attitude arrived."""
+def vehicle_state(link: VehicleLink, t_s: float, dz_m: float = 0.0) -> VehicleState | None:
+    """A link's telemetry in the plane (y east, z up; ``dz_m`` subtracted from z), or None before
+    position and attitude arrived.
+
+    The planar tilt is that of the thrust axis in the world (gcs.core.frames.q_ned_frd_to_attitude),
+    whatever the vehicle's heading."""
     tel = link.telemetry()
     if tel.p_NED_m is None or tel.q_NED_FRD is None or tel.v_NED_mps is None or tel.rates_FRD_radps is None:
         return None
     _, east, down = tel.p_NED_m
     _, ve, vd = tel.v_NED_mps
-    return VehicleState(
-        t_s, (east, -down), (ve, -vd), q_ned_frd_to_planar_angle(tel.q_NED_FRD), -tel.rates_FRD_radps[0]
-    )
+    phi, _, _ = q_ned_frd_to_attitude(tel.q_NED_FRD)
+    return VehicleState(t_s, (east, -down - dz_m), (ve, -vd), phi, -tel.rates_FRD_radps[0])
 
 
-def vehicle_input(link: VehicleLink, t_s: float) -> VehicleInput:
+def vehicle_input(link: VehicleLink, t_s: float, dz_m: float = 0.0) -> VehicleInput:
+    """The link's state with what lies out of the plane: NED north position and velocity
+    (LOCAL_POSITION_NED x, vx; positive north), the thrust axis's pitch and the heading."""
     tel, h = link.telemetry(), link.health()
     landed = (
         None
         if tel.landed_state == mavlink2.MAV_LANDED_STATE_UNDEFINED
         else tel.landed_state == mavlink2.MAV_LANDED_STATE_ON_GROUND
     )
+    state = vehicle_state(link, t_s, dz_m)
+    north = north_v = pitch = yaw = 0.0
+    if state is not None:
+        assert tel.p_NED_m is not None and tel.v_NED_mps is not None and tel.q_NED_FRD is not None
+        north, north_v = tel.p_NED_m[0], tel.v_NED_mps[0]
+        _, pitch, yaw = q_ned_frd_to_attitude(tel.q_NED_FRD)
     return VehicleInput(
-        link.sysid, vehicle_state(link, t_s), h.heartbeat_age_s, h.telemetry_age_s, tel.mode, tel.armed, landed
+        link.sysid,
+        state,
+        h.heartbeat_age_s,
+        h.telemetry_age_s,
+        tel.mode,
+        tel.armed,
+        landed,
+        north_m=north,
+        north_mps=north_v,
+        pitch_rad=pitch,
+        yaw_rad=yaw,
     )
 
 
@@ -65,6 +86,10 @@ class FlightSettings:
     offboard_loss_action: str  # set as COM_OBL_RC_ACT in preflight (not in a dry run)
     offboard_loss_timeout_s: float
     send_setpoints: bool
+    geofence: tuple[tuple[float, float], tuple[float, float]] | None = None  # preflight: vehicles start inside
+    # Each vehicle's height at preflight is taken as this (m, z up, the box's frame): its EKF's ground
+    # offset is removed from every later z. None: heights as reported (an EKF fusing the same mocap).
+    vehicle_ground_z_m: float | None = None
 
 
 @dataclass
@@ -116,6 +141,7 @@ class Runtime:
         self._outcomes: list[CommandOutcome] = []
         self._tasks: set[asyncio.Task] = set()
         self._t0_box_s: float | None = None  # the box clock at the first tick
+        self._dz_m = [0.0] * len(links)  # each vehicle's EKF ground offset (FlightSettings.vehicle_ground_z_m)
 
     def abort(self) -> None:
         """The operator's Ctrl-C: first a team descent, the second time land everyone now."""
@@ -132,9 +158,14 @@ class Runtime:
             min_battery_pct=s.min_battery_pct,
             offboard_loss_action=s.offboard_loss_action if s.send_setpoints else None,
             offboard_loss_timeout_s=s.offboard_loss_timeout_s,
+            geofence=s.geofence,
         )
         if not problems and self.box.state is not None:
             b = self.box.state
+            if s.vehicle_ground_z_m is not None:
+                starts = [vehicle_state(link, 0.0) for link in self.links]
+                self._dz_m = [0.0 if v is None else float(v.p_W_m[1]) - s.vehicle_ground_z_m for v in starts]
+                log.info("vehicle ground offsets (m): %s", ", ".join(f"{dz:+.2f}" for dz in self._dz_m))
             result.core = self.make_core((float(b.p_W_m[0]), float(b.p_W_m[1]), b.theta_rad))
             problems = result.core.preflight_problems()
         result.preflight_problems = problems
@@ -188,10 +219,11 @@ class Runtime:
             t,
             box,
             self.box.age_s(),
-            tuple(vehicle_input(link, t) for link in self.links),
+            tuple(vehicle_input(link, t, dz) for link, dz in zip(self.links, self._dz_m)),
             elapsed_s,
             self._aborts,
             outcomes,
+            box_north_m=self.box.north_m,
         )
         out = core.step(inp)
         sent = False
