@@ -35,6 +35,9 @@ MODE_PERIOD_S = 0.1  # the mode at 10 Hz: a vehicle leaving OFFBOARD is noticed 
 OFFBOARD_LOSS_ACTIONS = {"land": 4, "hold": 5}
 
 
+HEALTH_SETTLE_S = 5.0  # how long an unhealthy vehicle may take to report healthy before it is refused
+
+
 async def _wait(predicate, timeout_s: float, poll_s: float = 0.05) -> bool:
     end = time.monotonic() + timeout_s
     while not predicate():
@@ -157,6 +160,9 @@ async def run_preflight(
                 if lk.telemetry().sensors_healthy is None or lk.telemetry().p_NED_m is None
             )
         )
+    # A vehicle just booted may still be settling (PX4 SITL: XY position control unhealthy for a
+    # moment after "Ready for takeoff!"): give its health a few SYS_STATUS periods before judging.
+    await _wait(lambda: all(lk.telemetry().sensors_healthy is not False for lk in links), HEALTH_SETTLE_S)
     for link in links:
         t = link.telemetry()
         if t.sensors_healthy is False:
