@@ -17,6 +17,21 @@ from gcs.core.trajectory import Circle
 from gcs.core.types import Cone
 
 ROOT = Path(__file__).resolve().parent.parent
+# The phases of a whole mission flown to its end, after preflight (the order gcs.core.mission_step runs them).
+MISSION_PHASES = [
+    "stream",
+    "offboard",
+    "arm",
+    "take_up_slack",
+    "lift",
+    "transfer",
+    "track",
+    "return",
+    "set_down",
+    "release",
+    "land",
+    "done",
+]
 
 
 # The core's tuning objects with gcs.config's defaults (the core holds none), through gcs.build's mapping.

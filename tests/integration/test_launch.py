@@ -6,26 +6,12 @@ import sys
 
 import pytest
 
-from tests.conftest import ROOT
+from tests.conftest import MISSION_PHASES, ROOT
 from tests.integration.emulator_fixtures import emulator_config
 
 pytestmark = pytest.mark.slow
 BACKENDS = pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
-PHASES = [
-    "preflight",
-    "stream",
-    "offboard",
-    "arm",
-    "take_up_slack",
-    "lift",
-    "transfer",
-    "track",
-    "return",
-    "set_down",
-    "release",
-    "land",
-    "done",
-]
+PHASES = ["preflight", *MISSION_PHASES]
 
 
 def links(backend: str) -> str:

@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from tests.conftest import ROOT
+from tests.conftest import MISSION_PHASES, ROOT
 from tests.integration.emulator_fixtures import emulator_config
 
 pytestmark = pytest.mark.slow
@@ -42,21 +42,7 @@ def test_the_default_mission_in_process_completes_with_the_run_folder_of_launch(
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     s = summary(out)
     assert s["completed"] and s["cause"] is None and s["failsafes"] == []
-    assert [p["name"] for p in s["phases"]] == [
-        "preflight",
-        "stream",
-        "offboard",
-        "arm",
-        "take_up_slack",
-        "lift",
-        "transfer",
-        "track",
-        "return",
-        "set_down",
-        "release",
-        "land",
-        "done",
-    ]
+    assert [p["name"] for p in s["phases"]] == ["preflight", *MISSION_PHASES]
     assert s["tracking"]["rms_pos_m"] < 0.005
     assert s["plant"]["truth"]["slips"] == 0
     for name in ("mission.csv", "tracking.png", "tensions.png", "estimates.png"):

@@ -15,7 +15,7 @@ from gcs.config import load_config
 from gcs.core.mission import Phase
 from gcs.core.mission_io import CommandKind
 from gcs.core.verdict import judge
-from tests.conftest import ROOT
+from tests.conftest import MISSION_PHASES, ROOT
 from tests.kinematic_world import KinematicWorld
 
 SHORT = {
@@ -58,20 +58,7 @@ def verdict(w: KinematicWorld):
 def test_the_mission_flies_every_phase_and_is_completed():
     w = world()
     core = w.run()
-    assert phases(core) == [
-        "stream",
-        "offboard",
-        "arm",
-        "take_up_slack",
-        "lift",
-        "transfer",
-        "track",
-        "return",
-        "set_down",
-        "release",
-        "land",
-        "done",
-    ]
+    assert phases(core) == MISSION_PHASES
     assert core.failsafes == []
     v = verdict(w)
     assert v.completed and v.cause is None, v.causes

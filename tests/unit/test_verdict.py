@@ -5,29 +5,12 @@ import math
 from gcs.core.mission_io import VehicleInput
 from gcs.core.types import BoxState
 from gcs.core.verdict import MissionFacts, Truth, VerdictSettings, judge
+from tests.conftest import MISSION_PHASES
 
 SETTINGS = VerdictSettings(
     lift_clearance_m=0.2, track_tolerance_m=0.05, set_down_tolerance_m=0.05, level_tolerance_rad=math.radians(5.0)
 )
-PHASES = [
-    (name, float(t))
-    for t, name in enumerate(
-        [
-            "stream",
-            "offboard",
-            "arm",
-            "take_up_slack",
-            "lift",
-            "transfer",
-            "track",
-            "return",
-            "set_down",
-            "release",
-            "land",
-            "done",
-        ]
-    )
-]
+PHASES = [(name, float(t)) for t, name in enumerate(MISSION_PHASES)]
 LANDED = tuple(VehicleInput(j + 1, None, 0.0, 0.0, "LAND", False, True) for j in range(4))
 
 
