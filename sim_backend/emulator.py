@@ -2,7 +2,8 @@
 
 Adapter module (sockets, clocks, logging). Each vehicle i (sysid i + 1) has PX4 SITL's two links:
 the API link binds ``api_bind_base + i`` and sends to ``api_send_base + i``, the ground-station link
-binds ``gcs_bind_base + i`` and sends to ``gcs_send_port``; each replies to whoever wrote to it last.
+binds ``gcs_bind_base + i`` and sends to ``gcs_send_port``; each then replies to the first peer that
+wrote a valid frame to it, latched once as PX4 does.
 The box pose is published as ATT_POS_MOCAP from its own sysid, the way a mocap bridge would.
 Messages are packed and parsed with pymavlink's generated codec on our own asyncio sockets.
 Bad input (garbage, wrong CRC, unknown ids, bad signatures, NaN setpoints) is counted, logged at a
@@ -30,6 +31,7 @@ from sim_backend import px4_model as px4
 from sim_backend.flight_stacks import FlightStacks
 from sim_backend.plant import Plant
 from vehicle_bridge.codec import pack
+from vehicle_bridge.signing import enable_signing, verified
 
 log = logging.getLogger("catenary.emulator")
 
@@ -129,7 +131,14 @@ class LinkFaults:
 
 
 class Link(asyncio.DatagramProtocol):
-    """One UDP socket speaking MAVLink 2 as (sysid, compid); replies to whoever wrote last."""
+    """One UDP socket speaking MAVLink 2 as (sysid, compid).
+
+    A vehicle link sends to its configured ``peer`` until its first valid (with a key: signed) frame,
+    then to that frame's sender for good, as PX4's MavlinkReceiver latches its UDP partner once;
+    frames from any other address are then dropped and counted (``rx_other_address``; PX4 itself
+    would still parse them, but nothing may redirect or command the emulated vehicle from elsewhere).
+    The mocap link (``vehicle`` None) never moves: it is a bridge that sends to where it is told.
+    """
 
     def __init__(
         self,
@@ -143,7 +152,9 @@ class Link(asyncio.DatagramProtocol):
         key: bytes | None,
     ):
         self.emulator, self.name, self.vehicle, self.peer, self.faults = emulator, name, vehicle, peer, faults
-        self.mav = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.latched = vehicle is None  # the mocap link's peer is fixed from the start
+        # Signatures checked before pymavlink touches its stream timestamps (vehicle_bridge.signing).
+        self.mav = verified(mavlink2)(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
         self.transport: asyncio.DatagramTransport | None = None
         self.stats: collections.Counter = collections.Counter()
@@ -154,10 +165,7 @@ class Link(asyncio.DatagramProtocol):
             self.set_key(key)
 
     def set_key(self, key: bytes) -> None:
-        s = self.mav.signing
-        s.secret_key, s.sign_outgoing, s.link_id = key, True, 1
-        s.timestamp = int((time.time() - 1420070400) * 1e5)  # 10 us units since 2015-01-01
-        s.allow_unsigned_callback = lambda mav, msgid: False
+        enable_signing(self.mav, key, link_id=1)
 
     def connection_made(self, transport) -> None:
         self.transport = transport
@@ -173,7 +181,10 @@ class Link(asyncio.DatagramProtocol):
         if self.cut() or (self.faults.loss and self.emulator.rng.random() < self.faults.loss):
             self.stats["rx_dropped_fault"] += 1
             return
-        self.peer = addr
+        if self.latched and addr != self.peer and self.vehicle is not None:
+            self.stats["rx_other_address"] += 1  # not parsed: no parser state of ours changes either
+            self.emulator.badlog.warn("address", f"{self.name}: dropped a datagram from {addr[0]}:{addr[1]}")
+            return
         if self.mav.buf_len():  # UDP: a frame never spans datagrams, so leftovers were truncated
             self.stats["rx_bad"] += 1
             self.mav.buf, self.mav.buf_index = bytearray(), 0
@@ -193,6 +204,9 @@ class Link(asyncio.DatagramProtocol):
                 self.stats[kind] += 1
                 self.emulator.badlog.warn(kind, f"{self.name}: dropped bad data ({reason})")
                 continue
+            if not self.latched:
+                self.peer, self.latched = addr, True
+                log.info("%s: partner %s:%s", self.name, addr[0], addr[1])
             self.stats["rx_messages"] += 1
             try:
                 self.emulator.on_message(self, msg)
@@ -362,6 +376,11 @@ class Emulator:
             if msg.target_component in (0, AUTOPILOT):
                 link.send(self._ftp_reply(link, msg))
         elif kind == "SETUP_SIGNING":
+            # Once a link signs, only a frame signed with its key may re-key it (pymavlink refuses the
+            # rest before this; checked again here because a rogue re-keying deafens the link).
+            if link.mav.signing.secret_key is not None and not msg.get_signed():
+                link.stats["rx_rejected_signature"] += 1
+                return
             link.set_key(bytes(msg.secret_key))
             log.info("%s: signing key set by SETUP_SIGNING", link.name)
         elif kind in ("HEARTBEAT", "REQUEST_DATA_STREAM", "SYSTEM_TIME", "TIMESYNC", "PING"):

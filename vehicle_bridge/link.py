@@ -52,6 +52,7 @@ class LinkHealth:
     malformed: int
     duplicate_sysid: bool  # heartbeats with our sysid from two different sources
     unsigned_rejected: int = 0  # unsigned frames from the vehicle dropped because a signing key is set
+    other_address: int = 0  # frames with the vehicle's sysid from another address than the latched one, dropped
 
     def alive(self, heartbeat_timeout_s: float = 3.0) -> bool:
         return self.heartbeat_age_s <= heartbeat_timeout_s

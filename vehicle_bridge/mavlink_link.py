@@ -24,6 +24,7 @@ from vehicle_bridge.commands import AUTOPILOT, RATES_IGNORED, CommandVerbs
 from vehicle_bridge.decode import AUTOPILOT_KINDS, apply_message
 from vehicle_bridge.link import CommandError, LinkHealth, VehicleTelemetry
 from vehicle_bridge.serial_port import open_serial
+from vehicle_bridge.signing import enable_signing, verified
 from vehicle_bridge.urls import parse_url
 
 log = logging.getLogger("catenary.link")
@@ -63,25 +64,25 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
         # A .tlog: every frame in and out, each after its 8-byte big-endian time in us since the epoch
         # (the format pymavlink, MAVProxy, MAVExplorer and QGroundControl read).
         self._tlog = open(tlog_path, "wb") if tlog_path else None
-        self.mav = mavlink2.MAVLink(None, srcSystem=gcs_sysid, srcComponent=gcs_compid)
+        # Signatures checked before pymavlink touches its stream timestamps (vehicle_bridge.signing).
+        self.mav = verified(mavlink2)(None, srcSystem=gcs_sysid, srcComponent=gcs_compid)
         self.mav.robust_parsing = True
         if key:
-            s = self.mav.signing
-            s.secret_key, s.sign_outgoing, s.link_id = key, True, 3
-            s.timestamp = int((time.time() - 1420070400) * 1e5)
-            s.allow_unsigned_callback = lambda mav, msgid: False
+            enable_signing(self.mav, key, link_id=3)
         self._telemetry = VehicleTelemetry(sysid)
         self._transport = None
         self._writer = None
         self._serial_fd: int | None = None
         self._tx_dropped = 0
+        # udpin: where the vehicle speaks from, latched on its first valid (with a key: signed) frame,
+        # as PX4 latches its partner; nothing redirects it afterwards.
         self._peer = None if self.url.kind == "udpin" else (self.url.host, self.url.port)
         self._tasks: list[asyncio.Task] = []
         self._acks: dict[int, asyncio.Future] = {}
         self._param_acks: dict[str, asyncio.Future] = {}
         self._heartbeat = asyncio.Event()
         self._last_seq: int | None = None
-        self._received = self._lost = self._malformed = self._unsigned = 0
+        self._received = self._lost = self._malformed = self._unsigned = self._foreign = 0
         self._sources: dict[tuple, float] = {}
 
     # -- transport ------------------------------------------------------------------------------
@@ -162,10 +163,22 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
                     continue
                 self._malformed += 1
             elif msg.get_srcSystem() == self.sysid:
-                self._log_frame(bytes(msg.get_msgbuf()))
                 if self.url.kind == "udpin":
-                    self._peer = addr  # reply to where the vehicle speaks from
+                    if self._peer is None:
+                        self._peer = addr
+                        log.info("link %s: sysid %d speaks from %s:%s", self.url, self.sysid, *addr[:2])
+                    elif addr != self._peer:
+                        self._from_elsewhere(msg, addr)
+                        continue
+                self._log_frame(bytes(msg.get_msgbuf()))
                 self._on_message(msg, addr)
+
+    def _from_elsewhere(self, msg, addr) -> None:
+        """Our sysid from another address than the latched one: dropped and counted; its heartbeat is
+        still noted, so that health() says two sources answer with the vehicle's sysid."""
+        self._foreign += 1
+        if msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == AUTOPILOT:
+            self._sources[addr] = time.monotonic()
 
     def _unsigned_from_vehicle(self, bad) -> bool:
         """A frame pymavlink refused for its missing signature (we have a key), from our vehicle: kept
@@ -285,4 +298,5 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
             self._malformed,
             len(recent) > 1,
             self._unsigned,
+            self._foreign,
         )

@@ -45,9 +45,17 @@ def outside_cone_rad(angle_rad: float, cone: Cone) -> float:
     return max(0.0, cone.min_rad - a, a - cone.max_rad)
 
 
-def limited(sp: VehicleSetpoint, tilt_max_rad: float, thrust_max_norm: float) -> VehicleSetpoint:
+def limited(sp: VehicleSetpoint, tilt_max_rad: float, thrust_max_norm: float) -> VehicleSetpoint | None:
     """A setpoint within the configured tilt and thrust limits: planar tilt and pitch each within the
-    tilt limit, the heading kept (unchanged if inside)."""
+    tilt limit, the heading kept (unchanged if inside).
+
+    None for a setpoint with a non-finite component: there is nothing safe to send. Clipping a NaN
+    tilt gave the maximum tilt with the thrust kept; any stand-in (level at hover thrust, level at
+    zero thrust) is a guess at a state the GCS no longer knows. Sending nothing hands the vehicle to
+    PX4's offboard-loss failsafe (COM_OF_LOSS_T, then Land, set in preflight), as a stale box pose
+    does, and the mission step treats it as that failsafe."""
+    if not all(math.isfinite(c) for c in (*sp.q_NED_FRD, sp.thrust_norm)):
+        return None
     phi, pitch, yaw = q_ned_frd_to_attitude(sp.q_NED_FRD)
     if abs(phi) <= tilt_max_rad and abs(pitch) <= tilt_max_rad and sp.thrust_norm <= thrust_max_norm:
         return sp

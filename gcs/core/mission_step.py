@@ -189,7 +189,10 @@ class MissionCore:
             idle = (IDLE,) * len(self.sysids) if s.send_setpoints else nothing
             return idle, None
         assert inp.box is not None  # step() ticks only on a box pose
-        return self._fly(inp.box, states, t)
+        out = self._fly(inp.box, states, t)
+        if self.phase is Phase.FAILSAFE:  # a non-finite setpoint stopped the stream this tick
+            self._failsafe_elapsed_s = inp.elapsed_s
+        return out
 
     # -- bookkeeping ----------------------------------------------------------------------------
     def _enter(self, phase: Phase, t_s: float) -> None:
@@ -412,7 +415,16 @@ class MissionCore:
         ]
         raw, refs = self.layer.setpoints(reference, t, tensions, box, vehicles, out_of_plane)
         lim = s.limits
-        commanded = [limited(sp, lim.tilt_max_rad, lim.thrust_max_norm) for sp in raw]
+        clipped = [limited(sp, lim.tilt_max_rad, lim.thrust_max_norm) for sp in raw]
+        broken = [self.sysids[i] for i, sp in enumerate(clipped) if sp is None and i not in self.lost]
+        if broken and step.phase is not Phase.LAND:
+            # Nothing safe to stream (a NaN state or estimate): stop, as for a stale box pose, and let
+            # PX4's offboard-loss failsafe land every vehicle together (gcs.core.failsafes.limited).
+            which = ", ".join(map(str, broken))
+            self._failsafe(f"non-finite setpoint for vehicle {which}; no more setpoints, PX4 takes over", t)
+            self._enter(Phase.FAILSAFE, t)
+            return (None,) * len(self.sysids), None
+        commanded = [sp if sp is not None else raw_sp for sp, raw_sp in zip(clipped, raw)]  # lost: not sent
         angles = cable_angles_B_rad(box, vehicles, self.layer.contacts_B_m)
         if self.descent is None and step.phase is not Phase.LAND:
             self._judge_flight(

@@ -116,5 +116,5 @@ def write_run_folder(
         verdict=verdict,
         preflight_passed=result.preflight_passed,
         title=f"{cfg.title}: the mission over MAVLink",
-        extra={"loop": loop, **extra},
+        extra={"loop": loop, "box_source": result.box_source and result.box_source.as_dict(), **extra},
     )

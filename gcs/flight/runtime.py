@@ -23,7 +23,7 @@ from gcs.core.mission_io import Command, CommandKind, CommandOutcome, StepInput,
 from gcs.core.mission_step import MissionCore
 from gcs.core.records import MissionEvent, Observer, TickRecord, run_row
 from gcs.core.types import VehicleState
-from gcs.flight.box_source import MocapBoxSource
+from gcs.flight.box_source import BoxSourceHealth, MocapBoxSource
 from gcs.flight.preflight import run_preflight
 from vehicle_bridge.link import VehicleLink
 
@@ -103,6 +103,7 @@ class MissionResult:
     compute_s: list[float] = field(default_factory=list)
     pose_age_at_send_s: list[float] = field(default_factory=list)
     rows: list[tuple] = field(default_factory=list)
+    box_source: BoxSourceHealth | None = None  # what the box source accepted and dropped
 
     @property
     def preflight_passed(self) -> bool:
@@ -140,7 +141,9 @@ class Runtime:
         self._aborts = 0
         self._outcomes: list[CommandOutcome] = []
         self._tasks: set[asyncio.Task] = set()
-        self._t0_box_s: float | None = None  # the box clock at the first tick
+        self._t0_box_s: float | None = None  # the box clock at the first tick (lockstep only)
+        if lockstep:  # the emulator's simulated time runs ahead of ours: its stamps are bounded per step
+            box.follow_source_clock()
         self._dz_m = [0.0] * len(links)  # each vehicle's EKF ground offset (FlightSettings.vehicle_ground_z_m)
 
     def abort(self) -> None:
@@ -173,12 +176,14 @@ class Runtime:
             log.warning("preflight: %s", p)
             self._emit(MissionEvent(0.0, "failsafe", f"preflight: {p}"))
         if problems or result.core is None:
+            result.box_source = self.box.health()
             return result
         try:
             await self._loop(result.core)
         finally:
             if self._tasks:  # a last Disarm or Land must reach the vehicles before the links close
                 await asyncio.wait(self._tasks, timeout=5.0)
+            result.box_source = self.box.health()
         return result
 
     async def _loop(self, core: MissionCore) -> None:
@@ -209,11 +214,15 @@ class Runtime:
     def _tick(self, core: MissionCore, wall_s: float) -> bool:
         box = self.box.state
         t = box.t_s if box is not None else 0.0
-        if box is not None and self._t0_box_s is None:
-            self._t0_box_s = t
-        # The mission's age: the box clock, which runs ahead of the wall clock in lockstep (so the
-        # timeout means the same as in-process), or the wall clock should the box clock stop.
-        elapsed_s = max(wall_s, t - self._t0_box_s if self._t0_box_s is not None else 0.0)
+        # The mission's age is our own monotonic clock: a pose's stamp is the sender's word. Only in
+        # lockstep, where the GCS follows the emulator's simulated time by design (so the timeout means
+        # the same as in-process), may it run ahead on the stamps the pose gate accepted (increasing,
+        # each step bounded); the wall clock still moves it should the poses stop.
+        elapsed_s = wall_s
+        if self.lockstep and box is not None:
+            if self._t0_box_s is None:
+                self._t0_box_s = t
+            elapsed_s = max(wall_s, t - self._t0_box_s)
         outcomes, self._outcomes = tuple(self._outcomes), []
         inp = StepInput(
             t,

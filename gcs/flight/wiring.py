@@ -61,11 +61,12 @@ def make_links(cfg: ExperimentConfig, tlog_dir: Path | None) -> list[VehicleLink
 
 
 def make_box_source(cfg: ExperimentConfig) -> MocapBoxSource:
-    lk = cfg.links
+    """The box pose's listener: signed with the links' key when one is set (the emulator signs its mocap link)."""
+    lk, key = cfg.links, signing_key(cfg)
     if lk.mocap_url is None:
         e = cfg.emulator or EmulatorConfig()
-        return MocapBoxSource(e.host, e.mocap_send_port, lk.mocap_sysid)
+        return MocapBoxSource(e.host, e.mocap_send_port, lk.mocap_sysid, key=key)
     u = parse_url(lk.mocap_url)
     if u.kind != "udpin":
         raise ValueError(f"links.mocap_url: only udpin:HOST:PORT is supported for the box pose, got {lk.mocap_url!r}")
-    return MocapBoxSource(u.host, u.port, lk.mocap_sysid)
+    return MocapBoxSource(u.host, u.port, lk.mocap_sysid, key=key)
