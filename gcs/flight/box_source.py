@@ -55,7 +55,7 @@ class BoxSourceHealth:
     accepted: int
     malformed: int  # not MAVLink, or a frame pymavlink could not decode
     other_system: int  # from a sysid other than the mocap's (not a pose of ours)
-    other_sender: int  # the mocap's sysid from another address than the latched one
+    other_sender: int  # datagrams from another address than the latched one
     unsigned: int  # signing on: an unsigned frame
     bad_signature: int  # signing on: signed, but not with our key (or replayed)
     non_finite: int
@@ -109,6 +109,9 @@ class MocapBoxSource(asyncio.DatagramProtocol):
             self._transport.close()
 
     def datagram_received(self, data: bytes, addr) -> None:
+        if self.peer is not None and addr != self.peer:
+            self._dropped["other_sender"] += 1  # not even parsed
+            return
         self.mav.buf, self.mav.buf_index = bytearray(), 0
         self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
         try:
@@ -116,13 +119,13 @@ class MocapBoxSource(asyncio.DatagramProtocol):
         except Exception:
             self._dropped["malformed"] += 1
             return
+        if self.mav.buf_len():  # a UDP datagram holds whole frames: the rest is truncated or garbage
+            self._dropped["malformed"] += 1
         for m in msgs:
             if m.get_type() == "BAD_DATA":
                 self._bad(m)
             elif m.get_srcSystem() != self.sysid:
                 self._dropped["other_system"] += 1
-            elif self.peer is not None and addr != self.peer:
-                self._dropped["other_sender"] += 1
             elif m.get_type() == "ATT_POS_MOCAP":
                 self._pose(m, addr)
 

@@ -101,3 +101,16 @@ def test_setpoints_are_clipped_to_the_tilt_and_thrust_limits():
     assert limited(inside, D(35), 0.8) is inside
     out = limited(VehicleSetpoint(planar_angle_to_q_ned_frd(D(-50)), 0.97), D(35), 0.8)
     assert abs(q_ned_frd_to_planar_angle(out.q_NED_FRD) - D(-35)) < 1e-9 and out.thrust_norm == 0.8
+
+
+def test_a_non_finite_setpoint_is_refused_never_clipped_into_a_tilt():
+    """Once a NaN attitude came out as a 60 deg tilt with the thrust kept: now nothing is sent."""
+    nan, inf = math.nan, math.inf
+    for sp in (
+        VehicleSetpoint((nan, nan, nan, nan), 0.6),
+        VehicleSetpoint((1.0, 0.0, nan, 0.0), 0.6),
+        VehicleSetpoint(planar_angle_to_q_ned_frd(D(10)), nan),
+        VehicleSetpoint(planar_angle_to_q_ned_frd(D(10)), inf),
+        VehicleSetpoint((inf, 0.0, 0.0, 0.0), 0.5),
+    ):
+        assert limited(sp, D(35), 0.8) is None, sp

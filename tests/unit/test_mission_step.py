@@ -287,3 +287,17 @@ def test_the_pitch_setpoint_corrects_a_north_error_and_the_heading_is_held():
 
     assert abs(q_ned_frd_to_attitude(sps[1].q_NED_FRD)[0] - q_ned_frd_to_attitude(level[1].q_NED_FRD)[0]) < 0.05
     assert w.core.north_ref_m == [0.3, 0.3, -0.3, -0.3] and w.core.yaw_ref_rad == [0.4] * 4
+
+
+def test_a_non_finite_setpoint_stops_the_stream_as_a_failsafe():
+    """A NaN vehicle state gives a NaN setpoint: nothing more is streamed (PX4's offboard-loss
+    failsafe lands every vehicle), never a clipped tilt; the mission ends when PX4 has taken over."""
+    w = world()
+    w.run(until=lambda w: w.core.phase is Phase.TRACK)
+    w.nan_vehicle = 0
+    out = w.step()
+    assert out.phase is Phase.FAILSAFE and all(sp is None for sp in out.setpoints)
+    assert w.core.failsafes == ["non-finite setpoint for vehicle 1; no more setpoints, PX4 takes over"]
+    assert all(sp is None for _ in range(10) for sp in w.step().setpoints)
+    w.modes = ["LAND"] * 4
+    assert w.step().done and not verdict(w).completed
