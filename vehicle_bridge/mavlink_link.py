@@ -159,7 +159,10 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
         for msg in msgs:
             if msg.get_type() == "BAD_DATA":
                 if self._unsigned_from_vehicle(msg):
-                    self._unsigned += 1
+                    if self._peer is not None and self.url.kind == "udpin" and addr != self._peer:
+                        self._foreign += 1  # a stranger's, not our vehicle's: it says nothing of the vehicle
+                    else:
+                        self._unsigned += 1
                     continue
                 self._malformed += 1
             elif msg.get_srcSystem() == self.sysid:

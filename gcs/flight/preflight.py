@@ -51,13 +51,23 @@ def _unsigned(link: VehicleLink) -> int:
     return getattr(link.health(), "unsigned_rejected", 0)
 
 
+# A vehicle heard unsigned for this long without one signed heartbeat does not sign. Not at once:
+# anyone can send an unsigned frame with its sysid, while a signing vehicle's own 1 Hz heartbeat
+# comes within this.
+UNSIGNED_GRACE_S = 2.0
+
+
 async def _heard(link: VehicleLink, timeout_s: float, poll_s: float = 0.05) -> bool:
-    """The first heartbeat within ``timeout_s``; False early once the vehicle is heard unsigned."""
+    """The first heartbeat within ``timeout_s``; False early once the vehicle is heard only unsigned
+    for ``UNSIGNED_GRACE_S``."""
     heartbeat = asyncio.ensure_future(link.wait_heartbeat(timeout_s))
+    first_unsigned: float | None = None
     try:
         while not heartbeat.done():
             if _unsigned(link):
-                return False
+                first_unsigned = first_unsigned or time.monotonic()
+                if time.monotonic() - first_unsigned > UNSIGNED_GRACE_S:
+                    return False
             await asyncio.wait({heartbeat}, timeout=poll_s)
         return heartbeat.result()
     finally:
