@@ -32,7 +32,7 @@ class PoseGateLimits:
     max_clock_drift_s: float = 0.5
     # The latched offset follows accepted poses by at most this many seconds per local second, so a
     # source clock running a little slow (an emulator behind real time) is followed, a jump is not.
-    clock_slew: float = 0.02
+    clock_slew: float = 0.05
     # Lockstep (``follow_source_clock``): a stamp may advance at most this far from the last accepted.
     max_step_s: float = 1.0
 

@@ -134,3 +134,32 @@ def test_a_spoofer_on_other_sockets_changes_nothing(tmp_path, signing):
     box = summary["box_source"]
     assert box["peer"] == f"127.0.0.1:{ports['base'] + 31}"  # the emulator's mocap socket, never the spoofer
     assert box["other_sender"] > 100 and box["non_finite"] == box["clock_drift"] == 0
+
+
+def test_the_emulator_keeps_its_partner_and_its_key(tmp_path):
+    """A signing emulator link: SETUP_SIGNING unsigned or signed with another key (and the maximum
+    timestamp) changes nothing; a second client on another port, even with the key, is not heard once
+    the first latched (PX4 latches its partner once); the partner is obeyed throughout."""
+    from tests.integration.emulator_fixtures import MavClient, running_emulator
+
+    cfg, ports = emulator_config(tmp_path, signing_key_hex=KEY.hex())
+    other_key = bytes(32)
+    with running_emulator(cfg):
+        partner = MavClient(ports["api_send"] + 1, ports["api_bind"] + 1, key=KEY)  # vehicle 2
+        elsewhere = MavClient(ports["base"] + 35, ports["api_bind"] + 1, key=KEY)
+        try:
+            assert partner.command(2, 511, 33, 100_000).result == mavlink2.MAV_RESULT_ACCEPTED  # latched
+            # From the partner's own address (the worst case): unsigned, then signed with another key.
+            unsigned = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+            wrong = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+            enable_signing(wrong, other_key, link_id=2)  # the partner's own stream (MavClient: link 2)
+            wrong.signing.timestamp = (1 << 48) - 1000
+            for mav in (unsigned, wrong):
+                partner.send_raw(pack(mav, mav.setup_signing_encode(2, 1, list(other_key), 0)))
+            assert elsewhere.command(2, 400, 1, timeout=1.0) is None  # even with the key: not the partner
+            time.sleep(0.3)
+            assert partner.command(2, 400, 1).result == mavlink2.MAV_RESULT_ACCEPTED  # the key unchanged
+            assert partner.wait("HEARTBEAT", 3, lambda m: m.base_mode & 128) is not None
+        finally:
+            for c in (partner, elsewhere):
+                c.close()
