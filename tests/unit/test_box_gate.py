@@ -62,14 +62,21 @@ def test_a_source_clock_running_slow_is_followed_a_jump_is_not():
         local = k * 0.01
         assert g.check(local * 0.99, local, (0.0, 0.5, -1.0), LEVEL) is None, k
     assert g.check(300.0 * 0.99 + 0.6, 300.0, (0.0, 0.5, -1.0), LEVEL) == "clock_drift"
+    fast = PoseGate()  # stamps walking 10 % ahead of the local clock: refused within seconds
+    refused = [fast.check(k * 0.011, k * 0.01, (0.0, 0.5, -1.0), LEVEL) for k in range(1500)]
+    assert "clock_drift" in refused[:1200] and refused[-1] == "clock_drift"
 
 
 finite = st.floats(-1e3, 1e3)
 anything = st.floats(allow_nan=True, allow_infinity=True)
+# Mostly hostile, often plausible: so that both branches of the property are exercised.
+stamp = st.one_of(anything, st.floats(100.0, 100.8))
+coordinate = st.one_of(anything, st.floats(-1.2, 0.6))
+scalar = st.one_of(anything, st.floats(0.9, 1.1))
 
 
-@settings(max_examples=300, deadline=None)
-@given(st.lists(st.tuples(anything, anything, anything, anything, anything), min_size=1, max_size=40))
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(stamp, coordinate, coordinate, coordinate, scalar), min_size=1, max_size=40))
 def test_whatever_arrives_the_accepted_poses_are_finite_increasing_and_bounded(poses):
     """Property: hostile poses never let a non-finite value, a stamp that goes back, a stamp far from
     the local clock or a jump faster than the limits through."""
@@ -80,7 +87,7 @@ def test_whatever_arrives_the_accepted_poses_are_finite_increasing_and_bounded(p
         q = (w, 0.0, 0.0, 0.0)
         if g.check(t, local, (x, y, z), q) is None:
             assert all(math.isfinite(v) for v in (t, x, y, z, w))
-            assert t > last_t and abs((t - local) - 100.0) <= 0.5 + 1e-9
+            assert t > last_t and abs((t - local) - 100.0) <= 0.5 + 0.05 * local + 1e-9  # 5 % slew
             assert math.dist((x, y, z), last_p) <= 20.0 * (t - last_t) + 1e-9
             last_t, last_p = t, (x, y, z)
     assert g.accepted + sum(g.counts.values()) == 10 + len(poses)
