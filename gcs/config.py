@@ -1,21 +1,48 @@
 """Experiment configuration: TOML validated by pydantic (unknown keys are errors).
 
 The schema mirrors the files in configs/; ``load_config`` raises ``ConfigError`` with one line
-naming the offending key.
+naming the offending key. Numbers must be finite everywhere (an infinite timeout would silently
+switch its failsafe off), rates, delays and timeouts are bounded, ports may not overlap, and the
+cross-field rules (rates that divide the physics step, the lockstep period, geofences) are model
+validators.
 """
 
 from __future__ import annotations
 
 import difflib
+import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from vehicle_bridge.urls import parse_url
+
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
 Vec2 = tuple[float, float]
+Port = Annotated[int, Field(ge=1, le=65535)]
+HEX64 = re.compile(r"[0-9a-fA-F]{64}")
+
+
+def _hex_key(v: str | None) -> str | None:
+    if v is not None and not HEX64.fullmatch(v):
+        raise ValueError(f"must be 64 hex digits (a 32-byte key), got {len(v)} characters")
+    return v
+
+
+def _ordered(name: str, v: Vec2) -> Vec2:
+    if not v[0] < v[1]:
+        raise ValueError(f"{name} [{v[0]:g}, {v[1]:g}] must have min < max")
+    return v
+
+
+def _steps(value_s: float, dt_s: float) -> bool:
+    """True if ``value_s`` is a whole number of steps of ``dt_s`` (to 1e-6 of a step)."""
+    n = value_s / dt_s
+    return abs(n - round(n)) <= 1e-6
 
 
 class ConfigError(ValueError):
@@ -23,7 +50,8 @@ class ConfigError(ValueError):
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # allow_inf_nan=False: inf and nan (valid TOML) are refused in every float, nested ones too.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class BoxConfig(Strict):
@@ -63,9 +91,9 @@ class ConesConfig(Strict):
 
 
 class SimConfig(Strict):
-    duration_s: Positive
-    physics_rate_hz: Positive = 1000.0
-    control_rate_hz: Positive = 1000.0
+    duration_s: Annotated[float, Field(gt=0, le=86400)]
+    physics_rate_hz: Annotated[float, Field(ge=100, le=20000)] = 1000.0
+    control_rate_hz: Annotated[float, Field(gt=0, le=20000)] = 1000.0
     initial_pose: tuple[float, float, float] = Field(description="[y_m, z_m, theta_deg] of the box at t = 0")
     metrics_window_s: Vec2 = (10.0, 20.0)
 
@@ -74,6 +102,7 @@ class SimConfig(Strict):
         ratio = self.physics_rate_hz / self.control_rate_hz
         if ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
             raise ValueError("physics_rate_hz must be an integer multiple of control_rate_hz")
+        _ordered("metrics_window_s", self.metrics_window_s)
         return self
 
 
@@ -132,6 +161,11 @@ class AdaptiveConfig(Strict):
     beta1_bounds_kgm: Vec2 = (0.01, 5.0)
     beta2_bounds: Vec2 = (0.0, 5.0)
 
+    @field_validator("mass_bounds_kg", "beta1_bounds_kgm", "beta2_bounds")
+    @classmethod
+    def _bounds(cls, v: Vec2, info) -> Vec2:
+        return _ordered(info.field_name, v)
+
 
 class AllocationConfig(Strict):
     # Weight of the soft wrench equality. The soft optimum misses A T = w by about |w| / rho, so
@@ -168,7 +202,7 @@ class VehicleConfig(Strict):
     rate_max_deg_s: Positive = 220.0  # MC_ROLLRATE_MAX
     rate_bandwidth_radps: Positive = 60.0
     rate_integral_per_s2: NonNegative = 100.0
-    onboard_rate_hz: Annotated[float, Field(ge=250)] = 500.0
+    onboard_rate_hz: Annotated[float, Field(ge=250, le=20000)] = 500.0  # at most [sim] physics_rate_hz
 
 
 class CablesConfig(Strict):
@@ -181,8 +215,10 @@ class CablesConfig(Strict):
 class GcsConfig(Strict):
     """The GCS loop around the full plant."""
 
-    control_rate_hz: Positive = 100.0
-    delay_s: NonNegative = 0.010  # transport delay, each way
+    # The plant steps at [sim] physics_rate_hz: the control period and the delay must each be a whole
+    # number of physics steps (1000 Hz: 100 Hz or 250 Hz, not 300 Hz; 0.010 s, not 0.0125 s).
+    control_rate_hz: Annotated[float, Field(ge=1, le=1000)] = 100.0
+    delay_s: Annotated[float, Field(ge=0, le=1)] = 0.010  # transport delay, each way
     kp_per_s2: Positive = 36.0  # vehicle position gain as an acceleration per metre (NOTES' PX4-like retune)
     kv_per_s: Positive = 12.0
     # Out of the plane: each vehicle's pitch from a PD on its north error (acceleration per metre).
@@ -196,8 +232,8 @@ class LinkFaultConfig(Strict):
 
     vehicle: Annotated[int, Field(ge=1, le=4)]
     loss: Annotated[float, Field(ge=0, le=1)] = 0.0  # probability of dropping each datagram, each way
-    latency_s: NonNegative = 0.0  # added to every outgoing datagram
-    jitter_s: NonNegative = 0.0  # uniform extra latency in [0, jitter_s]
+    latency_s: Annotated[float, Field(ge=0, le=10)] = 0.0  # added to every outgoing datagram
+    jitter_s: Annotated[float, Field(ge=0, le=10)] = 0.0  # uniform extra latency in [0, jitter_s]
     cut_at_s: NonNegative | None = None  # simulated time after which the links carry nothing
 
 
@@ -217,30 +253,35 @@ class EmulatorConfig(Strict):
     """`catenary emulate`: PX4 SITL's port conventions for instance i (sysid i + 1)."""
 
     host: str = "127.0.0.1"
-    api_bind_base: Annotated[int, Field(gt=0, lt=65536)] = 14580  # binds 14580 + i
-    api_send_base: Annotated[int, Field(gt=0, lt=65536)] = 14540  # sends to 14540 + i until someone writes
-    gcs_bind_base: Annotated[int, Field(gt=0, lt=65536)] = 18570
-    gcs_send_port: Annotated[int, Field(gt=0, lt=65536)] = 14550
+    api_bind_base: Annotated[int, Field(ge=1, le=65532)] = 14580  # binds 14580 + i
+    api_send_base: Annotated[int, Field(ge=1, le=65532)] = 14540  # sends to 14540 + i until someone writes
+    gcs_bind_base: Annotated[int, Field(ge=1, le=65532)] = 18570
+    gcs_send_port: Port = 14550
     mocap_sysid: Annotated[int, Field(ge=1, le=255)] = 200
-    mocap_bind_port: Annotated[int, Field(gt=0, lt=65536)] = 14590
-    mocap_send_port: Annotated[int, Field(gt=0, lt=65536)] = 14570
-    mocap_rate_hz: Annotated[float, Field(ge=100)] = 120.0
-    home_lat_deg: float = 47.397742  # PX4 SITL's default home
-    home_lon_deg: float = 8.545594
+    mocap_bind_port: Port = 14590
+    mocap_send_port: Port = 14570
+    mocap_rate_hz: Annotated[float, Field(ge=100, le=1000)] = 120.0
+    home_lat_deg: Annotated[float, Field(ge=-90, le=90)] = 47.397742  # PX4 SITL's default home
+    home_lon_deg: Annotated[float, Field(ge=-180, le=180)] = 8.545594
     home_alt_m: float = 488.0
     start: Literal["ground", "hover"] = "ground"
-    lockstep_period_s: Positive = 0.01  # one control period of the GCS
-    lockstep_timeout_s: Positive = 0.5  # wall time to wait for late setpoints before advancing anyway
+    lockstep_period_s: Annotated[float, Field(gt=0, le=1)] = 0.01  # one control period of the GCS
+    lockstep_timeout_s: Annotated[float, Field(gt=0, le=10)] = 0.5  # wall time to wait for late setpoints
     signing_key_hex: str | None = None  # 64 hex digits: every link then requires signed messages
     link_faults: list[LinkFaultConfig] = []
     world_events: list[WorldEventConfig] = []
 
     @field_validator("signing_key_hex")
     @classmethod
-    def _key(cls, v):
-        if v is not None and (len(v) != 64 or any(c not in "0123456789abcdefABCDEF" for c in v)):
-            raise ValueError("signing_key_hex must be 64 hex digits (a 32-byte key)")
-        return v
+    def _key(cls, v: str | None) -> str | None:
+        return _hex_key(v)
+
+    def bind_ports(self) -> dict[str, int]:
+        """The UDP ports the emulator binds on ``host``, each named by its key."""
+        ports = {f"emulator.api_bind_base + {i}": self.api_bind_base + i for i in range(4)}
+        ports.update({f"emulator.gcs_bind_base + {i}": self.gcs_bind_base + i for i in range(4)})
+        ports["emulator.mocap_bind_port"] = self.mocap_bind_port
+        return ports
 
 
 class LinksConfig(Strict):
@@ -257,6 +298,48 @@ class LinksConfig(Strict):
     # offset removed from every later height: for EKFs whose ground is not the box's (PX4 SITL: up to
     # 0.7 m off). None: heights as reported (EKFs fusing the box's motion capture).
     vehicle_ground_z_m: float | None = None
+
+    @field_validator("signing_key_hex")
+    @classmethod
+    def _key(cls, v: str | None) -> str | None:
+        return _hex_key(v)
+
+    @field_validator("vehicle_urls")
+    @classmethod
+    def _urls(cls, v: list[str] | None) -> list[str] | None:
+        for n, url in enumerate(v or [], start=1):
+            try:
+                _check_host(parse_url(url))
+            except ValueError as exc:
+                raise ValueError(f"vehicle {n}: {exc}") from None
+        return v
+
+    @field_validator("mocap_url")
+    @classmethod
+    def _mocap_url(cls, v: str | None) -> str | None:
+        if v is not None:
+            u = parse_url(v)
+            if u.kind != "udpin":
+                raise ValueError(f"{v!r}: only udpin:HOST:PORT is supported for the box pose")
+            _check_host(u)
+        return v
+
+    def gcs_bind_ports(self, emulator: EmulatorConfig | None) -> dict[str, int]:
+        """The UDP ports the GCS binds (its udpin vehicle links and the box pose), each named by its key."""
+        e = emulator or EmulatorConfig()
+        ports = {}
+        if self.vehicle_urls is None:
+            ports.update({f"emulator.api_send_base + {i} (vehicle {i + 1})": e.api_send_base + i for i in range(4)})
+        else:
+            for n, url in enumerate(self.vehicle_urls, start=1):
+                u = parse_url(url)
+                if u.kind == "udpin":
+                    ports[f"links.vehicle_urls vehicle {n}"] = u.port
+        if self.mocap_url is None:
+            ports["emulator.mocap_send_port (box pose)"] = e.mocap_send_port
+        else:
+            ports["links.mocap_url"] = parse_url(self.mocap_url).port
+        return ports
 
     @model_validator(mode="after")
     def _four(self):
@@ -281,8 +364,9 @@ class MissionConfig(Strict):
     set_down_s: Positive = 3.0
     release_s: Positive = 2.0
     slack_tension_fraction: Annotated[float, Field(ge=0, le=1)] = 0.15
-    stale_s: Positive = 0.25  # box pose or vehicle state older than this: stop streaming
-    heartbeat_timeout_s: Positive = 1.5  # a vehicle silent this long has lost its link
+    # Timeouts are bounded: a very long one would silently switch its failsafe off.
+    stale_s: Annotated[float, Field(gt=0, le=5)] = 0.25  # box pose or vehicle state older than this: stop streaming
+    heartbeat_timeout_s: Annotated[float, Field(gt=0, le=30)] = 1.5  # a vehicle silent this long has lost its link
     infeasible_ticks: Annotated[int, Field(ge=1)] = 50  # consecutive best-effort allocations
     cone_margin_deg: NonNegative = 5.0  # an allocated or measured cable angle this far outside its cone ...
     cone_ticks: Annotated[int, Field(ge=1)] = 25  # ... for this many ticks
@@ -290,14 +374,18 @@ class MissionConfig(Strict):
     deviation_ticks: Annotated[int, Field(ge=1)] = 20  # ... for this many ticks
     descent_speed_mps: Positive = 0.7  # team descent of the box: PX4's MPC_LAND_SPEED (a lost vehicle lands at it)
     offboard_loss_action: Literal["land", "hold"] = "land"  # set as COM_OBL_RC_ACT in preflight
-    offboard_loss_timeout_s: Positive = 0.5  # set as COM_OF_LOSS_T: how long PX4 flies our last setpoint
+    # set as COM_OF_LOSS_T (PX4's range: 0-60 s): how long PX4 flies our last setpoint
+    offboard_loss_timeout_s: Annotated[float, Field(gt=0, le=60)] = 0.5
     min_battery_pct: Annotated[float, Field(ge=0, le=100)] = 30.0
-    connect_timeout_s: Positive = 10.0
-    timeout_s: Positive = 300.0  # the whole mission (box clock, or wall clock if it stops): then a team descent
-    saturation_s: Positive = 0.5  # a vehicle's thrust at [limits] thrust_max_norm this long: team descent
+    connect_timeout_s: Annotated[float, Field(gt=0, le=600)] = 10.0
+    # the whole mission (box clock, or wall clock if it stops): then a team descent; at most a day
+    timeout_s: Annotated[float, Field(gt=0, le=86400)] = 300.0
+    # a vehicle's thrust at [limits] thrust_max_norm this long: team descent
+    saturation_s: Annotated[float, Field(gt=0, le=60)] = 0.5
     out_of_plane_m: Positive = 1.0  # a vehicle or the box this far north or south of its start: team descent
     lift_clearance_m: Positive = 0.2  # the box this far above its rest height by the end of the lift, or set down
-    failsafe_wait_s: Positive = 5.0  # after the stream stopped: how long to watch PX4's own failsafe take over
+    # after the stream stopped: how long to watch PX4's own failsafe take over
+    failsafe_wait_s: Annotated[float, Field(gt=0, le=600)] = 5.0
     # The verdict: ``completed`` only if the box was carried (gcs/core/verdict.py).
     track_tolerance_m: Positive = 0.05  # RMS position error over the track phase
     set_down_tolerance_m: Positive = 0.05  # final box height from its rest height
@@ -320,20 +408,28 @@ class LimitsConfig(Strict):
     thrust_max_norm: Annotated[float, Field(gt=0, le=1)] = 0.95
     tilt_max_deg: Annotated[float, Field(gt=0, lt=90)] = 60.0  # also where the vehicle layer clips its attitude
 
+    @field_validator("geofence_y_m", "geofence_z_m")
+    @classmethod
+    def _fence(cls, v: Vec2, info) -> Vec2:
+        return _ordered(info.field_name, v)
+
+
+TelemetryRate = Annotated[float, Field(ge=0, le=1000)]  # Hz, at most 1000 (the fastest control rate)
+
 
 class TelemetryRatesConfig(Strict):
     """Publication rates in Hz of wall time (0: off); events and phase changes go out as they happen."""
 
-    box_state: NonNegative = 50.0
-    box_reference: NonNegative = 50.0
-    wrench: NonNegative = 20.0
-    tensions: NonNegative = 20.0
-    estimates: NonNegative = 10.0
-    vehicle_state: NonNegative = 20.0
-    vehicle_setpoint: NonNegative = 20.0
-    link_health: NonNegative = 2.0
-    mission_phase: NonNegative = 2.0
-    truth: NonNegative = 20.0  # the emulator's ground truth
+    box_state: TelemetryRate = 50.0
+    box_reference: TelemetryRate = 50.0
+    wrench: TelemetryRate = 20.0
+    tensions: TelemetryRate = 20.0
+    estimates: TelemetryRate = 10.0
+    vehicle_state: TelemetryRate = 20.0
+    vehicle_setpoint: TelemetryRate = 20.0
+    link_health: TelemetryRate = 2.0
+    mission_phase: TelemetryRate = 2.0
+    truth: TelemetryRate = 20.0  # the emulator's ground truth
 
 
 class TelemetryConfig(Strict):
@@ -352,6 +448,21 @@ class TelemetryConfig(Strict):
     zenoh: dict[str, Any] = {}  # Zenoh config keys set after it, e.g. "transport/link/tls/root_ca_certificate"
     queue_size: Annotated[int, Field(ge=1)] = 256  # ticks waiting for the publisher thread; more are dropped
     rates_hz: TelemetryRatesConfig = TelemetryRatesConfig()
+
+    @field_validator("listen", "connect")
+    @classmethod
+    def _endpoint_syntax(cls, v: list[str]) -> list[str]:
+        for endpoint in v:
+            endpoint_port(endpoint)
+        return v
+
+    @field_validator("zenoh")
+    @classmethod
+    def _finite_values(cls, v: dict[str, Any]) -> dict[str, Any]:
+        for key, value in v.items():
+            if not _all_finite(value):
+                raise ValueError(f"{key}: numbers must be finite")
+        return v
 
     @model_validator(mode="after")
     def _endpoints(self):
@@ -412,8 +523,85 @@ class ExperimentConfig(Strict):
     def _unique_run_names(self):
         names = [r.name for r in self.runs]
         if len(set(names)) != len(names):
-            raise ValueError(f"run names must be unique, got {names}")
+            raise ValueError(f"runs: run names must be unique, got {names}")
         return self
+
+    @model_validator(mode="after")
+    def _realisable_rates(self):
+        """The plant steps at 1 / physics_rate_hz: every period and delay must be whole steps of it."""
+        dt = 1.0 / self.sim.physics_rate_hz
+        gc = self.gcs or GcsConfig()
+        if not _steps(1.0 / gc.control_rate_hz, dt):
+            raise ValueError(
+                f"gcs.control_rate_hz: {gc.control_rate_hz:g} Hz does not divide sim.physics_rate_hz "
+                f"({self.sim.physics_rate_hz:g} Hz): its period must be a whole number of physics steps"
+            )
+        if not _steps(gc.delay_s, dt):
+            raise ValueError(
+                f"gcs.delay_s: {gc.delay_s:g} s is not a whole number of physics steps ({dt:g} s at "
+                f"sim.physics_rate_hz {self.sim.physics_rate_hz:g})"
+            )
+        if self.vehicle is not None and self.vehicle.onboard_rate_hz > self.sim.physics_rate_hz:
+            raise ValueError(
+                f"vehicle.onboard_rate_hz: {self.vehicle.onboard_rate_hz:g} Hz is faster than "
+                f"sim.physics_rate_hz ({self.sim.physics_rate_hz:g} Hz)"
+            )
+        e = self.emulator
+        if e is not None:
+            if abs(e.lockstep_period_s * gc.control_rate_hz - 1.0) > 1e-6:
+                raise ValueError(
+                    f"emulator.lockstep_period_s: {e.lockstep_period_s:g} s must be the GCS's control period "
+                    f"(1 / gcs.control_rate_hz = {1.0 / gc.control_rate_hz:g} s): lockstep waits for one setpoint "
+                    "per period"
+                )
+            if not _steps(e.lockstep_period_s, dt):
+                raise ValueError(
+                    f"emulator.lockstep_period_s: {e.lockstep_period_s:g} s is not a whole number of physics steps"
+                )
+        return self
+
+    @model_validator(mode="after")
+    def _distinct_ports(self):
+        """No two bound ports alike (the emulator's and the GCS's on this machine), nor the QGC port among them."""
+        named = dict(self.emulator.bind_ports()) if self.emulator is not None else {}
+        named.update(self.links.gcs_bind_ports(self.emulator))
+        seen: dict[int, str] = {}
+        for name, port in named.items():
+            if port in seen:
+                raise ValueError(f"{name}: port {port} is also {seen[port]} (bound ports must all differ)")
+            seen[port] = name
+        if self.emulator is not None and self.emulator.gcs_send_port in seen:
+            port = self.emulator.gcs_send_port
+            raise ValueError(f"emulator.gcs_send_port: port {port} is also {seen[port]} (a bound port)")
+        return self
+
+
+def _check_host(u) -> None:
+    """A network URL's host must look like a host name or an IP address (resolved only when opened)."""
+    if u.kind != "serial" and not HOST.fullmatch(u.host):
+        raise ValueError(f"{u.host!r} is not a host name or IP address")
+
+
+HOST = re.compile(r"[A-Za-z0-9]([A-Za-z0-9.-]{0,252})|\[[0-9A-Fa-f:.]+\]")
+ENDPOINT = re.compile(r"(?P<proto>[a-z0-9]+)/(?P<host>[^\s/]+):(?P<port>[0-9]{1,5})(?P<rest>[#?].*)?")
+
+
+def endpoint_port(endpoint: str) -> int:
+    """The port of a Zenoh endpoint ``PROTO/HOST:PORT``; ValueError naming what is accepted."""
+    m = ENDPOINT.fullmatch(endpoint)
+    if m is None or not 1 <= int(m["port"]) <= 65535:
+        raise ValueError(f"{endpoint!r}: expected PROTO/HOST:PORT with a port 1-65535, e.g. tcp/127.0.0.1:7447")
+    return int(m["port"])
+
+
+def _all_finite(v: Any) -> bool:
+    if isinstance(v, float):
+        return math.isfinite(v)
+    if isinstance(v, dict):
+        return all(_all_finite(x) for x in v.values())
+    if isinstance(v, (list, tuple)):
+        return all(_all_finite(x) for x in v)
+    return True
 
 
 def _location(err: dict) -> str:
@@ -429,9 +617,15 @@ def load_config(path: str | Path) -> ExperimentConfig:
     """Read and validate one experiment file; raises ConfigError with a one-line message."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such config file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, not a config file") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file (not UTF-8)") from None
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read: {e.strerror or e}") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML: {e}") from None
     try:
@@ -457,6 +651,8 @@ def _describe(e: ValidationError) -> str:
     elif first["type"] == "missing":
         msg = "missing required key"
     else:
-        msg = first["msg"]
+        msg = first["msg"].removeprefix("Value error, ")
+        if where == "(top level)" and ": " in msg:
+            where, msg = msg.split(": ", 1)  # a cross-field rule names its key first
     others = len(errors) - 1
     return f"{where}: {msg}" + (f" (and {others} more)" if others else "")
