@@ -4,14 +4,21 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import errno
 import json
 import logging
+import math
+import re
 import signal
+import socket
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 from gcs.config import ConfigError, ExperimentConfig, load_config
+from gcs.ports import MAX_INSTANCE, PortError, at_instance, check_free, emulator_binds, gcs_binds, port_of_error, taken
+from gcs.report.mission_folder import _finite
 
 log = logging.getLogger("catenary")
 
@@ -21,6 +28,18 @@ REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
 class CliError(Exception):
     """A user error: printed as one line, exit code 2."""
+
+
+def _load(args, path: str | Path) -> ExperimentConfig:
+    """The config at ``--instance`` (ports shifted), with every port this command binds checked free."""
+    cfg = at_instance(load_config(path), getattr(args, "instance", 0) or 0)
+    if args.command == "launch":
+        check_free(gcs_binds(cfg) + emulator_binds(cfg))
+    elif args.command == "emulate":
+        check_free(emulator_binds(cfg))
+    elif args.command == "connect":
+        check_free(gcs_binds(cfg, telemetry=args.dry_run or args.arm))
+    return cfg
 
 
 def default_config(experiment: int, plant: str = "box") -> Path:
@@ -93,9 +112,12 @@ def cmd_simulate(args) -> int:
     if args.config is None and args.experiment is None:
         raise CliError("give --experiment N (1-4) or --config FILE")
     path = Path(args.config) if args.config else default_config(args.experiment, args.plant)
-    cfg = load_config(path)
+    cfg = _load(args, path)
     if args.experiment is not None and cfg.experiment != args.experiment:
         raise CliError(f"{path} describes experiment {cfg.experiment}, not {args.experiment}")
+    for n, event in enumerate(cfg.events):
+        if args.plant == "full" and event.kind != "mass_step":
+            raise CliError(f"{path}: events.{n}.kind: {event.kind} is not supported by --plant full (only mass_step)")
     out = Path(args.out or f"runs/exp{cfg.experiment}-{args.plant}")
     out.mkdir(parents=True, exist_ok=True)
     from sim_backend.experiments import run_experiment, run_full_experiment  # heavy imports once input is valid
@@ -116,7 +138,7 @@ def simulate_mission(args) -> int:
     if args.experiment is not None:
         raise CliError("--mission takes a mission config (--config, default configs/emulator.toml), not --experiment")
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
-    cfg = load_config(path)
+    cfg = _load(args, path)
     out = Path(args.out or "runs/mission-full")
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").unlink(missing_ok=True)  # never leave an earlier run's verdict behind
@@ -192,7 +214,8 @@ def write_outputs(out: Path, cfg: ExperimentConfig, plant: str, config_path: str
         for log in logs:
             plots.snapshots_figure(out / f"snapshots_{log.name}.png", log, corners, contacts)
             plots.animation_gif(out / f"{log.name}.gif", log, corners, contacts)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False, default=_json_default) + "\n")
+    strict = _finite(json.loads(json.dumps(summary, default=_json_default)))  # NaN and inf as null
+    (out / "summary.json").write_text(json.dumps(strict, indent=2, allow_nan=False) + "\n")
     return summary
 
 
@@ -214,9 +237,7 @@ def cmd_emulate(args) -> int:
     from sim_backend.plant import Plant
 
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
-    cfg = load_config(path)
-    if args.speed <= 0:
-        raise CliError("--speed must be positive")
+    cfg = _load(args, path)
     params = plant_params_of(cfg)
     if cfg.emulator is not None and cfg.emulator.start == "hover":
         from gcs.build import build_controller, build_layer, trajectory_of
@@ -255,7 +276,7 @@ def cmd_emulate(args) -> int:
             truth.close()
     print(f"stopped at t = {emulator.t_s:.2f} s", flush=True)
     if args.report:
-        Path(args.report).write_text(json.dumps(emulator.report(), indent=2) + "\n")
+        Path(args.report).write_text(json.dumps(_finite(emulator.report()), indent=2, allow_nan=False) + "\n")
     columns = {
         "rx_messages": "in",
         "tx_messages": "out",
@@ -305,7 +326,7 @@ def cmd_launch(args) -> int:
     from sim_backend.emulator_process import EmulatorDidNotStart, emulator_process
 
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
-    cfg = load_config(path)
+    cfg = _load(args, path)
     out = Path(args.out or "runs/launch")
     out.mkdir(parents=True, exist_ok=True)
     from gcs.telemetry import mission_telemetry
@@ -318,7 +339,10 @@ def cmd_launch(args) -> int:
         with (
             mission_telemetry(cfg, path, mission_id) as observers,
             emulator_process(
-                path, "--mission-id", mission_id, *(["--lockstep"] if args.lockstep else []), "--report", str(truth)
+                path,
+                *("--mission-id", mission_id, "--instance", str(args.instance)),
+                *(["--lockstep"] if args.lockstep else []),
+                *("--report", str(truth)),
             ),
         ):
             _announce(cfg, mission_id, observers)
@@ -340,7 +364,7 @@ def cmd_connect(args) -> int:
 
     if args.dry_run and args.arm:
         raise CliError("--dry-run and --arm exclude each other")
-    cfg = load_config(args.config)
+    cfg = _load(args, args.config)
     if cfg.links.vehicle_urls is None:
         raise CliError(f"{args.config}: [links] vehicle_urls is required to connect to real vehicles")
     out = Path(args.out or "runs/connect")
@@ -489,12 +513,89 @@ def cmd_px4(args) -> int:
         signal.signal(signal.SIGINT, previous_int)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose errors are one line on stderr (no usage block) and exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def number(lo: float | None = None, hi: float | None = None, *, above: float | None = None, integer: bool = False):
+    """An argparse type: a finite number (an integer if ``integer``) in [lo, hi], or above ``above``."""
+
+    def parse(text: str):
+        try:
+            v = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if integer else 'a number'}") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number")
+        if above is not None and not v > above:
+            raise argparse.ArgumentTypeError(f"{text!r}: must be above {above:g}")
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(f"{text!r}: must be in {lo:g}..{hi:g}")
+        return v
+
+    return parse
+
+
+def mission_id(text: str) -> str:
+    """A mission id is one Zenoh key chunk (and part of file names): letters, digits, '_', '.', '-'."""
+    if not re.fullmatch(r"[A-Za-z0-9_.-]{1,64}", text) or text in (".", ".."):
+        raise argparse.ArgumentTypeError(f"{text!r}: use 1-64 letters, digits, '_', '.' or '-' (no '/', '*', spaces)")
+    return text
+
+
+def _instance_option(parser) -> None:
+    parser.add_argument(
+        "--instance",
+        type=number(0, MAX_INSTANCE, integer=True),
+        default=0,
+        help=f"shift every port by 100 N (0-{MAX_INSTANCE}): side by side with another mission or PX4 SITL "
+        "(default 0: the configured ports)",
+    )
+
+
+def _writable_folder(path: str, option: str) -> None:
+    """``path`` is, or can be made, a folder we can write in (tried with a temporary file, root or not)."""
+    p = Path(path).absolute()
+    base = p
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise CliError(f"{option} {path}: {base} is a file, not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=base):
+            pass
+    except OSError as exc:
+        raise CliError(f"{option} {path}: cannot write in {base}: {exc.strerror or exc}") from None
+
+
+def _writable_file(path: str, option: str) -> None:
+    """``path`` is a file (new or existing) in an existing, writable folder."""
+    p = Path(path).absolute()
+    if p.is_dir():
+        raise CliError(f"{option} {path}: is a folder, not a file")
+    if not p.parent.is_dir():
+        raise CliError(f"{option} {path}: no such folder {p.parent}")
+    _writable_folder(str(p.parent), option)
+
+
+def check_paths(args) -> None:
+    """Output paths checked before anything runs: a bad one is one line, not a traceback at the end."""
+    if getattr(args, "out", None):
+        _writable_folder(args.out, "--out")
+    for option in ("report", "record"):
+        if getattr(args, option, None):
+            _writable_file(getattr(args, option), f"--{option}")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="catenary", description="Catenary-robot cooperative transport ground station")
+    p = OneLineParser(prog="catenary", description="Catenary-robot cooperative transport ground station")
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = p.add_subparsers(dest="command", required=True)
     s = sub.add_parser("simulate", help="run one of the paper's experiments in-process (no network)")
-    s.add_argument("--experiment", type=int, help="experiment number, 1-4 (default: the config's)")
+    s.add_argument("--experiment", type=number(integer=True), help="experiment number, 1-4 (default: the config's)")
     s.add_argument("--config", help="experiment TOML (default: configs/paper_exp<N>.toml)")
     s.add_argument("--out", help="output folder (default: runs/exp<N>-<plant>)")
     s.add_argument(
@@ -512,21 +613,33 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_simulate)
     e = sub.add_parser("emulate", help="run the full plant behind four PX4-like MAVLink endpoints (and a box mocap)")
     e.add_argument("--config", help="TOML with the plant and an [emulator] section (default: configs/emulator.toml)")
-    e.add_argument("--speed", type=float, default=1.0, help="run this many times faster than real time")
+    e.add_argument(
+        "--speed", type=number(hi=1000, above=0), default=1.0, help="run this many times faster than real time"
+    )
     e.add_argument(
         "--lockstep",
         action="store_true",
         help="advance one control period when every flying vehicle has its setpoint (deterministic, fast)",
     )
-    e.add_argument("--duration", type=float, help="stop after this many simulated seconds")
+    e.add_argument("--duration", type=number(above=0), help="stop after this many simulated seconds")
     e.add_argument("--report", help="on exit, write what really happened (events, final states) to this JSON file")
-    e.add_argument("--mission-id", help="publish the plant's ground truth under catenary/<ID>/truth/ ([telemetry])")
+    e.add_argument(
+        "--mission-id",
+        type=mission_id,
+        help="publish the plant's ground truth under catenary/<ID>/truth/ ([telemetry])",
+    )
+    _instance_option(e)
     e.set_defaults(func=cmd_emulate)
     la = sub.add_parser("launch", help="start the emulator and fly the whole mission against it over MAVLink")
     la.add_argument("--config", help="mission and emulator TOML (default: configs/emulator.toml)")
     la.add_argument("--out", help="run folder (default: runs/launch)")
     la.add_argument("--lockstep", action="store_true", help="run as fast as the loop allows, deterministically")
-    la.add_argument("--mission-id", help="telemetry key prefix catenary/<ID>/ (default: <config stem>-<MMDD-HHMMSS>)")
+    la.add_argument(
+        "--mission-id",
+        type=mission_id,
+        help="telemetry key prefix catenary/<ID>/ (default: <config stem>-<MMDD-HHMMSS>)",
+    )
+    _instance_option(la)
     la.set_defaults(func=cmd_launch)
     co = sub.add_parser(
         "connect", help="the same GCS against real PX4 vehicles (preflight only unless --dry-run or --arm)"
@@ -537,24 +650,41 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--out", help="run folder (default: runs/connect)")
     co.add_argument("--dry-run", action="store_true", help="connect and compute setpoints; never arm, command or send")
     co.add_argument("--arm", action="store_true", help="arm the vehicles and fly the mission")
+    _instance_option(co)
     co.set_defaults(func=cmd_connect)
     px = sub.add_parser(
         "px4", help="start N real PX4 SITL instances (SIH physics) on this machine, and a static box pose"
     )
-    px.add_argument("--instances", type=int, default=4, help="how many PX4 instances (default 4: sysid 1-4)")
-    px.add_argument("--first", type=int, default=0, help="first instance number (ports shift with it; default 0)")
+    px.add_argument(
+        "--instances", type=number(0, 64, integer=True), default=4, help="how many PX4 instances (default 4: sysid 1-4)"
+    )
+    px.add_argument(
+        "--first",
+        type=number(0, 63, integer=True),
+        default=0,
+        help="first instance number (ports shift with it; default 0)",
+    )
     px.add_argument(
         "--sitl", help="PX4 SITL tree with bin/px4 and etc/ (default $PX4_SITL_DIR, else ../shared/px4-sitl)"
     )
     px.add_argument("--out", help="working folders px4-<i>/ with px4.log (default runs/px4)")
     px.add_argument("--box-pose", help="also publish a static box pose y,z (m, z up) as ATT_POS_MOCAP, e.g. 0,0.75")
     px.add_argument(
-        "--box-port", type=int, default=14570, help="UDP port on 127.0.0.1 for the box pose (default 14570)"
+        "--box-port",
+        type=number(1, 65535, integer=True),
+        default=14570,
+        help="UDP port on 127.0.0.1 for the box pose (default 14570)",
     )
-    px.add_argument("--box-sysid", type=int, default=200, help="the box pose's MAVLink sysid (default 200)")
-    px.add_argument("--box-rate", type=float, default=50.0, help="box pose rate, Hz (default 50)")
-    px.add_argument("--ready-timeout", type=float, default=60.0, help="s to wait for 'Ready for takeoff!' (default 60)")
-    px.add_argument("--stop-timeout", type=float, default=5.0, help="s after SIGTERM before SIGKILL (default 5)")
+    px.add_argument(
+        "--box-sysid", type=number(1, 255, integer=True), default=200, help="the box pose's MAVLink sysid (default 200)"
+    )
+    px.add_argument("--box-rate", type=number(0.1, 1000), default=50.0, help="box pose rate, Hz (default 50)")
+    px.add_argument(
+        "--ready-timeout", type=number(above=0), default=60.0, help="s to wait for 'Ready for takeoff!' (default 60)"
+    )
+    px.add_argument(
+        "--stop-timeout", type=number(above=0), default=5.0, help="s after SIGTERM before SIGKILL (default 5)"
+    )
     px.set_defaults(func=cmd_px4)
     from gcs.telemetry.monitor import add_parser as add_monitor_parser
 
@@ -567,9 +697,21 @@ def main(argv: list[str] | None = None) -> int:
     level = logging.DEBUG if args.verbose else (logging.INFO if args.command == "emulate" else logging.WARNING)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:
+        check_paths(args)
         return args.func(args)
-    except (CliError, ConfigError) as e:
+    except (CliError, ConfigError, PortError) as e:
         print(f"catenary {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except socket.gaierror as e:  # a URL's host that does not resolve, met when a link opens
+        print(f"catenary {args.command}: error: cannot resolve a host: {e.strerror or e}", file=sys.stderr)
+        return 2
+    except OSError as e:  # a port taken after the check, a path that went away: one line, not a traceback
+        if e.errno == errno.EADDRINUSE:
+            port = port_of_error(e)
+            text = taken(port) if port is not None else f"an address is already in use: {e}"
+        else:
+            text = f"{e.strerror or e}" + (f": {e.filename}" if e.filename else "")
+        print(f"catenary {args.command}: error: {text}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"catenary {args.command}: interrupted", file=sys.stderr)
