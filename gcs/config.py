@@ -582,7 +582,8 @@ def _check_host(u) -> None:
         raise ValueError(f"{u.host!r} is not a host name or IP address")
 
 
-HOST = re.compile(r"[A-Za-z0-9]([A-Za-z0-9.-]{0,252})|\[[0-9A-Fa-f:.]+\]")
+LABEL = r"[A-Za-z0-9](?:[A-Za-z0-9-]{0,61}[A-Za-z0-9])?"
+HOST = re.compile(rf"(?=[^\[].{{0,252}}$){LABEL}(?:\.{LABEL})*|\[[0-9A-Fa-f:.]+\]")  # a name, IPv4 or [IPv6]
 ENDPOINT = re.compile(r"(?P<proto>[a-z0-9]+)/(?P<host>[^\s/]+):(?P<port>[0-9]{1,5})(?P<rest>[#?].*)?")
 
 
