@@ -58,3 +58,59 @@ def test_mission_log_columns_are_documented():
     doc = (ROOT / "docs/mission.md").read_text()
     for column in RUN_COLUMNS:
         assert f"`{column}`" in doc or f"`v<n>_{column.split('_', 1)[1]}`" in doc, column
+
+
+MISSION = (ROOT / "configs/emulator.toml").read_text()
+
+
+def test_every_shipped_config_loads():
+    for path in sorted((ROOT / "configs").glob("*.toml")):
+        load_config(path)
+
+
+@pytest.mark.parametrize(
+    "old, new, line",
+    [
+        # Each failsafe's timeout bounded: inf would switch it off without a word.
+        ("[[runs]]", "[mission]\nstale_s = inf\n[[runs]]", "mission.stale_s: Input should be a finite number"),
+        (
+            "[[runs]]",
+            "[mission]\nheartbeat_timeout_s = 60.0\n[[runs]]",
+            "mission.heartbeat_timeout_s: Input should be less than or equal to 30",
+        ),
+        # Values that validated and then crashed the plant: refused, saying why.
+        (
+            "delay_s = 0.010",
+            "delay_s = 0.0125",
+            "gcs.delay_s: 0.0125 s is not a whole number of physics steps (0.001 s at sim.physics_rate_hz 1000)",
+        ),
+        ("control_rate_hz = 100.0", "control_rate_hz = 300.0", "gcs.control_rate_hz: 300 Hz does not divide"),
+        ("control_rate_hz = 100.0", "control_rate_hz = 200.0", "emulator.lockstep_period_s: 0.01 s must be the"),
+        (
+            'start = "ground"',
+            'start = "ground"\nsigning_key_hex = "zz"',
+            "emulator.signing_key_hex: must be 64 hex digits (a 32-byte key), got 2 characters",
+        ),
+        (
+            "gcs_bind_base = 18570",
+            "gcs_bind_base = 14583",
+            "emulator.gcs_bind_base + 0: port 14583 is also emulator.api_bind_base + 3",
+        ),
+        ("[[runs]]", "[limits]\ngeofence_y_m = [1.0, 1.0]\n[[runs]]", "limits.geofence_y_m: geofence_y_m [1, 1] must"),
+    ],
+)
+def test_refusals_are_one_line_naming_the_key(tmp_path, old, new, line):
+    assert old in MISSION
+    with pytest.raises(ConfigError) as err:
+        load_config(write(tmp_path, MISSION.replace(old, new, 1)))
+    msg = str(err.value)
+    assert msg.startswith(f"{tmp_path / 'c.toml'}: {line}") and "\n" not in msg, msg
+
+
+def test_a_key_of_64_hex_digits_and_a_realisable_delay_are_accepted(tmp_path):
+    key = "0123456789abcdef" * 4
+    text = MISSION.replace("delay_s = 0.010", "delay_s = 0.013").replace(
+        "[[runs]]", f'[links]\nsigning_key_hex = "{key}"\n[[runs]]', 1
+    )
+    cfg = load_config(write(tmp_path, text))
+    assert cfg.links.signing_key_hex == key and cfg.gcs.delay_s == 0.013
