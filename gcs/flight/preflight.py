@@ -93,11 +93,22 @@ async def run_preflight(
     answered = await asyncio.gather(*(_heard(link, connect_timeout_s) for link in links))
     unsigned = [link.sysid for link, ok in zip(links, answered) if not ok and _unsigned(link)]
     missing = [link.sysid for link, ok in zip(links, answered) if not ok and not _unsigned(link)]
-    if unsigned or missing:
-        return ([unsigned_line(unsigned)] if unsigned else []) + (
-            [f"no heartbeat from sysid {', '.join(map(str, missing))} within {connect_timeout_s:g} s"]
-            if missing
-            else []
+    # Heard but every frame refused (signed with another key, or garbage): not the same as silence.
+    refused = [link for link in links if link.sysid in missing and link.health().malformed]
+    missing = [s for s in missing if s not in {link.sysid for link in refused}]
+    if unsigned or missing or refused:
+        return (
+            ([unsigned_line(unsigned)] if unsigned else [])
+            + [
+                f"sysid {link.sysid}: {link.health().malformed} frames arrive but fail the signature or format "
+                "check (a different signing_key_hex?)"
+                for link in refused
+            ]
+            + (
+                [f"no heartbeat from sysid {', '.join(map(str, missing))} within {connect_timeout_s:g} s"]
+                if missing
+                else []
+            )
         )
     for link in links:
         if link.health().duplicate_sysid:

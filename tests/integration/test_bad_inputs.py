@@ -14,7 +14,7 @@ import pytest
 
 from gcs.cli import main
 from tests.conftest import ROOT
-from tests.integration.emulator_fixtures import emulator_config
+from tests.integration.emulator_fixtures import emulator_config, running_emulator
 
 MISSION = (ROOT / "configs/emulator.toml").read_text()
 FULL2 = (ROOT / "configs/full_exp2.toml").read_text()
@@ -284,3 +284,27 @@ def test_an_instance_moves_every_port_off_the_taken_ones(tmp_path):
     assert refused.returncode == 2 and f"port {ports['api_bind']} is already in use" in refused.stderr
     assert moved.returncode == 0, moved.stderr
     assert f"API links bind {ports['api_bind'] + 100}-{ports['api_bind'] + 103}" in moved.stdout
+
+
+def test_a_wrong_signing_key_is_told_apart_from_silence(tmp_path):
+    """Heartbeats signed with another key arrive and fail the check: preflight says so, not "no heartbeat"."""
+    config, ports = emulator_config(tmp_path, signing_key_hex="11" * 32)
+    urls = ", ".join(f'"udpin:127.0.0.1:{ports["api_send"] + i}"' for i in range(4))
+    text = config.read_text().replace(
+        "[[runs]]",
+        f'[links]\nvehicle_urls = [{urls}]\nmocap_url = "udpin:127.0.0.1:{ports["mocap_send"]}"\n'
+        f'signing_key_hex = "{"22" * 32}"\n\n[mission]\nconnect_timeout_s = 2.0\n\n[[runs]]',
+        1,
+    )
+    config.write_text(text)
+    with running_emulator(config):
+        proc = subprocess.run(
+            [sys.executable, "-m", "gcs.cli", "connect", "--config", str(config), "--out", str(tmp_path / "out")],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            cwd=ROOT,
+        )
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "fail the signature or format check (a different signing_key_hex?)" in proc.stdout, proc.stdout
+    assert "no heartbeat" not in proc.stdout, proc.stdout
