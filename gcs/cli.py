@@ -17,7 +17,17 @@ import time
 from pathlib import Path
 
 from gcs.config import ConfigError, ExperimentConfig, load_config
-from gcs.ports import MAX_INSTANCE, PortError, at_instance, check_free, emulator_binds, gcs_binds, port_of_error, taken
+from gcs.ports import (
+    MAX_INSTANCE,
+    PortError,
+    at_instance,
+    check_free,
+    check_hosts,
+    emulator_binds,
+    gcs_binds,
+    port_of_error,
+    taken,
+)
 from gcs.report.mission_folder import _finite
 
 log = logging.getLogger("catenary")
@@ -33,6 +43,8 @@ class CliError(Exception):
 def _load(args, path: str | Path) -> ExperimentConfig:
     """The config at ``--instance`` (ports shifted), with every port this command binds checked free."""
     cfg = at_instance(load_config(path), getattr(args, "instance", 0) or 0)
+    if args.command in ("launch", "connect"):
+        check_hosts(cfg)
     if args.command == "launch":
         check_free(gcs_binds(cfg) + emulator_binds(cfg))
     elif args.command == "emulate":
@@ -40,6 +52,11 @@ def _load(args, path: str | Path) -> ExperimentConfig:
     elif args.command == "connect":
         check_free(gcs_binds(cfg, telemetry=args.dry_run or args.arm))
     return cfg
+
+
+def strict_json(obj) -> str:
+    """JSON a strict parser reads: numpy scalars as numbers, NaN and infinities as null."""
+    return json.dumps(_finite(json.loads(json.dumps(obj, default=_json_default))), indent=2, allow_nan=False) + "\n"
 
 
 def default_config(experiment: int, plant: str = "box") -> Path:
@@ -214,8 +231,7 @@ def write_outputs(out: Path, cfg: ExperimentConfig, plant: str, config_path: str
         for log in logs:
             plots.snapshots_figure(out / f"snapshots_{log.name}.png", log, corners, contacts)
             plots.animation_gif(out / f"{log.name}.gif", log, corners, contacts)
-    strict = _finite(json.loads(json.dumps(summary, default=_json_default)))  # NaN and inf as null
-    (out / "summary.json").write_text(json.dumps(strict, indent=2, allow_nan=False) + "\n")
+    (out / "summary.json").write_text(strict_json(summary))
     return summary
 
 
@@ -276,7 +292,7 @@ def cmd_emulate(args) -> int:
             truth.close()
     print(f"stopped at t = {emulator.t_s:.2f} s", flush=True)
     if args.report:
-        Path(args.report).write_text(json.dumps(_finite(emulator.report()), indent=2, allow_nan=False) + "\n")
+        Path(args.report).write_text(strict_json(emulator.report()))
     columns = {
         "rx_messages": "in",
         "tx_messages": "out",

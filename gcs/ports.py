@@ -138,6 +138,18 @@ def check_free(binds: list[Bind]) -> None:
                 raise PortError(f"{b.key}: cannot bind {b.host}:{b.port}: {exc.strerror or exc}") from None
 
 
+def check_hosts(cfg: ExperimentConfig) -> None:
+    """Every vehicle URL's host resolves (udpout and tcp ones too, which bind nothing); PortError naming it."""
+    for n, url in enumerate(cfg.links.vehicle_urls or [], start=1):
+        u = parse_url(url)
+        if u.kind == "serial":
+            continue
+        try:
+            socket.getaddrinfo(u.host, u.port, type=socket.SOCK_DGRAM)
+        except socket.gaierror:
+            raise PortError(f"links.vehicle_urls vehicle {n}: cannot resolve host {u.host!r}") from None
+
+
 def port_of_error(exc: OSError) -> int | None:
     """The port named in an EADDRINUSE error raised while binding (asyncio names the address)."""
     m = re.search(r"\(\s*'[^']*',\s*(\d+)", str(exc))

@@ -1,0 +1,21 @@
+"""The JSON files the CLI writes besides the mission's summary (simulate's summary.json, the
+emulator's report) are strict: NaN and infinities become null, numpy scalars plain numbers."""
+
+import json
+import math
+
+import numpy as np
+
+from gcs.cli import strict_json
+
+
+def test_non_finite_numbers_are_written_as_null():
+    text = strict_json(
+        {"rms": float("nan"), "max": np.float64("inf"), "runs": [{"n": np.int64(3), "t": (1.5, -math.inf)}]}
+    )
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text, parse_constant=lambda c: 1 / 0) == {
+        "rms": None,
+        "max": None,
+        "runs": [{"n": 3, "t": [1.5, None]}],
+    }
