@@ -541,9 +541,11 @@ class ExperimentConfig(Strict):
                 f"gcs.delay_s: {gc.delay_s:g} s is not a whole number of physics steps ({dt:g} s at "
                 f"sim.physics_rate_hz {self.sim.physics_rate_hz:g})"
             )
-        if self.vehicle is not None and self.vehicle.onboard_rate_hz > self.sim.physics_rate_hz:
+        if self.vehicle is not None and not (
+            self.vehicle.onboard_rate_hz <= self.sim.physics_rate_hz and _steps(1.0 / self.vehicle.onboard_rate_hz, dt)
+        ):  # the plant would round it to whole steps without a word
             raise ValueError(
-                f"vehicle.onboard_rate_hz: {self.vehicle.onboard_rate_hz:g} Hz is faster than "
+                f"vehicle.onboard_rate_hz: {self.vehicle.onboard_rate_hz:g} Hz does not divide "
                 f"sim.physics_rate_hz ({self.sim.physics_rate_hz:g} Hz)"
             )
         e = self.emulator

@@ -46,6 +46,12 @@ CONFIGS = [
     ("rate-vs-lockstep", LAUNCH, edit("control_rate_hz = 100.0", "control_rate_hz = 50.0"), "lockstep_period_s"),
     ("huge-physics-rate", LAUNCH, edit("physics_rate_hz = 1000.0", "physics_rate_hz = 1e9"), "sim.physics_rate_hz"),
     (
+        "onboard-not-divisor",
+        LAUNCH,
+        edit("onboard_rate_hz = 500.0", "onboard_rate_hz = 300.0"),
+        "vehicle.onboard_rate_hz: 300 Hz does not divide",
+    ),
+    (
         "onboard-too-fast",
         LAUNCH,
         edit("onboard_rate_hz = 500.0", "onboard_rate_hz = 2000.0"),
