@@ -43,6 +43,8 @@ class CliError(Exception):
 def _load(args, path: str | Path) -> ExperimentConfig:
     """The config at ``--instance`` (ports shifted), with every port this command binds checked free."""
     cfg = at_instance(load_config(path), getattr(args, "instance", 0) or 0)
+    if getattr(args, "lockstep", False) and (problem := cfg.lockstep_problem()):
+        raise ConfigError(f"{path}: {problem}")
     if args.command in ("launch", "connect"):
         check_hosts(cfg)
     if args.command == "launch":

@@ -549,18 +549,23 @@ class ExperimentConfig(Strict):
                 f"sim.physics_rate_hz ({self.sim.physics_rate_hz:g} Hz)"
             )
         e = self.emulator
-        if e is not None:
-            if abs(e.lockstep_period_s * gc.control_rate_hz - 1.0) > 1e-6:
-                raise ValueError(
-                    f"emulator.lockstep_period_s: {e.lockstep_period_s:g} s must be the GCS's control period "
-                    f"(1 / gcs.control_rate_hz = {1.0 / gc.control_rate_hz:g} s): lockstep waits for one setpoint "
-                    "per period"
-                )
-            if not _steps(e.lockstep_period_s, dt):
-                raise ValueError(
-                    f"emulator.lockstep_period_s: {e.lockstep_period_s:g} s is not a whole number of physics steps"
-                )
+        if e is not None and not _steps(e.lockstep_period_s, dt):
+            raise ValueError(
+                f"emulator.lockstep_period_s: {e.lockstep_period_s:g} s is not a whole number of physics steps"
+            )
         return self
+
+    def lockstep_problem(self) -> str | None:
+        """Why this config cannot run in lockstep (``--lockstep``), or None: the emulator advances one
+        lockstep period per setpoint from each vehicle, so it must be the GCS's control period."""
+        e, gc = self.emulator or EmulatorConfig(), self.gcs or GcsConfig()
+        if abs(e.lockstep_period_s * gc.control_rate_hz - 1.0) > 1e-6:
+            return (
+                f"emulator.lockstep_period_s: {e.lockstep_period_s:g} s must be the GCS's control period with "
+                f"--lockstep (1 / gcs.control_rate_hz = {1.0 / gc.control_rate_hz:g} s): lockstep advances one "
+                "period per setpoint"
+            )
+        return None
 
     @model_validator(mode="after")
     def _distinct_ports(self):

@@ -85,7 +85,6 @@ def test_every_shipped_config_loads():
             "gcs.delay_s: 0.0125 s is not a whole number of physics steps (0.001 s at sim.physics_rate_hz 1000)",
         ),
         ("control_rate_hz = 100.0", "control_rate_hz = 300.0", "gcs.control_rate_hz: 300 Hz does not divide"),
-        ("control_rate_hz = 100.0", "control_rate_hz = 200.0", "emulator.lockstep_period_s: 0.01 s must be the"),
         (
             'start = "ground"',
             'start = "ground"\nsigning_key_hex = "zz"',
@@ -114,3 +113,10 @@ def test_a_key_of_64_hex_digits_and_a_realisable_delay_are_accepted(tmp_path):
     )
     cfg = load_config(write(tmp_path, text))
     assert cfg.links.signing_key_hex == key and cfg.gcs.delay_s == 0.013
+
+
+def test_lockstep_needs_the_gcs_period(tmp_path):
+    """Lockstep advances one period per setpoint: only --lockstep needs it to be the GCS's period."""
+    cfg = load_config(write(tmp_path, MISSION.replace("control_rate_hz = 100.0", "control_rate_hz = 250.0", 1)))
+    assert cfg.lockstep_problem().startswith("emulator.lockstep_period_s: 0.01 s must be the GCS's control period")
+    assert load_config(ROOT / "configs/emulator.toml").lockstep_problem() is None
