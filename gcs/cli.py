@@ -28,7 +28,6 @@ from gcs.ports import (
     port_of_error,
     taken,
 )
-from gcs.report.mission_folder import _finite
 
 log = logging.getLogger("catenary")
 
@@ -58,6 +57,8 @@ def _load(args, path: str | Path) -> ExperimentConfig:
 
 def strict_json(obj) -> str:
     """JSON a strict parser reads: numpy scalars as numbers, NaN and infinities as null."""
+    from gcs.report.mission_folder import _finite  # numpy: loaded only when writing
+
     return json.dumps(_finite(json.loads(json.dumps(obj, default=_json_default))), indent=2, allow_nan=False) + "\n"
 
 
