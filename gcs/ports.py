@@ -62,19 +62,17 @@ def at_instance(cfg: ExperimentConfig, n: int) -> ExperimentConfig:
         return cfg
     shift = INSTANCE_STEP * n
     d = cfg.model_dump()
-    e = cfg.emulator or EmulatorConfig()
+    # The GCS's default URLs come from [emulator], so shifting it (its defaults, if absent: the same
+    # config everywhere) moves them too; configured URLs are shifted one by one.
+    d["emulator"] = d["emulator"] or EmulatorConfig().model_dump()
+    for key in ("api_bind_base", "api_send_base", "gcs_bind_base", "gcs_send_port", "mocap_bind_port"):
+        d["emulator"][key] += shift
+    d["emulator"]["mocap_send_port"] += shift
     links = d["links"]
-    if links["vehicle_urls"] is None:  # the defaults come from [emulator]: spell them out, shifted
-        links["vehicle_urls"] = [f"udpin:{e.host}:{e.api_send_base + i}" for i in range(4)]
-    if links["mocap_url"] is None:
-        links["mocap_url"] = f"udpin:{e.host}:{e.mocap_send_port}"
-    links["vehicle_urls"] = [_shift_url(u, shift) for u in links["vehicle_urls"]]
-    links["mocap_url"] = _shift_url(links["mocap_url"], shift)
-    if d["emulator"] is not None:
-        for key in ("api_bind_base", "api_send_base", "gcs_bind_base", "gcs_send_port"):
-            d["emulator"][key] += shift
-        for key in ("mocap_bind_port", "mocap_send_port"):
-            d["emulator"][key] += shift
+    if links["vehicle_urls"] is not None:
+        links["vehicle_urls"] = [_shift_url(u, shift) for u in links["vehicle_urls"]]
+    if links["mocap_url"] is not None:
+        links["mocap_url"] = _shift_url(links["mocap_url"], shift)
     # Where monitors reach this GCS moves with it; a router (connect) is shared and stays.
     d["telemetry"]["listen"] = [_shift_endpoint(ep, shift) for ep in d["telemetry"]["listen"]]
     try:

@@ -46,10 +46,13 @@ def test_instances_never_share_a_port_with_each_other_or_with_px4_sitl():
 
 def test_instance_shifts_urls_and_the_telemetry_listen_endpoint():
     cfg = at_instance(CFG, 2)
-    assert cfg.links.vehicle_urls == [f"udpin:127.0.0.1:{14740 + i}" for i in range(4)]
-    assert cfg.links.mocap_url == "udpin:127.0.0.1:14770"
+    assert [b.port for b in gcs_binds(cfg)] == [14740, 14741, 14742, 14743, 14770, 7647]
     assert cfg.telemetry.listen == ["tcp/127.0.0.1:7647"]
     assert (cfg.emulator.api_bind_base, cfg.emulator.mocap_send_port) == (14780, 14770)
+    assert cfg.links.vehicle_urls is None  # still the emulator's: `connect` still asks for real ones
+    sitl = at_instance(load_config(ROOT / "configs/px4_sitl.toml"), 1)
+    assert sitl.links.vehicle_urls == [f"udpin:127.0.0.1:{14640 + i}" for i in range(4)]
+    assert sitl.links.mocap_url == "udpin:127.0.0.1:14670"
 
 
 def test_instance_that_pushes_a_port_past_65535_names_the_option(tmp_path):
