@@ -568,6 +568,7 @@ def mission_id(text: str) -> str:
 def _instance_option(parser) -> None:
     parser.add_argument(
         "--instance",
+        metavar="N",
         type=number(0, MAX_INSTANCE, integer=True),
         default=0,
         help=f"shift every port by 100 N (0-{MAX_INSTANCE}): side by side with another mission or PX4 SITL "
