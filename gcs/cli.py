@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import json
 import logging
+import os
 import signal
 import sys
 import time
@@ -118,8 +119,9 @@ def simulate_mission(args) -> int:
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
     cfg = load_config(path)
     out = Path(args.out or "runs/mission-full")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").unlink(missing_ok=True)  # never leave an earlier run's verdict behind
+    from gcs.report.run_folder import begin_run
+
+    begin_run(out, command="simulate --mission", config=str(path))  # never leave an earlier run's verdict behind
     from gcs.build import verdict_settings
     from gcs.core.verdict import judge
     from gcs.report.mission_folder import write_mission_folder
@@ -240,8 +242,12 @@ def cmd_emulate(args) -> int:
     )
 
     async def run_until_stopped():
-        # SIGTERM (how `launch` stops its emulator) ends the run cleanly, like Ctrl-C.
+        from sim_backend.emulator_process import watch_parent
+
+        # SIGTERM (how `launch` stops its emulator) ends the run cleanly, like Ctrl-C; so does the
+        # death of the process that started it (`launch` killed: it must not hold the ports).
         asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, emulator.stopped.set)
+        watch_parent(emulator.stopped.set)
         await emulator.run(args.duration, on_ready=ready)
 
     try:
@@ -253,9 +259,19 @@ def cmd_emulate(args) -> int:
     finally:
         if truth is not None:
             truth.close()
+    if args.report:  # first: an orphaned emulator's stdout may be a broken pipe
+        from gcs.report.jsonfile import write_json
+
+        write_json(Path(args.report), emulator.report())
+    try:
+        _emulator_stats(emulator)
+    except BrokenPipeError:  # the reader (launch) is gone; nothing left to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 0
+
+
+def _emulator_stats(emulator) -> None:
     print(f"stopped at t = {emulator.t_s:.2f} s", flush=True)
-    if args.report:
-        Path(args.report).write_text(json.dumps(emulator.report(), indent=2) + "\n")
     columns = {
         "rx_messages": "in",
         "tx_messages": "out",
@@ -269,8 +285,7 @@ def cmd_emulate(args) -> int:
     }
     print("link   " + " ".join(f"{title:>12}" for title in columns.values()))
     for name, st in emulator.stats().items():
-        print(f"{name:<6} " + " ".join(f"{st.get(k, 0):>12}" for k in columns))
-    return 0
+        print(f"{name:<6} " + " ".join(f"{st.get(k, 0):>12}" for k in columns), flush=True)
 
 
 def _report(summary: dict, out: Path) -> None:
@@ -301,33 +316,36 @@ def _observed(observers) -> dict:
 def cmd_launch(args) -> int:
     import asyncio
 
-    from gcs.flight.launch import fly_mission, truth_from_report, write_run_folder
+    from gcs.flight.launch import ChildWatch, fly_mission, truth_from_report, write_run_folder
+    from gcs.report.run_folder import begin_run
     from sim_backend.emulator_process import EmulatorDidNotStart, emulator_process
 
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
     cfg = load_config(path)
     out = Path(args.out or "runs/launch")
-    out.mkdir(parents=True, exist_ok=True)
     from gcs.telemetry import mission_telemetry
     from gcs.telemetry.session import default_mission_id
 
     mission_id = args.mission_id or cfg.telemetry.mission_id or default_mission_id(path)
+    status = begin_run(out, command="launch", mission_id=mission_id, config=str(path))  # moves the last run aside
     truth = out / "emulator.json"
-    truth.unlink(missing_ok=True)
     try:
         with (
             mission_telemetry(cfg, path, mission_id) as observers,
             emulator_process(
                 path, "--mission-id", mission_id, *(["--lockstep"] if args.lockstep else []), "--report", str(truth)
-            ),
+            ) as emulator,
         ):
+            status.update(emulator_pid=emulator.pid)
             _announce(cfg, mission_id, observers)
-            result = asyncio.run(fly_mission(cfg, out, lockstep=args.lockstep, observers=observers))
+            watch = ChildWatch(emulator, "emulator")
+            result = asyncio.run(fly_mission(cfg, out, lockstep=args.lockstep, observers=observers, child=watch))
     except EmulatorDidNotStart as exc:
+        status.update(state="failed", error=f"the emulator did not start: {exc}")
         raise CliError(f"the emulator did not start: {exc}") from None
     report = json.loads(truth.read_text()) if truth.exists() else None
     extra = {"lockstep": args.lockstep, "mission_id": mission_id, **_observed(observers), "emulator": report}
-    summary = write_run_folder(cfg, out, result, extra, truth_from_report(report))
+    summary = write_run_folder(cfg, out, result, extra, truth_from_report(report), failure=watch.death)
     _report(summary, out)
     return 0 if summary["completed"] else 1
 
@@ -344,8 +362,8 @@ def cmd_connect(args) -> int:
     if cfg.links.vehicle_urls is None:
         raise CliError(f"{args.config}: [links] vehicle_urls is required to connect to real vehicles")
     out = Path(args.out or "runs/connect")
-    out.mkdir(parents=True, exist_ok=True)
     if not (args.dry_run or args.arm):
+        out.mkdir(parents=True, exist_ok=True)
         from gcs.flight.preflight import run_preflight
         from gcs.flight.wiring import flight_settings, make_box_source, make_links
 
@@ -379,10 +397,12 @@ def cmd_connect(args) -> int:
             + "; --dry-run computes setpoints without sending, --arm flies"
         )
         return 1 if problems else 0
+    from gcs.report.run_folder import begin_run
     from gcs.telemetry import mission_telemetry
     from gcs.telemetry.session import default_mission_id
 
     mission_id = cfg.telemetry.mission_id or default_mission_id(args.config)
+    begin_run(out, command="connect --dry-run" if args.dry_run else "connect --arm", mission_id=mission_id)
     with mission_telemetry(cfg, Path(args.config), mission_id) as observers:
         _announce(cfg, mission_id, observers)
         result = asyncio.run(

@@ -1,14 +1,32 @@
-"""`catenary emulate` as a child process: started, awaited until its ports are bound, stopped."""
+"""`catenary emulate` as a child process: started, awaited until its ports are bound, stopped; and
+unable to outlive its parent, however the parent ends (``kill -9`` included).
+
+Two mechanisms, because either alone has a gap: on Linux the child asks the kernel for SIGTERM when
+its parent dies (``prctl(PR_SET_PDEATHSIG)``, which fires on SIGKILL too); everywhere, the child
+watches a pipe on its stdin whose only writer is the parent, and stops on end of file (the kernel
+closes the parent's end when the parent goes). The parent passes its pid in ``CATENARY_PARENT_PID``
+so the child can tell the parent died before it was watching.
+"""
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
+import ctypes
+import logging
+import os
+import signal
 import subprocess
 import sys
 import threading
 from pathlib import Path
+from typing import Callable
 
 READY = "emulating 4 PX4 vehicles"
+PARENT_ENV = "CATENARY_PARENT_PID"
+_PR_SET_PDEATHSIG = 1
+
+log = logging.getLogger("catenary.emulator")
 
 
 class EmulatorDidNotStart(RuntimeError):
@@ -17,15 +35,20 @@ class EmulatorDidNotStart(RuntimeError):
 
 @contextlib.contextmanager
 def emulator_process(config: Path, *args: str, cwd: Path | None = None):
-    """Run the emulator for the duration of a ``with`` block; yields the Popen once it is ready."""
+    """Run the emulator for the duration of a ``with`` block; yields the Popen once it is ready.
+
+    Start it from a thread that lives as long as the block (the main thread): Linux's parent-death
+    signal follows the thread that started the child."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "gcs.cli", "emulate", "--config", str(config), *args],
         cwd=cwd,
+        stdin=subprocess.PIPE,  # never written: its end of file tells the child we are gone
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
-        start_new_session=True,
-    )  # the operator's Ctrl-C is for the GCS, not the world
+        start_new_session=True,  # the operator's Ctrl-C is for the GCS, not the world
+        env={**os.environ, PARENT_ENV: str(os.getpid())},
+    )
     try:
         seen = []
         for _ in range(20):  # it prints its ready line once every port is bound (logs may come first)
@@ -45,3 +68,49 @@ def emulator_process(config: Path, *args: str, cwd: Path | None = None):
             proc.wait(10)
         except subprocess.TimeoutExpired:
             proc.kill()
+            proc.wait()
+        if proc.stdin is not None:
+            proc.stdin.close()
+
+
+def exit_description(returncode: int) -> str:
+    """``exited with code 3``, or ``exited with code -9 (SIGKILL)`` for a signal."""
+    if returncode < 0:
+        with contextlib.suppress(ValueError):
+            return f"exited with code {returncode} ({signal.Signals(-returncode).name})"
+    return f"exited with code {returncode}"
+
+
+def watch_parent(stop: Callable[[], None]) -> bool:
+    """In the emulator, when started by ``emulator_process``: call ``stop`` once the parent is gone.
+
+    Call it on the running event loop after SIGTERM is handled (the parent-death signal is SIGTERM).
+    Returns False when not started by ``emulator_process`` (nothing to watch)."""
+    pid = os.environ.pop(PARENT_ENV, None)
+    if pid is None:
+        return False
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) != 0:
+                log.warning("prctl(PR_SET_PDEATHSIG): errno %d; watching stdin only", ctypes.get_errno())
+        except (OSError, AttributeError) as exc:
+            log.warning("no parent-death signal (%s); watching stdin only", exc)
+    if os.getppid() != int(pid):  # the parent died before the signal was armed
+        log.warning("parent %s is gone: stopping", pid)
+        stop()
+        return True
+    loop, fd = asyncio.get_running_loop(), sys.stdin.fileno()
+
+    def readable() -> None:
+        try:
+            data = os.read(fd, 4096)
+        except OSError:
+            data = b""
+        if not data:
+            loop.remove_reader(fd)
+            log.warning("parent %s is gone (its pipe closed): stopping", pid)
+            stop()
+
+    loop.add_reader(fd, readable)
+    return True

@@ -1,6 +1,9 @@
-"""Wiring of one mission run: links, box source, core objects, runtime, Ctrl-C, and the run folder.
+"""Wiring of one mission run: links, box source, core objects, runtime, signals, and the run folder.
 
-Shared by `launch` (against the emulator) and `connect` (against real PX4 vehicles).
+Shared by `launch` (against the emulator) and `connect` (against real PX4 vehicles). SIGINT, SIGTERM
+and SIGHUP all mean the operator's Ctrl-C (the first a team descent and a summary, the next one
+land now); mission.csv and events.jsonl are written as the mission goes (gcs.report.live_log); a
+child the mission depends on (launch's emulator) that dies ends the mission at once, by name.
 """
 
 from __future__ import annotations
@@ -9,17 +12,41 @@ import asyncio
 import logging
 import math
 import signal
+import subprocess
 import sys
 from pathlib import Path
 
 from gcs.build import mission_core, verdict_settings
 from gcs.config import ExperimentConfig
-from gcs.core.verdict import MissionFacts, Truth, judge
+from gcs.core.records import MissionEvent
+from gcs.core.verdict import MissionFacts, Truth, Verdict, judge
 from gcs.flight.runtime import MissionResult, Runtime
 from gcs.flight.wiring import flight_settings, make_box_source, make_links
+from gcs.report.live_log import LiveRunLog
 from gcs.report.mission_folder import loop_timing, write_mission_folder
 
 log = logging.getLogger("catenary.launch")
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+CHILD_POLL_S = 0.2
+
+
+class ChildWatch:
+    """A child process the mission cannot fly without (launch's emulator); ``death`` says how it
+    ended if it ended during the mission."""
+
+    def __init__(self, proc: subprocess.Popen, name: str):
+        self.proc, self.name = proc, name
+        self.death: str | None = None
+
+    async def wait(self) -> None:
+        while self.proc.poll() is None:
+            await asyncio.sleep(CHILD_POLL_S)
+
+    def describe(self, t_s: float) -> str:
+        from sim_backend.emulator_process import exit_description
+
+        return f"{self.name} (pid {self.proc.pid}) {exit_description(self.proc.returncode)} at t = {t_s:.2f} s"
 
 
 class _Progress:
@@ -31,17 +58,29 @@ class _Progress:
     def __call__(self, phase: str, t_mission_s: float, err_m: float, tensions_N: tuple[float, float]) -> None:
         if t_mission_s - self.last >= 1.0 or t_mission_s < self.last:
             self.last = t_mission_s
-            sys.stderr.write(
-                f"\r  t = {t_mission_s:6.1f} s  {phase:<14} |r - r_d| = {err_m * 1e3:7.1f} mm  "
-                f"T = {tensions_N[0]:5.2f}, {tensions_N[1]:5.2f} N   "
-            )
-            sys.stderr.flush()
+            try:
+                sys.stderr.write(
+                    f"\r  t = {t_mission_s:6.1f} s  {phase:<14} |r - r_d| = {err_m * 1e3:7.1f} mm  "
+                    f"T = {tensions_N[0]:5.2f}, {tensions_N[1]:5.2f} N   "
+                )
+                sys.stderr.flush()
+            except OSError:  # the terminal hung up (SIGHUP): the mission goes on without a status line
+                self.last = math.inf
 
 
 async def fly_mission(
-    cfg: ExperimentConfig, out: Path, lockstep: bool, observers=(), *, send_setpoints: bool = True, arm: bool = True
+    cfg: ExperimentConfig,
+    out: Path,
+    lockstep: bool,
+    observers=(),
+    *,
+    send_setpoints: bool = True,
+    arm: bool = True,
+    child: ChildWatch | None = None,
 ) -> MissionResult:
-    """Fly (or, with ``send_setpoints`` False, only compute) the mission; Ctrl-C asks for the descent."""
+    """Fly (or, with ``send_setpoints`` False, only compute) the mission; a stop signal asks for the
+    descent. Writes mission.csv and events.jsonl into ``out`` as it goes; should ``child`` exit
+    meanwhile, the mission ends at once and ``child.death`` says so."""
     links = make_links(cfg, out)
     box = make_box_source(cfg)
     sysids = tuple(link.sysid for link in links)
@@ -49,22 +88,75 @@ async def fly_mission(
     def make_core(ground_pose):
         return mission_core(cfg, ground_pose, send_setpoints=send_setpoints, arm=arm, sysids=sysids)
 
+    live = LiveRunLog(out)
+    observers = (live, *observers)
     runtime = Runtime(
         links, box, make_core, flight_settings(cfg, send_setpoints=send_setpoints), lockstep, _Progress(), observers
     )
+
+    def box_t_s() -> float:
+        return box.state.t_s if box.state is not None else 0.0
+
+    def emit(kind: str, text: str) -> None:
+        for o in observers:
+            o.on_event(MissionEvent(box_t_s(), kind, text))
+
+    signals = 0
+
+    def on_signal(sig: signal.Signals) -> None:
+        nonlocal signals
+        signals += 1
+        what = "team descent and a summary" if signals == 1 else "land all now"
+        sys.stderr.write("\n")
+        log.warning("%s: as Ctrl-C, %s", sig.name, what)
+        emit("info", f"{sig.name}: operator abort ({what})")
+        runtime.abort()
+
     loop = asyncio.get_running_loop()
-    loop.add_signal_handler(signal.SIGINT, runtime.abort)
-    for link in links:
-        await link.open()
-    await box.open()
+    for sig in STOP_SIGNALS:
+        loop.add_signal_handler(sig, on_signal, sig)
     try:
-        return await runtime.run()
+        for link in links:
+            await link.open()
+        await box.open()
+        flight = asyncio.create_task(runtime.run())
+        watching = [asyncio.create_task(child.wait())] if child is not None else []
+        await asyncio.wait([flight, *watching], return_when=asyncio.FIRST_COMPLETED)
+        if not flight.done():  # the child died: there is nothing left to fly
+            assert child is not None
+            child.death = child.describe(box_t_s())
+            sys.stderr.write("\n")
+            log.error("%s", child.death)
+            emit("failsafe", child.death)
+            flight.cancel()
+            try:
+                await flight
+            except asyncio.CancelledError:
+                pass
+            return runtime.result
+        for w in watching:
+            w.cancel()
+        return flight.result()
     finally:
-        loop.remove_signal_handler(signal.SIGINT)
+        for sig in STOP_SIGNALS:
+            loop.remove_signal_handler(sig)
+        _hold_stop_signals()
         for link in links:
             await link.close()
         box.close()
+        live.close()
         sys.stderr.write("\n")
+
+
+def _hold_stop_signals() -> None:
+    """After the flight, until the process exits, SIGTERM and SIGHUP wait for the run folder (the
+    summary being the point of the first one); SIGINT, and SIGKILL, still stop at once."""
+
+    def finishing(signum, frame) -> None:
+        log.warning("%s: writing the run folder first", signal.Signals(signum).name)
+
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, finishing)
 
 
 def truth_from_report(report: dict | None) -> Truth | None:
@@ -83,9 +175,15 @@ def truth_from_report(report: dict | None) -> Truth | None:
 
 
 def write_run_folder(
-    cfg: ExperimentConfig, out: Path, result: MissionResult, extra: dict, truth: Truth | None = None
+    cfg: ExperimentConfig,
+    out: Path,
+    result: MissionResult,
+    extra: dict,
+    truth: Truth | None = None,
+    failure: str | None = None,
 ) -> dict:
-    """The verdict, mission.csv, the figures and summary.json (gcs.report.mission_folder); returns the summary."""
+    """The verdict, mission.csv, the figures and summary.json (gcs.report.mission_folder); returns the
+    summary. ``failure`` (e.g. a dead emulator, ``ChildWatch.death``) comes first among the causes."""
     core = result.core
     if core is None or result.preflight_problems:
         verdict = judge(
@@ -106,6 +204,8 @@ def write_run_folder(
             truth,
             dry_run=not core.settings.send_setpoints,
         )
+    if failure is not None:
+        verdict = Verdict(False, failure, (failure, *verdict.causes))
     loop = loop_timing(result.compute_s, result.lateness_s, result.pose_age_at_send_s, result.overruns)
     return write_mission_folder(
         cfg,

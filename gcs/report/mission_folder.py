@@ -1,14 +1,13 @@
 """A mission's run folder, the same for ``launch``, ``connect`` and ``simulate --mission``.
 
 summary.json (the verdict first: completed, cause, causes; then phases, failsafes, tracking metrics,
-loop timing and whatever the caller adds), mission.csv (one row per control tick, docs/run-log.md)
-and the figures: tracking.png, tensions.png, estimates.png (adaptive runs).
+loop timing and whatever the caller adds; strict JSON), mission.csv (one row per control tick,
+docs/run-log.md) and the figures: tracking.png, tensions.png, estimates.png (adaptive runs). The
+summary is written last, whole, and then the folder's in-progress mark goes (gcs.report.run_folder).
 """
 
 from __future__ import annotations
 
-import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,6 +17,8 @@ from gcs.config import ExperimentConfig
 from gcs.core.metrics import window_metrics
 from gcs.core.records import RUN_COLUMNS, TEXT_COLUMNS
 from gcs.core.verdict import Verdict
+from gcs.report.jsonfile import write_json
+from gcs.report.run_folder import end_run
 
 TRACK_SETTLE_S = 5.0  # the tracking metrics skip the hand-over from the transfer
 
@@ -107,7 +108,8 @@ def write_mission_folder(
         "tracking": tracking,
         **(extra or {}),
     }
-    (out / "summary.json").write_text(json.dumps(_finite(summary), indent=2, allow_nan=False) + "\n")
+    write_json(out / "summary.json", summary)
+    end_run(out)
     return summary
 
 
@@ -125,16 +127,3 @@ def loop_timing(
                 "max": float(v.max()),
             }
     return out
-
-
-def _finite(v):
-    """JSON has no NaN or infinity: they are written as null."""
-    if isinstance(v, dict):
-        return {k: _finite(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_finite(x) for x in v]
-    if isinstance(v, (float, np.floating)):
-        return float(v) if math.isfinite(v) else None
-    if isinstance(v, np.integer):
-        return int(v)
-    return v

@@ -4,24 +4,29 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
-    """Write columns of equal length; NaN is written as an empty cell."""
+    """Write columns of equal length; NaN is written as an empty cell. The file appears whole (written
+    beside it, then renamed over it): a crash leaves the previous file, never half of this one."""
     names = list(columns)
     n = len(columns[names[0]])
-    with open(path, "w", newline="") as f:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(names)
         cols = [columns[k] for k in names]
         for i in range(n):
-            w.writerow([_cell(c[i]) for c in cols])
+            w.writerow([cell(c[i]) for c in cols])
+    os.replace(tmp, path)
 
 
-def _cell(v) -> str:
+def cell(v) -> str:
+    """One CSV cell: text as is, a number as its repr, NaN empty."""
     if isinstance(v, str):
         return v
     v = float(v)
