@@ -73,14 +73,6 @@ def emulator_process(config: Path, *args: str, cwd: Path | None = None):
             proc.stdin.close()
 
 
-def exit_description(returncode: int) -> str:
-    """``exited with code 3``, or ``exited with code -9 (SIGKILL)`` for a signal."""
-    if returncode < 0:
-        with contextlib.suppress(ValueError):
-            return f"exited with code {returncode} ({signal.Signals(-returncode).name})"
-    return f"exited with code {returncode}"
-
-
 def watch_parent(stop: Callable[[], None]) -> bool:
     """In the emulator, when started by ``emulator_process``: call ``stop`` once the parent is gone.
 

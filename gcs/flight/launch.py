@@ -9,6 +9,7 @@ child the mission depends on (launch's emulator) that dies ends the mission at o
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import math
 import signal
@@ -44,9 +45,15 @@ class ChildWatch:
             await asyncio.sleep(CHILD_POLL_S)
 
     def describe(self, t_s: float) -> str:
-        from sim_backend.emulator_process import exit_description
-
         return f"{self.name} (pid {self.proc.pid}) {exit_description(self.proc.returncode)} at t = {t_s:.2f} s"
+
+
+def exit_description(returncode: int) -> str:
+    """``exited with code 3``, or ``exited with code -9 (SIGKILL)`` for a signal."""
+    if returncode < 0:
+        with contextlib.suppress(ValueError):
+            return f"exited with code {returncode} ({signal.Signals(-returncode).name})"
+    return f"exited with code {returncode}"
 
 
 class _Progress:
