@@ -36,8 +36,9 @@ class LiveRunLog:
         self.flush_s, self.flush_mission_s = flush_s, flush_mission_s
         self.rows = 0
         self._csv_path = folder / MISSION_CSV
-        self._csv = open(self._csv_path, "w", newline="")
-        self._events = open(folder / EVENTS, "w")
+        # Unbuffered: each batch is one write(2), so a kill leaves whole lines (or none) on disk.
+        self._csv = open(self._csv_path, "wb", buffering=0)
+        self._events = open(folder / EVENTS, "wb", buffering=0)
         self._lines: collections.deque[str] = collections.deque()  # append and popleft are thread-safe
         self._event_lines: collections.deque[str] = collections.deque()
         self._row_writer = csv.writer(SimpleNamespace(write=self._lines.append))
@@ -79,9 +80,9 @@ class LiveRunLog:
             batch = []
             while q:
                 batch.append(q.popleft())
-            if batch:
-                f.write("".join(batch))
-                f.flush()  # into the kernel: survives the process
+            data = memoryview("".join(batch).encode())
+            while data:  # into the kernel: survives the process
+                data = data[f.write(data) :]
 
     def close(self) -> None:
         """Write what is left and close both files; a run without a single tick leaves no mission.csv

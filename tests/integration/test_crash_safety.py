@@ -20,12 +20,14 @@ from tests.integration.emulator_fixtures import _free, emulator_config
 pytestmark = pytest.mark.slow
 
 
-def launch(tmp_path: Path) -> tuple[subprocess.Popen, Path, dict]:
+def launch(tmp_path: Path, lockstep: bool = True) -> tuple[subprocess.Popen, Path, dict]:
+    """`catenary launch` of the default mission (10 s track) on free ports, output into files."""
     cfg, ports = emulator_config(tmp_path, duration_s=10.0)
     out = tmp_path / "run"
     out.mkdir()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--lockstep", "--out", str(out)],
+        [sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--out", str(out)]
+        + (["--lockstep"] if lockstep else []),
         stdout=open(tmp_path / "stdout.txt", "w"),
         stderr=open(tmp_path / "stderr.txt", "w"),
         cwd=ROOT,
