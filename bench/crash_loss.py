@@ -54,7 +54,13 @@ def one_run(lockstep: bool, window_s: float, rng: random.Random) -> dict:
         last_t_s = float(rows[-1].split(",")[0])
         report = out / "emulator.json"
         if not report.exists():  # no account of when the kill came: say so rather than guess
-            return {"lockstep": lockstep, "error": "no emulator.json", "files": sorted(p.name for p in out.iterdir())}
+            return {
+                "lockstep": lockstep,
+                "error": "no emulator.json",
+                "kill_after_take_up_slack_s": round(delay_s, 3),
+                "emulator_alive_after": alive(pid),
+                "files": sorted(p.name for p in out.iterdir()),
+            }
         t_emulator_s = json.loads(report.read_text())["t_s"]
         gap_s = t_emulator_s - last_t_s
         # Lockstep: the emulator is one period ahead of the last tick computed.

@@ -241,13 +241,22 @@ def cmd_emulate(args) -> int:
         flush=True,
     )
 
-    async def run_until_stopped():
-        from sim_backend.emulator_process import watch_parent
+    from sim_backend.emulator_process import watch_parent
 
-        # SIGTERM (how `launch` stops its emulator) ends the run cleanly, like Ctrl-C; so does the
-        # death of the process that started it (`launch` killed: it must not hold the ports).
-        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, emulator.stopped.set)
-        watch_parent(emulator.stopped.set)
+    running: list[asyncio.AbstractEventLoop] = []
+
+    def on_sigterm(signum, frame) -> None:
+        # SIGTERM (how `launch` stops its emulator, and the parent-death signal) ends the run
+        # cleanly, like Ctrl-C. A plain handler, not the loop's: it outlives the loop, so a late
+        # SIGTERM (the parent-death signal after the parent's pipe closed) cannot cut the report.
+        if running and not running[0].is_closed():
+            running[0].call_soon_threadsafe(emulator.stopped.set)
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+
+    async def run_until_stopped():
+        running.append(asyncio.get_running_loop())
+        watch_parent(emulator.stopped.set)  # `launch` killed: its emulator must not hold the ports
         await emulator.run(args.duration, on_ready=ready)
 
     try:

@@ -76,7 +76,8 @@ def emulator_process(config: Path, *args: str, cwd: Path | None = None):
 def watch_parent(stop: Callable[[], None]) -> bool:
     """In the emulator, when started by ``emulator_process``: call ``stop`` once the parent is gone.
 
-    Call it on the running event loop after SIGTERM is handled (the parent-death signal is SIGTERM).
+    Call it on the running event loop once SIGTERM is handled, by a handler that outlives the loop
+    (the parent-death signal is SIGTERM, and may come after the pipe's end of file).
     Returns False when not started by ``emulator_process`` (nothing to watch)."""
     pid = os.environ.pop(PARENT_ENV, None)
     if pid is None:

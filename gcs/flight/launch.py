@@ -61,8 +61,11 @@ class _Progress:
 
     def __init__(self):
         self.last = -1.0
+        self.hung_up = False
 
     def __call__(self, phase: str, t_mission_s: float, err_m: float, tensions_N: tuple[float, float]) -> None:
+        if self.hung_up:
+            return
         if t_mission_s - self.last >= 1.0 or t_mission_s < self.last:
             self.last = t_mission_s
             try:
@@ -72,7 +75,7 @@ class _Progress:
                 )
                 sys.stderr.flush()
             except OSError:  # the terminal hung up (SIGHUP): the mission goes on without a status line
-                self.last = math.inf
+                self.hung_up = True
 
 
 async def fly_mission(
@@ -114,10 +117,10 @@ async def fly_mission(
         nonlocal signals
         signals += 1
         what = "team descent and a summary" if signals == 1 else "land all now"
-        sys.stderr.write("\n")
+        runtime.abort()
+        _newline()
         log.warning("%s: as Ctrl-C, %s", sig.name, what)
         emit("info", f"{sig.name}: operator abort ({what})")
-        runtime.abort()
 
     loop = asyncio.get_running_loop()
     for sig in STOP_SIGNALS:
@@ -132,7 +135,7 @@ async def fly_mission(
         if not flight.done():  # the child died: there is nothing left to fly
             assert child is not None
             child.death = child.describe(box_t_s())
-            sys.stderr.write("\n")
+            _newline()
             log.error("%s", child.death)
             emit("failsafe", child.death)
             flight.cancel()
@@ -152,7 +155,14 @@ async def fly_mission(
             await link.close()
         box.close()
         live.close()
+        _newline()
+
+
+def _newline() -> None:
+    """End the status line (not on a terminal that hung up: SIGHUP must still get its summary)."""
+    with contextlib.suppress(OSError):
         sys.stderr.write("\n")
+        sys.stderr.flush()
 
 
 def _hold_stop_signals() -> None:
