@@ -32,7 +32,7 @@ EVENTS = "events.jsonl"
 class LiveRunLog:
     """Streams a mission's rows to ``folder/mission.csv`` and its events to ``folder/events.jsonl``."""
 
-    def __init__(self, folder: Path, flush_s: float = 0.25, flush_mission_s: float = 0.5):
+    def __init__(self, folder: Path, flush_s: float = 0.25, flush_mission_s: float = 0.25):
         self.flush_s, self.flush_mission_s = flush_s, flush_mission_s
         self.rows = 0
         self._csv_path = folder / MISSION_CSV
