@@ -16,6 +16,7 @@ import pytest
 
 from tests.conftest import ROOT
 from tests.integration.emulator_fixtures import _free, emulator_config
+from tests.unit.test_run_folder import strict_load
 
 pytestmark = pytest.mark.slow
 
@@ -97,7 +98,7 @@ def test_kill_9_leaves_the_log_up_to_the_kill_no_emulator_and_the_folder_not_com
     assert json.loads((out / "previous/summary.json").read_text()) == {"completed": True}
     # mission.csv holds the rows up to within a second of the kill: the emulator (stopped by the
     # kill, in lockstep one period ahead of the GCS's last tick) says when that was.
-    t_kill_s = json.loads((out / "emulator.json").read_text())["t_s"]
+    t_kill_s = strict_load((out / "emulator.json").read_text())["t_s"]  # the orphan's report, strict JSON
     rows = (out / "mission.csv").read_text().splitlines()
     last = rows[-1].split(",")
     assert len(last) == len(rows[0].split(",")), "a torn last row"
@@ -118,7 +119,7 @@ def test_sigterm_and_sighup_set_the_box_down_and_write_the_summary(tmp_path, sig
     stderr = (tmp_path / "stderr.txt").read_text()
     assert code == 1, stderr[-2000:]
     assert f"{sig.name}: as Ctrl-C, team descent" in stderr
-    summary = json.loads((out / "summary.json").read_text())
+    summary = strict_load((out / "summary.json").read_text())
     assert summary["cause"] == "failsafe: operator abort (Ctrl-C): team descent"
     assert [p["name"] for p in summary["phases"]][-5:] == ["track", "descend", "release", "land", "done"]
     world = summary["emulator"]  # the box set down, everyone landed and disarmed
