@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import ROOT
-from tests.integration.emulator_fixtures import _free, emulator_config
+from tests.integration.emulator_fixtures import _free, emulator_config, running_emulator
 from tests.unit.test_run_folder import strict_load
 
 pytestmark = pytest.mark.slow
@@ -145,3 +145,15 @@ def test_a_dead_emulator_is_named_and_ends_the_mission(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["cause"].startswith(said) and summary["emulator"] is None
     assert took_s < 30.0, took_s
+
+
+def test_the_emulator_stops_when_its_parents_pipe_closes(tmp_path):
+    """The portable backstop alone (the parent lives, so no parent-death signal): end of file on the
+    pipe its parent holds stops the emulator, which still writes its report."""
+    cfg, ports = emulator_config(tmp_path)
+    report = tmp_path / "emulator.json"
+    with running_emulator(cfg, "--lockstep", "--report", str(report)) as proc:
+        proc.stdin.close()
+        assert proc.wait(10) == 0
+    assert strict_load(report.read_text())["t_s"] > 0.0
+    assert all(_free(p) for p in emulator_ports(ports))
