@@ -21,8 +21,20 @@ log = logging.getLogger("catenary.report")
 
 STATUS = "status.json"
 PREVIOUS = "previous"
-# What a run writes (the run folder of docs/mission.md); nothing else in the folder is touched.
-OUTPUTS = ("summary.json", STATUS, "mission.csv", "events.jsonl", "emulator.json", "*.png", "*.tlog", "*.tmp")
+# What a run writes (the run folder of docs/mission.md, by name: `--out .` must not sweep up the
+# user's own figures); nothing else in the folder is touched.
+OUTPUTS = (
+    "summary.json",
+    STATUS,
+    "mission.csv",
+    "events.jsonl",
+    "emulator.json",
+    "tracking.png",
+    "tensions.png",
+    "estimates.png",
+    "vehicle[0-9]*.tlog",
+    ".*.tmp",
+)
 
 
 class RunStatus:

@@ -93,8 +93,9 @@ def test_a_new_run_moves_the_last_one_aside_and_marks_the_folder_in_progress(tmp
     for name, text in old.items():
         (tmp_path / name).write_text(text)
     (tmp_path / "notes.txt").write_text("mine")
+    (tmp_path / "photo.png").write_text("mine too")
     status = begin_run(tmp_path, command="launch", mission_id="m-1")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "previous", "status.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "photo.png", "previous", "status.json"]
     assert {p.name: p.read_text() for p in (tmp_path / "previous").iterdir()} == old
     mark = strict_load((tmp_path / "status.json").read_text())
     assert mark["state"] == "running" and mark["pid"] == os.getpid() and mark["mission_id"] == "m-1"
