@@ -1,6 +1,7 @@
 """What `kill -9` of `catenary launch` loses, and whether its emulator survives it.
 
-Each run launches the default mission (a 10 s track) on free ports, kills launch with SIGKILL at a
+Each run launches the default mission (a 10 s track; stale_s 1 s, heartbeat_timeout_s 3 s, so a loaded
+machine does not end it first) on free ports, kills launch with SIGKILL at a
 random moment between the start of take-up-slack and ``--window`` s of wall time later, and then
 compares mission.csv on disk with what the mission had computed: the emulator, stopped by the
 kill (parent-death signal), reports its clock, which in lockstep is one control period ahead of

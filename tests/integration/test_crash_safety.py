@@ -21,9 +21,14 @@ from tests.unit.test_run_folder import strict_load
 pytestmark = pytest.mark.slow
 
 
+# What these tests judge is the run folder, not the stale-state failsafe: on a loaded machine (two
+# cores, several missions at once) a process can stall past the default 0.25 s (and 1.5 s heartbeats).
+PATIENT = "\n[mission]\nstale_s = 1.0\nheartbeat_timeout_s = 3.0\n"
+
+
 def launch(tmp_path: Path, lockstep: bool = True) -> tuple[subprocess.Popen, Path, dict]:
     """`catenary launch` of the default mission (10 s track) on free ports, output into files."""
-    cfg, ports = emulator_config(tmp_path, duration_s=10.0)
+    cfg, ports = emulator_config(tmp_path, extra=PATIENT, duration_s=10.0)
     out = tmp_path / "run"
     out.mkdir()
     proc = subprocess.Popen(
