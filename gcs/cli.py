@@ -8,6 +8,7 @@ import errno
 import json
 import logging
 import math
+import os
 import re
 import signal
 import socket
@@ -53,13 +54,6 @@ def _load(args, path: str | Path) -> ExperimentConfig:
     elif args.command == "connect":
         check_free(gcs_binds(cfg, telemetry=args.dry_run or args.arm))
     return cfg
-
-
-def strict_json(obj) -> str:
-    """JSON a strict parser reads: numpy scalars as numbers, NaN and infinities as null."""
-    from gcs.report.mission_folder import _finite  # numpy: loaded only when writing
-
-    return json.dumps(_finite(json.loads(json.dumps(obj, default=_json_default))), indent=2, allow_nan=False) + "\n"
 
 
 def default_config(experiment: int, plant: str = "box") -> Path:
@@ -160,8 +154,9 @@ def simulate_mission(args) -> int:
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
     cfg = _load(args, path)
     out = Path(args.out or "runs/mission-full")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").unlink(missing_ok=True)  # never leave an earlier run's verdict behind
+    from gcs.report.run_folder import begin_run
+
+    begin_run(out, command="simulate --mission", config=str(path))  # never leave an earlier run's verdict behind
     from gcs.build import verdict_settings
     from gcs.core.verdict import judge
     from gcs.report.mission_folder import write_mission_folder
@@ -204,6 +199,7 @@ def simulate_mission(args) -> int:
 
 def write_outputs(out: Path, cfg: ExperimentConfig, plant: str, config_path: str, results) -> dict:
     from gcs.report import plots
+    from gcs.report.jsonfile import write_json
     from gcs.report.runlog import write_csv
 
     summary = {"experiment": cfg.experiment, "plant": plant, "config": config_path, "title": cfg.title, "runs": []}
@@ -234,18 +230,12 @@ def write_outputs(out: Path, cfg: ExperimentConfig, plant: str, config_path: str
         for log in logs:
             plots.snapshots_figure(out / f"snapshots_{log.name}.png", log, corners, contacts)
             plots.animation_gif(out / f"{log.name}.gif", log, corners, contacts)
-    (out / "summary.json").write_text(strict_json(summary))
+    write_json(out / "summary.json", summary)
     return summary
 
 
 def _isnan(x) -> bool:
     return x != x
-
-
-def _json_default(o):
-    if hasattr(o, "item"):
-        return o.item()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 def cmd_emulate(args) -> int:
@@ -279,9 +269,22 @@ def cmd_emulate(args) -> int:
         flush=True,
     )
 
+    from sim_backend.emulator_process import watch_parent
+
+    running: list[asyncio.AbstractEventLoop] = []
+
+    def on_sigterm(signum, frame) -> None:
+        # SIGTERM (how `launch` stops its emulator, and the parent-death signal) ends the run
+        # cleanly, like Ctrl-C. A plain handler, not the loop's: it outlives the loop, so a late
+        # SIGTERM (the parent-death signal after the parent's pipe closed) cannot cut the report.
+        if running and not running[0].is_closed():
+            running[0].call_soon_threadsafe(emulator.stopped.set)
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+
     async def run_until_stopped():
-        # SIGTERM (how `launch` stops its emulator) ends the run cleanly, like Ctrl-C.
-        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, emulator.stopped.set)
+        running.append(asyncio.get_running_loop())
+        watch_parent(emulator.stopped.set)  # `launch` killed: its emulator must not hold the ports
         await emulator.run(args.duration, on_ready=ready)
 
     try:
@@ -293,9 +296,19 @@ def cmd_emulate(args) -> int:
     finally:
         if truth is not None:
             truth.close()
+    if args.report:  # first: an orphaned emulator's stdout may be a broken pipe
+        from gcs.report.jsonfile import write_json
+
+        write_json(Path(args.report), emulator.report())
+    try:
+        _emulator_stats(emulator)
+    except BrokenPipeError:  # the reader (launch) is gone; nothing left to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 0
+
+
+def _emulator_stats(emulator) -> None:
     print(f"stopped at t = {emulator.t_s:.2f} s", flush=True)
-    if args.report:
-        Path(args.report).write_text(strict_json(emulator.report()))
     columns = {
         "rx_messages": "in",
         "tx_messages": "out",
@@ -309,8 +322,7 @@ def cmd_emulate(args) -> int:
     }
     print("link   " + " ".join(f"{title:>12}" for title in columns.values()))
     for name, st in emulator.stats().items():
-        print(f"{name:<6} " + " ".join(f"{st.get(k, 0):>12}" for k in columns))
-    return 0
+        print(f"{name:<6} " + " ".join(f"{st.get(k, 0):>12}" for k in columns), flush=True)
 
 
 def _report(summary: dict, out: Path) -> None:
@@ -341,19 +353,19 @@ def _observed(observers) -> dict:
 def cmd_launch(args) -> int:
     import asyncio
 
-    from gcs.flight.launch import fly_mission, truth_from_report, write_run_folder
+    from gcs.flight.launch import ChildWatch, fly_mission, truth_from_report, write_run_folder
+    from gcs.report.run_folder import begin_run
     from sim_backend.emulator_process import EmulatorDidNotStart, emulator_process
 
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
     cfg = _load(args, path)
     out = Path(args.out or "runs/launch")
-    out.mkdir(parents=True, exist_ok=True)
     from gcs.telemetry import mission_telemetry
     from gcs.telemetry.session import default_mission_id
 
     mission_id = args.mission_id or cfg.telemetry.mission_id or default_mission_id(path)
+    status = begin_run(out, command="launch", mission_id=mission_id, config=str(path))  # moves the last run aside
     truth = out / "emulator.json"
-    truth.unlink(missing_ok=True)
     try:
         with (
             mission_telemetry(cfg, path, mission_id) as observers,
@@ -362,15 +374,18 @@ def cmd_launch(args) -> int:
                 *("--mission-id", mission_id, "--instance", str(args.instance)),
                 *(["--lockstep"] if args.lockstep else []),
                 *("--report", str(truth)),
-            ),
+            ) as emulator,
         ):
+            status.update(emulator_pid=emulator.pid)
             _announce(cfg, mission_id, observers)
-            result = asyncio.run(fly_mission(cfg, out, lockstep=args.lockstep, observers=observers))
+            watch = ChildWatch(emulator, "emulator")
+            result = asyncio.run(fly_mission(cfg, out, lockstep=args.lockstep, observers=observers, child=watch))
     except EmulatorDidNotStart as exc:
+        status.update(state="failed", error=f"the emulator did not start: {exc}")
         raise CliError(f"the emulator did not start: {exc}") from None
     report = json.loads(truth.read_text()) if truth.exists() else None
     extra = {"lockstep": args.lockstep, "mission_id": mission_id, **_observed(observers), "emulator": report}
-    summary = write_run_folder(cfg, out, result, extra, truth_from_report(report))
+    summary = write_run_folder(cfg, out, result, extra, truth_from_report(report), failure=watch.death)
     _report(summary, out)
     return 0 if summary["completed"] else 1
 
@@ -387,8 +402,8 @@ def cmd_connect(args) -> int:
     if cfg.links.vehicle_urls is None:
         raise CliError(f"{args.config}: [links] vehicle_urls is required to connect to real vehicles")
     out = Path(args.out or "runs/connect")
-    out.mkdir(parents=True, exist_ok=True)
     if not (args.dry_run or args.arm):
+        out.mkdir(parents=True, exist_ok=True)
         from gcs.flight.preflight import run_preflight
         from gcs.flight.wiring import flight_settings, make_box_source, make_links
 
@@ -422,10 +437,12 @@ def cmd_connect(args) -> int:
             + "; --dry-run computes setpoints without sending, --arm flies"
         )
         return 1 if problems else 0
+    from gcs.report.run_folder import begin_run
     from gcs.telemetry import mission_telemetry
     from gcs.telemetry.session import default_mission_id
 
     mission_id = cfg.telemetry.mission_id or default_mission_id(args.config)
+    begin_run(out, command="connect --dry-run" if args.dry_run else "connect --arm", mission_id=mission_id)
     with mission_telemetry(cfg, Path(args.config), mission_id) as observers:
         _announce(cfg, mission_id, observers)
         result = asyncio.run(

@@ -6,16 +6,22 @@ import math
 
 import numpy as np
 
-from gcs.cli import strict_json
+from gcs.report.jsonfile import dumps
 
 
 def test_non_finite_numbers_are_written_as_null():
-    text = strict_json(
-        {"rms": float("nan"), "max": np.float64("inf"), "runs": [{"n": np.int64(3), "t": (1.5, -math.inf)}]}
+    text = dumps(
+        {
+            "rms": float("nan"),
+            "max": np.float64("inf"),
+            "runs": [{"n": np.int64(3), "t": (1.5, -math.inf)}],
+            "v": np.array([1.0, np.nan]),
+        }
     )
     assert "NaN" not in text and "Infinity" not in text
     assert json.loads(text, parse_constant=lambda c: 1 / 0) == {
         "rms": None,
         "max": None,
         "runs": [{"n": 3, "t": [1.5, None]}],
+        "v": [1.0, None],
     }
