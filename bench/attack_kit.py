@@ -36,13 +36,28 @@ from tests.conftest import ROOT
 from tests.integration.emulator_fixtures import emulator_config
 from vehicle_bridge.codec import pack
 
-KEY = bytes.fromhex("c0ffee" * 10 + "c0")  # the mission's signing key (32 bytes) when signing is on
+KEY = bytes.fromhex("c0ffee" * 10 + "c0de")  # the mission's signing key (32 bytes) when signing is on
 OFFBOARD_CUSTOM_MODE = 6 << 16  # PX4 main mode 6 in custom_mode's third byte
 MAX_SIGNING_TIMESTAMP = 2**48 - 1
+EMULATOR_LINK_ID = 1  # the signing link id the emulator signs with (sim_backend/emulator.py, Link.set_key)
 
 
-def mission_config(tmp: Path, signing: bool, extra: str = "", **emulator) -> tuple[Path, dict]:
-    """configs/emulator.toml on a free port block; with ``signing`` the emulator and the GCS share KEY."""
+def mission_config(
+    tmp: Path, signing: bool, extra: str = "", heartbeat_timeout_s: float | None = None, **emulator
+) -> tuple[Path, dict]:
+    """configs/emulator.toml on a free port block; with ``signing`` the emulator and the GCS share KEY.
+
+    The mission timeout is 120 s instead of 300 s (a clean mission takes 55 s): after some attacks the
+    mission waits for it, and lockstep keeps real-time pace once nobody flies OFFBOARD.
+
+    ``heartbeat_timeout_s`` (default 1.5 s) for lockstep on a loaded machine: the emulator sends its
+    heartbeats at 1 Hz of *sim* time and, starved of CPU, runs slower than real time (measured: a clean
+    lockstep mission lost vehicles 1 and 2 "no heartbeat for 1.5 s" at load average 9 on 2 cores), while
+    the GCS times them out in wall time."""
+    mission = "\n[mission]\ntimeout_s = 120.0\n"
+    if heartbeat_timeout_s is not None:
+        mission += f"heartbeat_timeout_s = {heartbeat_timeout_s}\n"
+    extra = mission + extra
     if signing:
         emulator["signing_key_hex"] = KEY.hex()
         extra += f'\n[links]\nsigning_key_hex = "{KEY.hex()}"\n'
@@ -152,7 +167,9 @@ class Eyes:
 class Sock:
     """One attacker UDP socket on 127.0.0.1 (an ephemeral port) that counts what is sent back to it."""
 
-    def __init__(self, sysid: int = 255, compid: int = 190, key: bytes | None = None, timestamp: int | None = None):
+    def __init__(
+        self, sysid: int = 255, compid: int = 190, key: bytes | None = None, timestamp: int | None = None, link_id=0
+    ):
         self.s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.s.bind(("127.0.0.1", 0))
         self.s.setblocking(False)
@@ -160,7 +177,7 @@ class Sock:
         self.mav.robust_parsing = True
         if key is not None:
             sg = self.mav.signing
-            sg.secret_key, sg.sign_outgoing, sg.link_id = key, True, 0
+            sg.secret_key, sg.sign_outgoing, sg.link_id = key, True, link_id
             sg.timestamp = timestamp if timestamp is not None else int((time.time() - 1420070400) * 1e5)
         self.received = 0
         self.kinds: dict[str, int] = {}
@@ -204,6 +221,8 @@ class AttackContext:
     eyes: Eyes
     signing: bool
     hijack_s: float = 5.0  # how long the address-hijack floods last
+    listen_s: float = 1.0  # how long each attack then counts what comes back to its sockets
+    forged_wait_s: float = 3.0  # after the forged frame: longer than the GCS's heartbeat timeout (1.5 s)
     rng: random.Random = field(default_factory=lambda: random.Random(13))
 
     def listen(self, socks: list[Sock], seconds: float) -> None:
@@ -226,7 +245,7 @@ def attack_nan_pose(c: AttackContext) -> dict:
     s = Sock(sysid=c.ports.get("mocap_sysid", 200), compid=1)
     t, _, _ = c.eyes.sim_now()
     s.send(_pose_msg(s.mav, t, 0.0, 0.0, 0.0, nan=True), c.ports["gcs_mocap"])
-    c.listen([s], 1.0)
+    c.listen([s], c.listen_s)
     s.close()
     return {"sent": 1, "stamp_s": round(t, 3), "replies": s.received}
 
@@ -239,16 +258,19 @@ def attack_future_stamps(c: AttackContext) -> dict:
         s.send(_pose_msg(s.mav, 10000.0 + 0.01 * k, y, z, th), c.ports["gcs_mocap"])
         time.sleep(0.01)
     phase_after = c.eyes.phase
-    c.listen([s], 1.0)
+    c.listen([s], c.listen_s)
     s.close()
     return {"sent": 20, "phase_right_after": phase_after, "phase_1s_after": c.eyes.phase}
 
 
 def attack_forged_signature(c: AttackContext) -> dict:
     """One HEARTBEAT as vehicle 1 would send it (armed, OFFBOARD), signed with a random key at the
-    maximum signing timestamp, to the GCS's link of vehicle 1. Then: does the GCS still hear vehicle 1?"""
-    key = bytes(c.rng.randrange(256) for _ in range(32))
-    s = Sock(sysid=1, compid=1, key=key, timestamp=MAX_SIGNING_TIMESTAMP)
+    maximum signing timestamp, to the GCS's link of vehicle 1. Then: does the GCS still hear vehicle 1?
+
+    Its signing stream is the vehicle's: (link id, sysid, compid) = (1, 1, 1), as the emulator signs
+    (pymavlink keeps one timestamp per stream)."""
+    key = c.rng.randbytes(32)
+    s = Sock(sysid=1, compid=1, key=key, timestamp=MAX_SIGNING_TIMESTAMP, link_id=EMULATOR_LINK_ID)
     hb = s.mav.heartbeat_encode(
         mavlink2.MAV_TYPE_QUADROTOR,
         mavlink2.MAV_AUTOPILOT_PX4,
@@ -257,9 +279,9 @@ def attack_forged_signature(c: AttackContext) -> dict:
         mavlink2.MAV_STATE_ACTIVE,
     )
     s.send(hb, c.ports["gcs_vehicle"][0])
-    c.listen([s], 3.0)  # the GCS's heartbeat timeout is 1.5 s
+    c.listen([s], c.forged_wait_s)
     s.close()
-    return {"sent": 1, "vehicle1_alive_3s_after": c.eyes.alive.get(1), "replies": s.received}
+    return {"sent": 1, "vehicle1_alive_after": c.eyes.alive.get(1), "waited_s": c.forged_wait_s, "replies": s.received}
 
 
 def attack_rogue_disarm(c: AttackContext) -> dict:
@@ -269,7 +291,7 @@ def attack_rogue_disarm(c: AttackContext) -> dict:
     for port in c.ports["emulator_vehicle"][0::4]:  # vehicle 1: API link, ground-station link
         for magic in (0.0, float(PX4_FORCE_DISARM_MAGIC)):
             s.send(s.mav.command_long_encode(1, 1, 400, 0, 0.0, magic, 0, 0, 0, 0, 0), port)
-    c.listen([s], 1.0)
+    c.listen([s], c.listen_s)
     s.close()
     return {"sent": 4, "acks": [list(a) for a in s.acks], "replies": s.received}
 
@@ -282,7 +304,7 @@ def attack_rogue_attitude(c: AttackContext) -> dict:
         for port in c.ports["emulator_vehicle"][0::4]:
             s.send(s.mav.set_attitude_target_encode(0, 1, 1, 0x07, q, 0.0, 0.0, 0.0, 0.9), port)
         time.sleep(0.01)
-    c.listen([s], 0.5)
+    c.listen([s], c.listen_s)
     s.close()
     return {"sent": 100, "replies": s.received}
 
@@ -296,7 +318,7 @@ def attack_rogue_heartbeat(c: AttackContext) -> dict:
         )
         for port in c.ports["emulator_vehicle"]:
             s.send(hb, port)
-        c.listen([s], 0.5)
+        c.listen([s], c.listen_s / 2)
     s.close()
     return {"sent": 40, "replies": s.received, "reply_kinds": dict(sorted(s.kinds.items()))}
 
@@ -313,7 +335,7 @@ def _flood(c: AttackContext, ports: list[int]) -> dict:
             s.drain()
         k += 1
         time.sleep(max(0.0, t0 + k / 500.0 - time.monotonic()))
-    c.listen(list(socks.values()), 1.0)
+    c.listen(list(socks.values()), c.listen_s)
     for s in socks.values():
         s.close()
     return {"sent": k * len(ports), "diverted": {str(p): s.received for p, s in socks.items() if s.received}}
@@ -376,6 +398,7 @@ class Outcome:
     attacks: dict  # name -> what the attack saw
     before: dict  # attack name -> what the telemetry said just before it: phase, cables attached, slips
     stderr_tail: str
+    out_dir: Path  # the run folder
 
     @property
     def completed(self) -> bool:
@@ -437,6 +460,8 @@ def fly(
     delay_s: float = 1.0,
     gap_s: float = 0.5,
     hijack_s: float = 5.0,
+    listen_s: float = 1.0,
+    forged_wait_s: float = 3.0,
     background: Callable[[AttackContext, threading.Event], dict] | None = None,
     progress: Callable[[str], None] = lambda text: None,
     timeout_s: float = 400.0,
@@ -449,7 +474,7 @@ def fly(
     cmd = [sys.executable, "-m", "gcs.cli", "launch", "--config", str(config), "--out", str(out)]
     cmd += ["--mission-id", mission_id] + (["--lockstep"] if lockstep else [])
     eyes = Eyes(ports["zenoh"], mission_id)
-    ctx = AttackContext(ports, eyes, signing, hijack_s=hijack_s)
+    ctx = AttackContext(ports, eyes, signing, hijack_s, listen_s, forged_wait_s)
     seen: dict = {}
     before: dict = {}
     stop = threading.Event()
@@ -498,5 +523,5 @@ def fly(
         except ValueError:
             summary = json.loads(text)  # Python's json reads NaN: the figures are still worth recording
     return Outcome(
-        code, time.monotonic() - t0, summary, strict, seen, before, (out / "launch.stderr").read_text()[-3000:]
+        code, time.monotonic() - t0, summary, strict, seen, before, (out / "launch.stderr").read_text()[-3000:], out
     )

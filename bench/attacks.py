@@ -20,6 +20,10 @@ one attack (bench/attack_kit.py):
 - soak: 10 % loss and 20 ms jitter on every vehicle link, both ways (the emulator's
   [[emulator.link_faults]]; the mocap link has no fault keys), real time, no attacker.
 
+Every mission: [mission] timeout_s = 120 (instead of 300: some attacks leave the mission to it); in
+lockstep also heartbeat_timeout_s = 3 (the emulator's heartbeats are 1 Hz of sim time, and lockstep
+on a loaded machine runs slower than real time: with 1.5 s a clean mission can lose a vehicle).
+
 "box kept" is the emulator's truth: no cable slipped and both still hold the box at the end.
 Writes one record per (attack, signing) to --out and prints a table.
 """
@@ -48,8 +52,11 @@ def run_case(name: str, signing: bool, realtime: bool, tmp: Path) -> dict:
     attacks, case_realtime = CASES[name]
     folder = tmp / f"{name}-{'signed' if signing else 'unsigned'}"
     folder.mkdir()
-    cfg, ports = mission_config(folder, signing, extra=soak_faults() if name == "soak" else "")
     lockstep = not (realtime or case_realtime)
+    # Lockstep: 3 s heartbeat timeout (bench/attack_kit.py mission_config); real time: the shipped 1.5 s.
+    cfg, ports = mission_config(
+        folder, signing, extra=soak_faults() if name == "soak" else "", heartbeat_timeout_s=3.0 if lockstep else None
+    )
     outcome = fly(
         cfg,
         ports,
