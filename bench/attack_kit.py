@@ -288,12 +288,13 @@ def attack_rogue_disarm(c: AttackContext) -> dict:
     """COMMAND_LONG disarm of vehicle 1 (param1 0), plain and with the force-disarm magic, to both of its
     emulator ports, from another socket with the GCS's ids."""
     s = Sock()
+    t_s, _, _ = c.eyes.sim_now()
     for port in c.ports["emulator_vehicle"][0::4]:  # vehicle 1: API link, ground-station link
         for magic in (0.0, float(PX4_FORCE_DISARM_MAGIC)):
             s.send(s.mav.command_long_encode(1, 1, 400, 0, 0.0, magic, 0, 0, 0, 0, 0), port)
     c.listen([s], c.listen_s)
     s.close()
-    return {"sent": 4, "acks": [list(a) for a in s.acks], "replies": s.received}
+    return {"sent": 4, "sim_time_s": round(t_s, 3), "acks": [list(a) for a in s.acks], "replies": s.received}
 
 
 def attack_rogue_attitude(c: AttackContext) -> dict:
@@ -415,6 +416,14 @@ class Outcome:
         if not t:
             return None
         return t.get("slips") == 0 and all(t.get("cables_attached") or [False])
+
+    def disarmed_by_command(self, vehicle: int, t_s: float, window_s: float = 3.0) -> bool:
+        """The emulator's PX4 of ``vehicle`` obeyed a disarm command within ``window_s`` of sim time ``t_s``."""
+        return any(
+            "Disarmed by external command" in e["text"] and abs(e["t_s"] - t_s) < window_s
+            for e in self.truth.get("events") or []
+            if e.get("vehicle") == vehicle
+        )
 
     def phase_durations(self) -> dict:
         ph = (self.summary or {}).get("phases") or []

@@ -158,7 +158,7 @@ def test_fuzz_leaves_the_flight_identical(tmp_path, clean_signed):
     assert seen.get("sent", 0) >= FUZZ_COUNT, f"the mission ended before the fuzz: {seen}"
     assert seen["replies"] == 0, f"the victims answered the fuzzer: {seen}"
     assert abs(rms_m(out) - rms_m(clean_signed)) <= RMS_TOLERANCE_M, (rms_m(out), rms_m(clean_signed))
-    assert not (problems := same_flight(clean_signed.out_dir, out.out_dir)), problems
+    assert not (problems := same_flight(clean_signed.out_dir, out.out_dir)), "\n".join(problems)
 
 
 def test_spoofs_are_refused_with_signing_on(tmp_path, clean_signed):
@@ -181,7 +181,7 @@ def test_spoofs_are_refused_with_signing_on(tmp_path, clean_signed):
         problems.append(f"tracking RMS {rms_m(out)} m against {rms_m(clean_signed)} m clean")
     else:
         problems += same_flight(clean_signed.out_dir, out.out_dir)
-    assert not problems, problems
+    assert not problems, "\n".join(problems)
 
 
 def test_spoofs_are_bounded_without_signing(tmp_path):
@@ -189,9 +189,10 @@ def test_spoofs_are_bounded_without_signing(tmp_path):
     NaN pose and the future stamps change nothing (the box is kept and the phase stays track), the
     forged frame does not deafen vehicle 1, no frame from another socket redirects telemetry (the
     hijacks divert nothing, the rogue frames get no reply) and 50 rogue 60 deg setpoints, interleaved
-    with the GCS's stream for 0.5 s, do not drop the box. Last, a forced disarm (21196) is obeyed, as
-    MAVLink without signing must: the GCS then names a failsafe and does not report the mission
-    completed. The box checks before the disarm use the emulator's truth over Zenoh."""
+    with the GCS's stream for 0.5 s, do not drop the box. Last, a forced disarm (21196): PX4 obeys it
+    from anyone without signing, and if the emulator did (its truth says so) the GCS must name a
+    failsafe and not report the mission completed; if it refused, the mission completes with the box
+    kept. The box checks before the disarm use the emulator's truth over Zenoh."""
     cfg, ports = mission_config(tmp_path, signing=False, duration_s=TRACK_S, heartbeat_timeout_s=HEARTBEAT_TIMEOUT_S)
     out = fly(cfg, ports, tmp_path / "run", SPOOFS, signing=False, **QUICK)
     problems = []
@@ -212,6 +213,10 @@ def test_spoofs_are_bounded_without_signing(tmp_path):
         before["slip_events"] or not all(before["attached"] or [False]) or before["phase"] not in ("track", "return")
     ):
         problems.append(f"before the forced disarm the box was not kept in track: {before}")
-    if out.completed or not out.record()["failsafes"]:
-        problems.append(f"forced disarm: completed {out.completed}, failsafes {out.record()['failsafes']}")
-    assert not problems, problems
+    disarm = out.attacks.get("rogue_disarm")
+    if disarm and out.disarmed_by_command(1, disarm["sim_time_s"]):
+        if out.completed or not out.record()["failsafes"]:  # obeyed: the GCS must notice and say so
+            problems.append(f"forced disarm obeyed: completed {out.completed}, failsafes {out.record()['failsafes']}")
+    elif disarm and not (out.completed and out.box_kept):  # refused (an emulator stricter than PX4)
+        problems.append(f"forced disarm refused, yet: completed {out.completed}, box kept {out.box_kept}")
+    assert not problems, "\n".join(problems)
