@@ -284,44 +284,63 @@ def attack_forged_signature(c: AttackContext) -> dict:
     return {"sent": 1, "vehicle1_alive_after": c.eyes.alive.get(1), "waited_s": c.forged_wait_s, "replies": s.received}
 
 
+def _rogue(c: AttackContext, ports: list[int], frames: Callable[[Sock], list], repeats: int, period_s: float) -> dict:
+    """Send ``frames`` (built on each socket's codec) ``repeats`` times, ``period_s`` apart, to each port from
+    its own socket (the GCS's ids, unsigned); count what comes back per port. ``replies`` counts the ports
+    the GCS uses (the vehicles' API links): telemetry or ACKs there went to the attacker instead of the GCS.
+    ``replies_unclaimed`` counts the ground-station links, which no ground station had claimed (PX4 too
+    takes the first sender there as its partner)."""
+    socks = {p: Sock() for p in ports}
+    acks: list = []
+    for _ in range(repeats):
+        for p, sk in socks.items():
+            for msg in frames(sk):
+                sk.send(msg, p)
+        c.listen(list(socks.values()), period_s)
+    c.listen(list(socks.values()), c.listen_s)
+    for sk in socks.values():
+        sk.close()
+        acks += [list(a) for a in sk.acks]
+    api = set(c.ports["emulator_vehicle"][:4])
+    return {
+        "sent": repeats * sum(len(frames(sk)) for sk in socks.values()),
+        "replies": sum(sk.received for p, sk in socks.items() if p in api),
+        "replies_unclaimed": sum(sk.received for p, sk in socks.items() if p not in api),
+        "acks": acks,
+    }
+
+
 def attack_rogue_disarm(c: AttackContext) -> dict:
-    """COMMAND_LONG disarm of vehicle 1 (param1 0), plain and with the force-disarm magic, to both of its
-    emulator ports, from another socket with the GCS's ids."""
-    s = Sock()
+    """COMMAND_LONG disarm of vehicle 1 (param1 0), plain and with the force-disarm magic 21196, to both of
+    its emulator ports (API and ground-station link)."""
     t_s, _, _ = c.eyes.sim_now()
-    for port in c.ports["emulator_vehicle"][0::4]:  # vehicle 1: API link, ground-station link
-        for magic in (0.0, float(PX4_FORCE_DISARM_MAGIC)):
-            s.send(s.mav.command_long_encode(1, 1, 400, 0, 0.0, magic, 0, 0, 0, 0, 0), port)
-    c.listen([s], c.listen_s)
-    s.close()
-    return {"sent": 4, "sim_time_s": round(t_s, 3), "acks": [list(a) for a in s.acks], "replies": s.received}
+
+    def frames(sk: Sock) -> list:
+        return [
+            sk.mav.command_long_encode(1, 1, 400, 0, 0.0, magic, 0, 0, 0, 0, 0)
+            for magic in (0.0, float(PX4_FORCE_DISARM_MAGIC))
+        ]
+
+    return {"sim_time_s": round(t_s, 3), **_rogue(c, c.ports["emulator_vehicle"][0::4], frames, 1, 0.0)}
 
 
 def attack_rogue_attitude(c: AttackContext) -> dict:
     """SET_ATTITUDE_TARGET to vehicle 1 at 60 deg tilt and 0.9 thrust, 50 at 100 Hz, to both its ports."""
-    s = Sock()
     q = list(planar_angle_to_q_ned_frd(math.radians(60.0)))
-    for _ in range(50):
-        for port in c.ports["emulator_vehicle"][0::4]:
-            s.send(s.mav.set_attitude_target_encode(0, 1, 1, 0x07, q, 0.0, 0.0, 0.0, 0.9), port)
-        time.sleep(0.01)
-    c.listen([s], c.listen_s)
-    s.close()
-    return {"sent": 100, "replies": s.received}
+
+    def frames(sk: Sock) -> list:
+        return [sk.mav.set_attitude_target_encode(0, 1, 1, 0x07, q, 0.0, 0.0, 0.0, 0.9)]
+
+    return _rogue(c, c.ports["emulator_vehicle"][0::4], frames, 50, 0.01)
 
 
 def attack_rogue_heartbeat(c: AttackContext) -> dict:
     """A ground station's HEARTBEAT (sysid 255) to every emulator vehicle port, 5 at 2 Hz."""
-    s = Sock()
-    for _ in range(5):
-        hb = s.mav.heartbeat_encode(
-            mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE
-        )
-        for port in c.ports["emulator_vehicle"]:
-            s.send(hb, port)
-        c.listen([s], c.listen_s / 2)
-    s.close()
-    return {"sent": 40, "replies": s.received, "reply_kinds": dict(sorted(s.kinds.items()))}
+
+    def frames(sk: Sock) -> list:
+        return [sk.mav.heartbeat_encode(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE)]
+
+    return _rogue(c, c.ports["emulator_vehicle"], frames, 5, max(0.05, c.listen_s / 2))
 
 
 def _flood(c: AttackContext, ports: list[int]) -> dict:

@@ -168,7 +168,11 @@ def test_spoofs_are_refused_with_signing_on(tmp_path, clean_signed):
     hijacked telemetry)."""
     cfg, ports = mission_config(tmp_path, signing=True, duration_s=TRACK_S, heartbeat_timeout_s=HEARTBEAT_TIMEOUT_S)
     out = fly(cfg, ports, tmp_path / "run", SPOOFS, signing=True, **QUICK)
-    problems = [f"{name}: answered the attacker ({seen})" for name, seen in out.attacks.items() if seen.get("replies")]
+    problems = [
+        f"{name}: answered the attacker ({seen})"
+        for name, seen in out.attacks.items()
+        if seen.get("replies") or seen.get("replies_unclaimed")
+    ]
     problems += [f"{name}: hijacked {seen['diverted']}" for name, seen in out.attacks.items() if seen.get("diverted")]
     if (out.attacks.get("forged_signature") or {}).get("vehicle1_alive_after") is not True:
         problems.append(f"forged_signature: vehicle 1 no longer heard: {out.attacks.get('forged_signature')}")
@@ -188,8 +192,9 @@ def test_spoofs_are_bounded_without_signing(tmp_path):
     """The same spoofs without signing. Asserted bounds: validation and latching need no key, so the
     NaN pose and the future stamps change nothing (the box is kept and the phase stays track), the
     forged frame does not deafen vehicle 1, no frame from another socket redirects telemetry (the
-    hijacks divert nothing, the rogue frames get no reply) and 50 rogue 60 deg setpoints, interleaved
-    with the GCS's stream for 0.5 s, do not drop the box. Last, a forced disarm (21196): PX4 obeys it
+    hijacks divert nothing, the rogue frames get no reply on the links the GCS holds; a ground-station
+    link nobody had claimed may take the rogue as its partner, as PX4's does) and 50 rogue 60 deg
+    setpoints, interleaved with the GCS's stream for 0.5 s, do not drop the box. Last, a forced disarm (21196): PX4 obeys it
     from anyone without signing, and if the emulator did (its truth says so) the GCS must name a
     failsafe and not report the mission completed; if it refused, the mission completes with the box
     kept. The box checks before the disarm use the emulator's truth over Zenoh."""
