@@ -338,7 +338,8 @@ def attack_rogue_heartbeat(c: AttackContext) -> dict:
     """A ground station's HEARTBEAT (sysid 255) to every emulator vehicle port, 5 at 2 Hz."""
 
     def frames(sk: Sock) -> list:
-        return [sk.mav.heartbeat_encode(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE)]
+        m = mavlink2
+        return [sk.mav.heartbeat_encode(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE)]
 
     return _rogue(c, c.ports["emulator_vehicle"], frames, 5, max(0.05, c.listen_s / 2))
 

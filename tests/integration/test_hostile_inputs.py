@@ -194,10 +194,10 @@ def test_spoofs_are_bounded_without_signing(tmp_path):
     forged frame does not deafen vehicle 1, no frame from another socket redirects telemetry (the
     hijacks divert nothing, the rogue frames get no reply on the links the GCS holds; a ground-station
     link nobody had claimed may take the rogue as its partner, as PX4's does) and 50 rogue 60 deg
-    setpoints, interleaved with the GCS's stream for 0.5 s, do not drop the box. Last, a forced disarm (21196): PX4 obeys it
-    from anyone without signing, and if the emulator did (its truth says so) the GCS must name a
-    failsafe and not report the mission completed; if it refused, the mission completes with the box
-    kept. The box checks before the disarm use the emulator's truth over Zenoh."""
+    setpoints, interleaved with the GCS's stream for 0.5 s, do not drop the box. Last, a forced
+    disarm (21196): PX4 obeys it from anyone without signing, and if the emulator did (its truth says
+    so) the GCS must name a failsafe and not report the mission completed; if it refused, the mission
+    completes with the box kept. The box checks before the disarm use the emulator's truth over Zenoh."""
     cfg, ports = mission_config(tmp_path, signing=False, duration_s=TRACK_S, heartbeat_timeout_s=HEARTBEAT_TIMEOUT_S)
     out = fly(cfg, ports, tmp_path / "run", SPOOFS, signing=False, **QUICK)
     problems = []
