@@ -43,7 +43,12 @@ EMULATOR_LINK_ID = 1  # the signing link id the emulator signs with (sim_backend
 
 
 def mission_config(
-    tmp: Path, signing: bool, extra: str = "", heartbeat_timeout_s: float | None = None, **emulator
+    tmp: Path,
+    signing: bool,
+    extra: str = "",
+    heartbeat_timeout_s: float | None = None,
+    stale_s: float | None = None,
+    **emulator,
 ) -> tuple[Path, dict]:
     """configs/emulator.toml on a free port block; with ``signing`` the emulator and the GCS share KEY.
 
@@ -53,10 +58,14 @@ def mission_config(
     ``heartbeat_timeout_s`` (default 1.5 s) for lockstep on a loaded machine: the emulator sends its
     heartbeats at 1 Hz of *sim* time and, starved of CPU, runs slower than real time (measured: a clean
     lockstep mission lost vehicles 1 and 2 "no heartbeat for 1.5 s" at load average 9 on 2 cores), while
-    the GCS times them out in wall time."""
+    the GCS times them out in wall time. ``stale_s`` (default 0.25 s) likewise: in lockstep the box and
+    vehicle states are dated in wall time, so an emulator starved for 0.25 s trips "stale state from
+    every vehicle" (seen in a clean lockstep mission at load average 5 to 9)."""
     mission = "\n[mission]\ntimeout_s = 120.0\n"
     if heartbeat_timeout_s is not None:
         mission += f"heartbeat_timeout_s = {heartbeat_timeout_s}\n"
+    if stale_s is not None:
+        mission += f"stale_s = {stale_s}\n"
     extra = mission + extra
     if signing:
         emulator["signing_key_hex"] = KEY.hex()
@@ -460,7 +469,7 @@ class Outcome:
         return {
             "box_kept": self.box_kept,
             "completed": self.completed,
-            "cause": s.get("cause"),
+            "cause": s.get("cause") if self.summary else f"no summary.json (launch exit {self.exit_code})",
             "exit": self.exit_code,
             "failsafes": s.get("failsafes"),
             "tracking_rms_mm": mm(tr.get("rms_pos_m")),
@@ -475,6 +484,20 @@ class Outcome:
             "attacks": self.attacks,
             "wall_s": round(self.wall_s, 1),
         }
+
+
+def _kill_with_children(proc: subprocess.Popen) -> None:
+    """SIGKILL launch and its children by pid (its emulator would outlive it, holding the ports)."""
+    try:
+        children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+    except OSError:
+        children = []
+    proc.kill()
+    for pid in children:
+        try:
+            os.kill(int(pid), 9)
+        except OSError:
+            pass
 
 
 def fly(
@@ -537,7 +560,8 @@ def fly(
         try:
             code = proc.wait(timeout_s)
         except subprocess.TimeoutExpired:
-            proc.kill()
+            progress(f"  launch still running after {timeout_s:.0f} s: killed (and its emulator)")
+            _kill_with_children(proc)
             code = proc.wait()
         stop.set()
         for th in threads:

@@ -48,14 +48,16 @@ CASES["clean"] = ([], False)
 CASES["soak"] = ([], True)
 
 
-def run_case(name: str, signing: bool, realtime: bool, tmp: Path) -> dict:
+def run_case(name: str, signing: bool, realtime: bool, tmp: Path, heartbeat_timeout_s: float | None = None) -> dict:
     attacks, case_realtime = CASES[name]
-    folder = tmp / f"{name}-{'signed' if signing else 'unsigned'}"
+    hb = "" if heartbeat_timeout_s is None else f"-hb{heartbeat_timeout_s:g}"
+    folder = tmp / f"{name}-{'signed' if signing else 'unsigned'}{hb}"
     folder.mkdir()
     lockstep = not (realtime or case_realtime)
     # Lockstep: 3 s heartbeat timeout (bench/attack_kit.py mission_config); real time: the shipped 1.5 s.
+    hb_s = heartbeat_timeout_s or (3.0 if lockstep else None)
     cfg, ports = mission_config(
-        folder, signing, extra=soak_faults() if name == "soak" else "", heartbeat_timeout_s=3.0 if lockstep else None
+        folder, signing, extra=soak_faults() if name == "soak" else "", heartbeat_timeout_s=hb_s
     )
     outcome = fly(
         cfg,
@@ -66,7 +68,13 @@ def run_case(name: str, signing: bool, realtime: bool, tmp: Path) -> dict:
         lockstep=lockstep,
         progress=lambda text: print(text, flush=True),
     )
-    rec = {"attack": name, "signing": signing, "lockstep": lockstep, **outcome.record()}
+    rec = {
+        "attack": name,
+        "signing": signing,
+        "lockstep": lockstep,
+        "heartbeat_timeout_s": hb_s or 1.5,
+        **outcome.record(),
+    }
     if outcome.summary is None:
         rec["stderr_tail"] = outcome.stderr_tail[-600:]
     return rec
@@ -92,6 +100,9 @@ def main() -> int:
     ap.add_argument("--signing", choices=["on", "off", "both"], default="both")
     ap.add_argument("--realtime", action="store_true", help="fly every case in real time (default: lockstep)")
     ap.add_argument("--out", default=str(ROOT / "bench/results/attacks.json"))
+    ap.add_argument(
+        "--heartbeat-timeout", type=float, help="[mission] heartbeat_timeout_s for every case (default: see above)"
+    )
     ap.add_argument("--runs", help="keep each case's run folder under this directory (default: a temporary one)")
     args = ap.parse_args()
     names = [n for n in CASES if not args.only or args.only in n]
@@ -107,7 +118,7 @@ def main() -> int:
         for name in names:
             for signing in signings:
                 print(f"[{time.monotonic() - t0:6.0f} s] {name}, signing {'on' if signing else 'off'} ...", flush=True)
-                r = run_case(name, signing, args.realtime, Path(tmp))
+                r = run_case(name, signing, args.realtime, Path(tmp), args.heartbeat_timeout)
                 records.append(r)
                 print(
                     f"  box kept {r['box_kept']}, completed {r['completed']}, rms {r['tracking_rms_mm']} mm, "
@@ -119,8 +130,12 @@ def main() -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     # A partial run (--only, --signing) replaces its own cases and keeps the others.
     kept = json.loads(out.read_text())["cases"] if out.exists() else []
-    done = {(r["attack"], r["signing"], r["lockstep"]) for r in records}
-    merged = [r for r in kept if (r["attack"], r["signing"], r["lockstep"]) not in done] + records
+
+    def key(r):
+        return r["attack"], r["signing"], r["lockstep"], r.get("heartbeat_timeout_s")
+
+    done = {key(r) for r in records}
+    merged = [r for r in kept if key(r) not in done] + records
     out.write_text(json.dumps({"generated_unix_s": round(time.time()), "cases": merged}, indent=2) + "\n")
     print(f"wrote {out}")
     return 0

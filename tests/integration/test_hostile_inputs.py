@@ -40,6 +40,9 @@ TRACK_S = 30.0  # a longer track than the shipped 20 s: every spoof fits in it
 # Not the shipped 1.5 s: lockstep on a loaded machine runs slower than real time and the emulator's 1 Hz
 # heartbeats are of sim time (bench/attack_kit.py, mission_config).
 HEARTBEAT_TIMEOUT_S = 3.0
+# For the same reason box and vehicle states may be 1 s old (not 0.25 s): a hijacked pose, which never
+# arrives again, still trips it.
+LOADED = dict(heartbeat_timeout_s=HEARTBEAT_TIMEOUT_S, stale_s=1.0)
 TRACK_COLUMNS = ("y_m", "z_m", "theta_rad", "pos_err_m", "theta_err_deg")
 ROW_TOLERANCE = {"y_m": 3e-6, "z_m": 3e-6, "theta_rad": 1e-6, "pos_err_m": 1e-5, "theta_err_deg": 1e-4}
 RMS_TOLERANCE_M = 1e-8
@@ -111,7 +114,7 @@ def rms_m(o: Outcome) -> float:
 @pytest.fixture(scope="module")
 def clean_signed(tmp_path_factory) -> Outcome:
     tmp = tmp_path_factory.mktemp("clean")
-    cfg, ports = mission_config(tmp, signing=True, duration_s=TRACK_S, heartbeat_timeout_s=HEARTBEAT_TIMEOUT_S)
+    cfg, ports = mission_config(tmp, signing=True, duration_s=TRACK_S, **LOADED)
     out = fly(cfg, ports, tmp / "run", [], signing=True)
     assert out.completed and out.box_kept, out.record()
     return out
@@ -150,7 +153,7 @@ def test_fuzz_leaves_the_flight_identical(tmp_path, clean_signed):
 
     Signing is on: without it a well-formed frame with the right ids *is* a command (MAVLink 2 has no
     other authentication), so only garbage could be asked to be harmless."""
-    cfg, ports = mission_config(tmp_path, signing=True, duration_s=TRACK_S, heartbeat_timeout_s=HEARTBEAT_TIMEOUT_S)
+    cfg, ports = mission_config(tmp_path, signing=True, duration_s=TRACK_S, **LOADED)
     data = fuzz_datagrams(FUZZ_COUNT)  # before the mission: packing costs CPU the mission would share
     out = fly(cfg, ports, tmp_path / "run", [], signing=True, background=fuzzer(data))
     seen = out.attacks.get("background") or {}
@@ -166,7 +169,7 @@ def test_spoofs_are_refused_with_signing_on(tmp_path, clean_signed):
     mission completes with no failsafe, the box is kept, the flight is the clean run's, the GCS still
     hears vehicle 1 after the forged frame, and nothing is sent to the attacker's sockets (no ACK, no
     hijacked telemetry)."""
-    cfg, ports = mission_config(tmp_path, signing=True, duration_s=TRACK_S, heartbeat_timeout_s=HEARTBEAT_TIMEOUT_S)
+    cfg, ports = mission_config(tmp_path, signing=True, duration_s=TRACK_S, **LOADED)
     out = fly(cfg, ports, tmp_path / "run", SPOOFS, signing=True, **QUICK)
     problems = [
         f"{name}: answered the attacker ({seen})"
@@ -198,7 +201,7 @@ def test_spoofs_are_bounded_without_signing(tmp_path):
     disarm (21196): PX4 obeys it from anyone without signing, and if the emulator did (its truth says
     so) the GCS must name a failsafe and not report the mission completed; if it refused, the mission
     completes with the box kept. The box checks before the disarm use the emulator's truth over Zenoh."""
-    cfg, ports = mission_config(tmp_path, signing=False, duration_s=TRACK_S, heartbeat_timeout_s=HEARTBEAT_TIMEOUT_S)
+    cfg, ports = mission_config(tmp_path, signing=False, duration_s=TRACK_S, **LOADED)
     out = fly(cfg, ports, tmp_path / "run", SPOOFS, signing=False, **QUICK)
     problems = []
     if missing := [a for a in SPOOFS if a not in out.attacks]:
