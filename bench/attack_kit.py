@@ -426,7 +426,7 @@ class Outcome:
     summary: dict | None
     strict_json: bool
     attacks: dict  # name -> what the attack saw
-    before: dict  # attack name -> what the telemetry said just before it: phase, cables attached, slips
+    before: dict  # attack name -> the telemetry just before it: phase, cables attached, slips, links alive
     stderr_tail: str
     out_dir: Path  # the run folder
 
@@ -543,7 +543,9 @@ def fly(
                 if proc.poll() is not None:
                     break
                 with eyes.lock:
-                    before[name] = dict(phase=eyes.phase, attached=eyes.attached, slip_events=eyes.slip_events)
+                    before[name] = dict(
+                        phase=eyes.phase, attached=eyes.attached, slip_events=eyes.slip_events, alive=dict(eyes.alive)
+                    )
                 progress(f"  {name} at phase {eyes.phase}")
                 seen[name] = ATTACKS[name](ctx)
                 time.sleep(gap_s)

@@ -2,19 +2,22 @@
 
 Every test flies `catenary launch --lockstep` against the emulator on a free port block and attacks
 it from this process (bench/attack_kit.py, the same attacks as bench/attacks.py). Four missions in
-all, each with a 30 s track (about 30 s of wall time each when the machine is idle): a clean one with
-signing on, the fuzz, the spoofs with signing on, the spoofs without.
+all, each of the shipped mission (about 25 s of wall time when the machine is idle, 40 s when busy):
+a clean one with signing on, the fuzz, the spoofs with signing on, the spoofs without. Lockstep
+dates states and heartbeats in wall time, so on a loaded machine the missions use a 3 s heartbeat
+and a 1 s staleness timeout (bench/attack_kit.py, mission_config).
 
 Two clean lockstep runs of the same config are not identical row for row, and cannot be made so from
 outside: before any vehicle flies OFFBOARD the lockstep emulator keeps real-time pace "so clients can
-connect" (sim_backend/emulator.py, ``_lockstep_gate``), so the box clock at which preflight ends and
-the OFFBOARD and arm ACKs land depends on wall time (measured: the stream phase began 1.05 and 1.07 s
-into the mission in two runs, everything after shifted by those 20 ms). Once the vehicles fly, every
-period is gated, so the flights are the same up to that shift: aligned on the first take_up_slack
-row, positions agree to 2.4e-7 m (the float32 resolution of ATT_POS_MOCAP and LOCAL_POSITION_NED
-near 2 m, fed back through the loop), tracking errors to 8.6e-7 m, the tracking RMS to 3e-10 m, and
-a phase may end one tick apart; the landing (Land mode, no OFFBOARD: real-time pace again) took 941
-and 943 ticks. ``same_flight`` asserts that, with 10x margin on the values.
+connect" (sim_backend/emulator.py, ``_lockstep_gate``), so the box clock at the mission's first tick
+depends on how long preflight took in wall time (measured: the stream phase began at 1.05 and 1.07 s
+of box time in two runs; the OFFBOARD and arm ACKs then came one period later in both). Once the
+vehicles fly, every period is gated, so the flights are the same up to that 20 ms shift: aligned on
+the first take_up_slack row, positions agree to 2.4e-7 m (the float32 resolution of ATT_POS_MOCAP and
+LOCAL_POSITION_NED near 2 m, fed back through the loop, from a plant that sat 20 ms longer on the
+ground), tracking errors to 8.6e-7 m, the tracking RMS to 3e-10 m, and a phase may end one tick
+apart; the landing (Land mode, no OFFBOARD: real-time pace again) took 941 and 943 ticks.
+``same_flight`` asserts that, with 10x margin on the values.
 """
 
 from __future__ import annotations
@@ -33,10 +36,11 @@ from tests.fuzz_frames import fuzz_datagrams
 pytestmark = pytest.mark.slow
 
 FUZZ_COUNT = 100_000
-# All ports together: 100k in 25 s of the mission's 30 to 40 (wall). Each port then gets about 300/s:
-# a receiver stalled (CPU-starved) for 0.5 s would already lose datagrams in a 208 KiB socket buffer.
-FUZZ_RATE_HZ = 4000.0
-TRACK_S = 30.0  # a longer track than the shipped 20 s: every spoof fits in it
+# All ports together: 100k in 20 s, from the stream phase on (the mission's remaining 23 s or more).
+# Each port then gets about 360/s: a receiver stalled (CPU-starved) for 0.45 s would already lose
+# datagrams from its 208 KiB socket buffer, and a lost pose stalls lockstep for lockstep_timeout_s.
+FUZZ_RATE_HZ = 5000.0
+TRACK_S = 20.0  # the shipped track: every spoof fits in it (about 9 s of wall time when idle, more when busy)
 # Not the shipped 1.5 s: lockstep on a loaded machine runs slower than real time and the emulator's 1 Hz
 # heartbeats are of sim time (bench/attack_kit.py, mission_config).
 HEARTBEAT_TIMEOUT_S = 3.0
@@ -46,8 +50,9 @@ LOADED = dict(heartbeat_timeout_s=HEARTBEAT_TIMEOUT_S, stale_s=1.0)
 TRACK_COLUMNS = ("y_m", "z_m", "theta_rad", "pos_err_m", "theta_err_deg")
 ROW_TOLERANCE = {"y_m": 3e-6, "z_m": 3e-6, "theta_rad": 1e-6, "pos_err_m": 1e-5, "theta_err_deg": 1e-4}
 RMS_TOLERANCE_M = 1e-8
-# The attacks' waits shortened so that all of them fit in the track phase (about 15 s of wall time).
-QUICK = dict(delay_s=0.5, gap_s=0.2, hijack_s=1.0, listen_s=0.3, forged_wait_s=HEARTBEAT_TIMEOUT_S + 2.0)
+# The attacks' waits shortened so that all of them fit in the track phase (about 7 s of wall time).
+# The forged frame's effect is read from the links' health just before the last spoof, seconds later.
+QUICK = dict(delay_s=0.5, gap_s=0.2, hijack_s=1.0, listen_s=0.3, forged_wait_s=0.3)
 SPOOFS = [
     "nan_pose",
     "future_stamps",
@@ -104,6 +109,15 @@ def same_flight(clean: Path, other: Path) -> list[str]:
         f"{c} differs by up to {worst[c]:.3g} (> {ROW_TOLERANCE[c]:g})" for c in worst if worst[c] > ROW_TOLERANCE[c]
     ]
     return problems
+
+
+def deafened(o: Outcome) -> list[str]:
+    """The GCS's view of vehicle 1 just before the last spoof, seconds after the forged frame (more than
+    the heartbeat timeout)."""
+    before = o.before.get(SPOOFS[-1]) or {}
+    if "forged_signature" in o.attacks and before.get("alive", {}).get(1) is not True:
+        return [f"forged_signature: vehicle 1 no longer heard by the GCS (links alive: {before.get('alive')})"]
+    return []
 
 
 def rms_m(o: Outcome) -> float:
@@ -177,8 +191,7 @@ def test_spoofs_are_refused_with_signing_on(tmp_path, clean_signed):
         if seen.get("replies") or seen.get("replies_unclaimed")
     ]
     problems += [f"{name}: hijacked {seen['diverted']}" for name, seen in out.attacks.items() if seen.get("diverted")]
-    if (out.attacks.get("forged_signature") or {}).get("vehicle1_alive_after") is not True:
-        problems.append(f"forged_signature: vehicle 1 no longer heard: {out.attacks.get('forged_signature')}")
+    problems += deafened(out)
     if missing := [a for a in SPOOFS if a not in out.attacks]:
         problems.append(f"not performed (the mission ended first): {missing}")
     r = out.record()
@@ -214,8 +227,7 @@ def test_spoofs_are_bounded_without_signing(tmp_path):
     stamps = out.attacks.get("future_stamps") or {}
     if stamps and stamps.get("phase_1s_after") != "track":
         problems.append(f"future_stamps: phase {stamps.get('phase_1s_after')} 1 s after (track expected)")
-    if (out.attacks.get("forged_signature") or {}).get("vehicle1_alive_after") is not True:
-        problems.append(f"forged_signature: vehicle 1 no longer heard: {out.attacks.get('forged_signature')}")
+    problems += deafened(out)
     before = out.before.get("rogue_disarm")
     if before and (
         before["slip_events"] or not all(before["attached"] or [False]) or before["phase"] not in ("track", "return")
