@@ -120,6 +120,16 @@ def deafened(o: Outcome) -> list[str]:
     return []
 
 
+def first_drop(o: Outcome) -> list[str]:
+    """The spoof after which the emulator's truth (over Zenoh, just before the next one) first showed a
+    cable slipped or off: names the culprit when several spoofs run in one mission."""
+    for prev, nxt in zip(SPOOFS, SPOOFS[1:]):
+        b = o.before.get(nxt)
+        if b and (b["slip_events"] or not all(b["attached"] or [False])):
+            return [f"{prev}: the box was dropped (truth before {nxt}: {b})"]
+    return []
+
+
 def rms_m(o: Outcome) -> float:
     v = ((o.summary or {}).get("tracking") or {}).get("rms_pos_m")
     return math.nan if v is None else float(v)
@@ -191,7 +201,7 @@ def test_spoofs_are_refused_with_signing_on(tmp_path, clean_signed):
         if seen.get("replies") or seen.get("replies_unclaimed")
     ]
     problems += [f"{name}: hijacked {seen['diverted']}" for name, seen in out.attacks.items() if seen.get("diverted")]
-    problems += deafened(out)
+    problems += deafened(out) + first_drop(out)
     if missing := [a for a in SPOOFS if a not in out.attacks]:
         problems.append(f"not performed (the mission ended first): {missing}")
     r = out.record()
@@ -227,7 +237,7 @@ def test_spoofs_are_bounded_without_signing(tmp_path):
     stamps = out.attacks.get("future_stamps") or {}
     if stamps and stamps.get("phase_1s_after") != "track":
         problems.append(f"future_stamps: phase {stamps.get('phase_1s_after')} 1 s after (track expected)")
-    problems += deafened(out)
+    problems += deafened(out) + first_drop(out)
     before = out.before.get("rogue_disarm")
     if before and (
         before["slip_events"] or not all(before["attached"] or [False]) or before["phase"] not in ("track", "return")
