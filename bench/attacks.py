@@ -1,5 +1,7 @@
-"""Hostile inputs against a running mission (issue 13): each attack from another process on loopback,
-with MAVLink signing off and on; what happened to the box (the emulator's truth) and to the mission.
+"""Hostile inputs against a running mission (issue 13), signing off and on: box kept, mission outcome.
+
+Each attack comes from another process on loopback, with MAVLink signing off and on; what happened
+to the box (the emulator's truth) and to the mission.
 
     python bench/attacks.py [--only NAME] [--signing on|off|both] [--realtime] [--out bench/results/attacks.json]
 
@@ -101,7 +103,9 @@ def main() -> int:
     ap.add_argument("--realtime", action="store_true", help="fly every case in real time (default: lockstep)")
     ap.add_argument("--out", default=str(ROOT / "bench/results/attacks.json"))
     ap.add_argument(
-        "--heartbeat-timeout", type=float, help="[mission] heartbeat_timeout_s for every case (default: see above)"
+        "--heartbeat-timeout",
+        type=float,
+        help="[mission] heartbeat_timeout_s for every case (default: 3 in lockstep, the shipped 1.5 in real time)",
     )
     ap.add_argument("--runs", help="keep each case's run folder under this directory (default: a temporary one)")
     args = ap.parse_args()
