@@ -317,6 +317,7 @@ def _emulator_stats(emulator) -> None:
         "rx_other_system": "not-for-us",
         "rx_bad_setpoint": "bad-setpoint",
         "rx_unhandled": "unhandled",
+        "rx_unknown": "unknown-id",
         "rx_dropped_fault": "lost-in",
         "tx_dropped_fault": "lost-out",
     }

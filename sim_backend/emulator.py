@@ -31,7 +31,7 @@ from sim_backend import px4_model as px4
 from sim_backend.flight_stacks import FlightStacks
 from sim_backend.plant import Plant
 from vehicle_bridge.codec import pack
-from vehicle_bridge.signing import enable_signing, verified
+from vehicle_bridge.signing import enable_signing, unknown, verified
 
 log = logging.getLogger("catenary.emulator")
 
@@ -203,6 +203,9 @@ class Link(asyncio.DatagramProtocol):
                 kind = "rx_rejected_signature" if "signature" in reason.lower() else "rx_bad"
                 self.stats[kind] += 1
                 self.emulator.badlog.warn(kind, f"{self.name}: dropped bad data ({reason})")
+                continue
+            if unknown(msg):  # an unknown id is returned before any signature check: never a partner
+                self.stats["rx_unknown"] += 1
                 continue
             if not self.latched:
                 self.peer, self.latched = addr, True

@@ -24,7 +24,7 @@ from vehicle_bridge.commands import AUTOPILOT, RATES_IGNORED, CommandVerbs
 from vehicle_bridge.decode import AUTOPILOT_KINDS, apply_message
 from vehicle_bridge.link import CommandError, LinkHealth, VehicleTelemetry
 from vehicle_bridge.serial_port import open_serial
-from vehicle_bridge.signing import enable_signing, verified
+from vehicle_bridge.signing import enable_signing, unknown, verified
 from vehicle_bridge.urls import parse_url
 
 log = logging.getLogger("catenary.link")
@@ -165,6 +165,8 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
                         self._unsigned += 1
                     continue
                 self._malformed += 1
+            elif unknown(msg):
+                self._malformed += 1  # unauthenticated (vehicle_bridge.signing.unknown): never our vehicle's word
             elif msg.get_srcSystem() == self.sysid:
                 if self.url.kind == "udpin":
                     if self._peer is None:

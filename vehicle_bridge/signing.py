@@ -54,6 +54,12 @@ def enable_signing(mav, key: bytes, link_id: int) -> None:
     s.allow_unsigned_callback = lambda mav, msgid: False
 
 
+def unknown(msg) -> bool:
+    """A frame of a message id the dialect does not know. pymavlink returns these (MAVLink_unknown)
+    before it checks any signature: nothing about them is authenticated, so no receiver acts on one."""
+    return msg.get_type().startswith("UNKNOWN_")
+
+
 def is_signed_v2(data: bytes | bytearray) -> bool | None:
     """For a MAVLink 2 frame, whether its header says signed; None if ``data`` is no MAVLink 2 frame."""
     if len(data) < 10 or data[0] != 0xFD:

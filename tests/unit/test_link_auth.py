@@ -132,3 +132,26 @@ def test_the_mocap_link_never_moves():
     link.datagram_received(heartbeat(gcs), ROGUE)
     link.datagram_received(b"\x00", ROGUE)
     assert link.peer == GCS  # the box pose keeps going where it was configured to go
+
+
+def unknown_id_frame(sysid: int = 1) -> bytes:
+    """An unsigned MAVLink 2 frame of a message id no dialect knows (pymavlink returns such frames
+    before it checks a signature), from ``sysid``."""
+    mav = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=1)
+    frame = bytearray(heartbeat(mav))
+    frame[7:10] = (0x3FFFFF).to_bytes(3, "little")  # message id 4194303: unknown
+    return bytes(frame)
+
+
+def test_an_unknown_message_id_latches_no_link_even_with_a_key():
+    world = World()
+    link = emulator_link(world, key=KEY)
+    gcs_link = MavlinkLink("udpin:127.0.0.1:14540", sysid=1, key=KEY)
+    for _ in range(3):
+        link.datagram_received(unknown_id_frame(255), ROGUE)
+        gcs_link.datagram_received(unknown_id_frame(1), ROGUE)
+    assert not link.latched and world.handed == [] and link.stats["rx_unknown"] == 3
+    assert gcs_link._peer is None and gcs_link.health().malformed == 3
+    vehicle = signer(KEY)
+    gcs_link.datagram_received(heartbeat(vehicle), VEHICLE)
+    assert gcs_link._peer == VEHICLE
