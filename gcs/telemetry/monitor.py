@@ -3,7 +3,8 @@
 Read-only by construction: a Zenoh client that only subscribes, queries the status and watches
 liveliness; it declares no publisher, queryable or token, and the GCS subscribes to nothing, so
 nothing it does can command or disturb the mission. Zenoh callbacks only hand what arrives to a
-bounded queue; the main loop decodes, records and draws. Without a mission it says so and waits.
+bounded queue; the main loop decodes, checks (checks.py), records and draws. What fails a check is
+shown as suspect, apart from the mission's data and alerts. Without a mission it says so and waits.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 
 from gcs.config import TelemetryConfig, load_config
 from gcs.telemetry import schema
+from gcs.telemetry.checks import Suspect
 from gcs.telemetry.encoding import decode
 from gcs.telemetry.handoff import Handoff
 from gcs.telemetry.monitor_view import ALERT_KINDS, MissionView, render
@@ -26,6 +28,7 @@ from gcs.telemetry.session import reader_endpoints, zenoh_config
 INBOX_MAX = 20000  # samples waiting to be drawn; beyond it they are dropped here, never at the GCS's cost
 STATUS_EVERY_S = 2.0
 NICE = 10  # CPU priority below the mission's processes
+MAX_KEY_CHARS = 120  # a received key longer than any documented one is cut before it is kept
 
 
 def add_parser(sub) -> None:
@@ -74,6 +77,7 @@ class Monitor:
         self.record = open(args.record, "a") if args.record else None
         self.tty = sys.stdout.isatty() and not args.json
         self._said = None
+        self._told: set[str] = set()  # suspect checks already printed on a pipe
 
     def say(self, text: str) -> None:
         """A status line on stderr, once per distinct text (stdout carries the snapshots)."""
@@ -126,6 +130,16 @@ class Monitor:
                     if r.ok is not None
                 }
             )
+            if len(ids) > 1:  # a token costs nothing to fake: prefer the ids whose status answers
+                answering = sorted(
+                    {
+                        str(r.ok.key_expr).split("/")[1]
+                        for r in session.get(f"{schema.ROOT}/*/status", timeout=1.0)
+                        if r.ok is not None
+                    }
+                    & set(ids)
+                )
+                ids = answering or ids
             if ids:
                 if len(ids) > 1:
                     self.say(f"missions running: {', '.join(ids)}; watching {ids[-1]} (choose with --mission)")
@@ -142,9 +156,14 @@ class Monitor:
     def _on_alive(self, sample) -> None:
         self.inbox.put(("alive", str(sample.key_expr), sample.kind == self.z.SampleKind.PUT))
 
+    def _on_mission(self, sample) -> None:
+        self.inbox.put(("mission", str(sample.key_expr), sample.kind == self.z.SampleKind.PUT))
+
     def _on_status(self, reply) -> None:
         if reply.ok is not None:
-            self.inbox.put(("status", str(reply.ok.key_expr), reply.ok.payload.to_bytes()))
+            rid = reply.replier_id
+            source = str(rid.zid) if rid is not None else "?"
+            self.inbox.put(("status", source, reply.ok.payload.to_bytes()))
 
     # -- the main loop --------------------------------------------------------------------------------
     def _watch(self, session, mission: str) -> int:
@@ -154,6 +173,8 @@ class Monitor:
         self.say(f"watching mission {mission} at {self.source}")
         sub = session.declare_subscriber(f"{prefix}/**", self._on_sample)
         live = session.liveliness().declare_subscriber(f"{prefix}/alive/**", self._on_alive, history=True)
+        # Other missions' GCS tokens: one appearing while this one is live is flagged (not followed).
+        others = session.liveliness().declare_subscriber(f"{schema.ROOT}/*/alive/gcs", self._on_mission, history=True)
         next_status = next_draw = 0.0
         try:
             while True:
@@ -179,6 +200,7 @@ class Monitor:
         finally:
             sub.undeclare()
             live.undeclare()
+            others.undeclare()
 
     def _drain(self, view: MissionView, cut: int) -> None:
         for _ in range(5000):
@@ -187,24 +209,44 @@ class Monitor:
             except queue.Empty:
                 return
             rx = time.time()
-            rel = key[cut:]
+            rel = key[cut:][:MAX_KEY_CHARS]
             if kind == "alive":
                 view.on_alive(rel, data)
                 self._write({"rx_wall_s": rx, "key": rel, "alive": data})
                 continue
+            if kind == "mission":
+                other = key.split("/")[1][:MAX_KEY_CHARS]
+                if data and other != view.mission_id:
+                    self._suspect(view.flag_mission(other))
+                continue
             try:
                 doc = decode(data)
-            except ValueError:
-                view.invalid[rel] = ["undecodable payload"]
+            except ValueError as exc:
+                if kind != "status":
+                    self._write({"rx_wall_s": rx, "key": rel, "undecodable": len(data)})
+                self._suspect(view.on_undecodable(rel if kind != "status" else "status", str(exc)[:80]))
                 continue
             if kind == "status":
-                view.on_status(doc)
+                self._suspect(view.on_status(doc, key))
                 continue
-            view.on_sample(rel, doc)
-            self._write({"rx_wall_s": rx, "key": rel, "payload": doc})
-            if rel in ("events", "truth/events") and not self.tty and not self.args.json and not self.args.once:
+            suspect = view.on_sample(rel, doc)
+            line = {"rx_wall_s": rx, "key": rel, "payload": doc}
+            if suspect is not None:
+                line["suspect"] = suspect.check
+            self._write(line)
+            self._suspect(suspect)
+            if suspect is None and rel in ("events", "truth/events") and self._log_lines():
                 alert = "ALERT " if doc.get("kind") in ALERT_KINDS else ""
                 print(f"{alert}event {doc.get('t_s')} s {rel}: {doc.get('kind')}: {doc.get('text')}", flush=True)
+
+    def _log_lines(self) -> bool:
+        return not self.tty and not self.args.json and not self.args.once
+
+    def _suspect(self, suspect: Suspect | None) -> None:
+        """On a pipe, the first of each check at once (the rest are counted on the summary line)."""
+        if suspect is not None and self._log_lines() and suspect.check not in self._told:
+            self._told.add(suspect.check)
+            print(f"SUSPECT {suspect.key}: {suspect.check}: {suspect.detail}", flush=True)
 
     def _write(self, line: dict) -> None:
         if self.record is not None:
@@ -224,7 +266,7 @@ class Monitor:
             margins = ", ".join("-" if m is None else f"{m * 57.2958:+.1f}" for m in t["cone_margin_rad"]) if t else "-"
             print(
                 f"{view.mission_id}: phase {phase}, |e| {err}, cone margins {margins} deg, "
-                f"{len(L)} keys, {sum(view.missed.values())} lost",
+                f"{len(L)} keys, {sum(view.missed.values())} lost, {sum(view.suspect_counts.values())} suspect",
                 flush=True,
             )
 

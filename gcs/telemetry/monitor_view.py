@@ -7,41 +7,70 @@ import math
 import time
 
 from gcs.telemetry import schema
+from gcs.telemetry.checks import SampleChecks, Suspect
 
-ALERT_KINDS = {"failsafe", "slip"}
+MAX_INVALID_KEYS = 32
+ALERT_KINDS = {"failsafe", "slip"}  # the mission's own alerts (from samples that passed the checks)
 
 
 class MissionView:
-    """The latest payload of every key, liveliness, recent events and per-key sample gaps."""
+    """The latest payload of every key, liveliness, recent events, per-key sample gaps, and what
+    failed the checks (``suspects``: kept apart, never in ``latest`` or ``events``)."""
 
     def __init__(self, mission_id: str):
         self.mission_id = mission_id
         self.latest: dict[str, dict] = {}
         self.alive: dict[str, bool] = {}
         self.status: dict | None = None
+        self.status_source: str | None = None  # the replier whose status is used (the first one)
         self.events: collections.deque = collections.deque(maxlen=8)
-        self.missed: collections.Counter = collections.Counter()  # samples lost on the way (seq gaps)
-        self.invalid: dict[str, list[str]] = {}
+        self.checks = SampleChecks(mission_id)
+        self.missed = self.checks.seq.missed  # samples lost on the way (seq gaps), per key
+        self.invalid: dict[str, list[str]] = {}  # the latest schema problem per key
+        self.suspects: collections.deque = collections.deque(maxlen=8)  # the latest Suspects
+        self.suspect_counts: collections.Counter = collections.Counter()  # per check
 
-    def on_sample(self, key: str, doc) -> None:
-        problems = schema.validate(key, doc)
-        if problems:
-            self.invalid[key] = problems
-            return
-        last = self.latest.get(key)
-        if last is not None and doc["seq"] > last["seq"] + 1:
-            self.missed[key] += doc["seq"] - last["seq"] - 1
+    def flag(self, suspect: Suspect) -> None:
+        self.suspects.append(suspect)
+        self.suspect_counts[suspect.check] += 1
+        if suspect.check == "schema" and (suspect.key in self.invalid or len(self.invalid) < MAX_INVALID_KEYS):
+            self.invalid[suspect.key] = [suspect.detail]  # bounded: a forger's keys are many
+
+    def on_sample(self, key: str, doc) -> Suspect | None:
+        """Take a decoded sample; returns why it was not taken (also flagged), or None."""
+        suspect = self.checks.sample(key, doc)
+        if suspect is not None:
+            self.flag(suspect)
+            return suspect
         self.latest[key] = doc
         if key in ("events", "truth/events"):
             self.events.append((key, doc))
+        return None
 
-    def on_status(self, doc) -> None:
-        if schema.validate("status", doc):
-            return
+    def flag_mission(self, other: str) -> Suspect | None:
+        """Another mission id's GCS token appeared while this mission is followed."""
+        if self.alive.get("alive/gcs") is False:
+            return None  # this one has ended: a next mission is no conflict
+        suspect = Suspect("alive/gcs", "second_mission", f"mission {other!r} announced while {self.mission_id} is live")
+        self.flag(suspect)
+        return suspect
+
+    def on_undecodable(self, key: str, reason: str) -> Suspect:
+        suspect = Suspect(key, "schema", f"{key}: {reason}")
+        self.flag(suspect)
+        return suspect
+
+    def on_status(self, doc, source: str = "") -> Suspect | None:
+        suspect = self.checks.status(doc, source, self.status_source)
+        if suspect is not None:
+            self.flag(suspect)
+            return suspect
+        self.status_source = source
         self.status = doc
         if "events" not in self.latest and doc["recent_events"]:  # joined late: the GCS's recent history
             for e in doc["recent_events"]:
                 self.on_sample("events", e)
+        return None
 
     def on_alive(self, token: str, alive: bool) -> None:
         self.alive[token] = alive
@@ -67,6 +96,10 @@ class MissionView:
             "missing": self.missing(),
             "missed_samples": dict(self.missed),
             "invalid": self.invalid,
+            "suspect": {
+                "counts": dict(self.suspect_counts),
+                "recent": [{"key": x.key, "check": x.check, "detail": x.detail} for x in self.suspects],
+            },
         }
 
 
@@ -94,6 +127,7 @@ def render(view: MissionView, source: str, color: bool = False) -> list[str]:
     """The dashboard as lines of text."""
     L, now = view.latest, time.time()
     red = (lambda s: f"\x1b[31m{s}\x1b[0m") if color else (lambda s: s)
+    yellow = (lambda s: f"\x1b[33m{s}\x1b[0m") if color else (lambda s: s)
     st = view.status or {}
     phase = L.get("mission/phase", {}).get("phase") or st.get("phase", "?")
     box, ref = L.get("box/state"), L.get("box/reference")
@@ -170,4 +204,15 @@ def render(view: MissionView, source: str, color: bool = False) -> list[str]:
         truth = "truth " if key.startswith("truth") else ""
         text = f"  {_f(ev['t_s'], '7.2f')} s  {truth}{ev['kind']:<9}{who} {ev['text']}"
         lines.append(red(text) if ev["kind"] in ALERT_KINDS else text)
+    lines += [yellow(x) for x in suspect_lines(view)]
+    return lines
+
+
+def suspect_lines(view: MissionView) -> list[str]:
+    """What failed the checks: not the mission's data, possibly someone else's on its keys."""
+    if not view.suspect_counts:
+        return []
+    counts = ", ".join(f"{k} {n}" for k, n in sorted(view.suspect_counts.items()))
+    lines = [f"SUSPECT {sum(view.suspect_counts.values())} not from this mission's GCS, not shown above ({counts})"]
+    lines += [f"  suspect {x.key}: {x.check}: {x.detail}" for x in list(view.suspects)[-4:]]
     return lines

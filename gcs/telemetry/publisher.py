@@ -3,9 +3,10 @@
 On the control loop ``on_tick`` only decides which rate groups are due (wall-clock rates from
 config) and hands the immutable TickRecord to a bounded queue: a few microseconds, never I/O. One
 thread encodes and puts; every publisher uses CongestionControl.DROP, so a slow or stalled
-subscriber costs samples, never time. The same thread answers the status queryable (from a ring
-channel, so a flood of queries only drops queries) and keeps the liveliness tokens. Nothing here
-subscribes: no Zenoh input reaches the mission.
+subscriber costs samples, never time. The same thread keeps the liveliness tokens and, twice a
+second, encodes the status document; a thread of its own answers the status queryable from that
+copy at a bounded rate (queries.py), so a flood of queries costs dropped queries, not loop time.
+Nothing here subscribes: no Zenoh input reaches the mission.
 
 The observer also measures what it sees of the loop: the wall time between consecutive ticks and
 its own cost per tick, reported by ``summary()`` (summary.json, "telemetry").
@@ -28,6 +29,7 @@ from gcs.core.records import MissionEvent, TickRecord
 from gcs.telemetry import schema
 from gcs.telemetry.encoding import MIME, encode
 from gcs.telemetry.handoff import Handoff
+from gcs.telemetry.queries import RING, StatusServer
 from gcs.telemetry.session import zenoh_config
 
 log = logging.getLogger("catenary.telemetry")
@@ -35,6 +37,7 @@ log = logging.getLogger("catenary.telemetry")
 _STOP = object()
 RECENT_EVENTS = 20
 SPORADIC = {"events", "mission/phase"}  # rare and small: put even before anyone listens
+STATUS_REFRESH_S = 0.25  # the status reply is at most this old (plus the thread's 50 ms wait)
 
 
 class TelemetryUnavailable(RuntimeError):
@@ -115,7 +118,8 @@ class TelemetryPublisher:
         self._phase, self._t_mission = "connect", None
         self._recent: collections.deque = collections.deque(maxlen=RECENT_EVENTS)
         self._links: dict[int, dict] = {}  # latest link/<n>/health body per vehicle
-        self.session = self._thread = self._queryable = self._token = None
+        self.session = self._thread = self._status = self._token = None
+        self._status_at = -1e9
         self.started_unix_s = time.time()
 
     # -- lifetime ---------------------------------------------------------------------------------
@@ -127,7 +131,11 @@ class TelemetryPublisher:
         except zenoh.ZError as exc:
             raise TelemetryUnavailable(str(exc).split(" at ")[0]) from None
         self._zenoh, self._encoding = zenoh, zenoh.Encoding(MIME)
-        self._queryable = self.session.declare_queryable(f"{self.prefix}/status", zenoh.handlers.RingChannel(16))
+        key = f"{self.prefix}/status"
+        queryable = self.session.declare_queryable(key, zenoh.handlers.RingChannel(RING))
+        self._status = StatusServer(queryable, key, self._encoding)
+        self._refresh_status(force=True)
+        self._status.start()
         self._token = self.session.liveliness().declare_token(f"{self.prefix}/alive/gcs")
         for key in self.keys + ["events", "mission/phase"]:
             self._pubs[key] = self.session.declare_publisher(
@@ -145,6 +153,7 @@ class TelemetryPublisher:
             return
         self._q.put(_STOP)
         self._thread.join(5.0)
+        self._status.close()
         for token in self._link_tokens.values():
             token.undeclare()
         self._token.undeclare()
@@ -192,6 +201,7 @@ class TelemetryPublisher:
                 "bytes": self.bytes,
                 "queue_dropped": self.queue_dropped,
                 "errors": self.errors,
+                "status_queries": self._status.counts() if self._status else None,
                 "ticks": self.ticks,
                 "on_tick_us": percentiles(self._costs, 1e6),
                 "tick_interval_ms": percentiles(self._intervals, 1e3),
@@ -206,7 +216,6 @@ class TelemetryPublisher:
                 item = self._q.get(timeout=0.05)
             except queue.Empty:
                 item = None
-            self._serve_queries()
             if item is _STOP:
                 return
             if item is not None:
@@ -217,6 +226,18 @@ class TelemetryPublisher:
                     self.errors += 1
                     log.exception("telemetry: could not publish")
                 self.thread_s += time.thread_time() - t0
+            self._refresh_status()
+
+    def _refresh_status(self, force: bool = False) -> None:
+        """Encode the status document for the status thread, at most every STATUS_REFRESH_S."""
+        now = time.monotonic()
+        if force or now - self._status_at >= STATUS_REFRESH_S:
+            self._status_at = now
+            try:
+                self._status.offer(encode(self.status()))
+            except Exception:
+                self.errors += 1
+                log.exception("telemetry: could not encode the status")
 
     def _handle(self, item, due, wall_s: float) -> None:
         if isinstance(item, MissionEvent):
@@ -252,7 +273,7 @@ class TelemetryPublisher:
         """Publish one sample if anyone listens, or always for the sporadic keys (``seq`` counts the
         samples put); returns the document."""
         pub = self._pubs[key]
-        doc = {**schema.envelope(self._seq.get(key, 0) + 1, t_s, wall_s), **body}
+        doc = {**schema.envelope(self._seq.get(key, 0) + 1, t_s, wall_s, self.info.mission_id), **body}
         if key in SPORADIC or _matching(pub):
             data = encode(doc)
             pub.put(data)
@@ -285,14 +306,10 @@ class TelemetryPublisher:
                 "links": [self._links[n] for n in sorted(self._links)],
                 "loop": {"ticks": self.ticks, "tick_interval_ms": percentiles(self._intervals[-1000:], 1e3)},
                 "telemetry": {"samples": self.samples, "queue_dropped": self.queue_dropped, "errors": self.errors},
+                "status_queries": self._status.counts(),
             },
             "keys": self.keys,
             "recent_events": list(self._recent),
             "started_unix_s": self.started_unix_s,
             "wall_s": time.time(),
         }
-
-    def _serve_queries(self) -> None:
-        while (query := self._queryable.try_recv()) is not None:
-            with query:
-                query.reply(query.key_expr, encode(self.status()), encoding=self._encoding)

@@ -1,7 +1,8 @@
 """Telemetry keys and payloads, schema version 1 (documented in docs/telemetry.md).
 
 Every payload is a document with an envelope (``schema``, ``seq`` per key, ``t_s`` the box pose
-time, ``wall_s`` the GCS's Unix time when the tick was handed over) and the fields below. Numbers
+time, ``wall_s`` the GCS's Unix time when the tick was handed over, and from the GCS ``mission_id``)
+and the fields below. Numbers
 that are not finite (NaN, infinity) are sent as null. ``SCHEMA`` is what ``validate`` checks and
 what docs/telemetry.md lists; a test keeps the two in step.
 """
@@ -19,6 +20,7 @@ ROOT = "catenary"
 
 # Key (relative to catenary/<mission_id>/, <n> = vehicle 1-4) -> field -> type ("?" = or null).
 ENVELOPE = {"schema": "int", "seq": "int", "t_s": "num", "wall_s": "num"}
+ENVELOPE_OPTIONAL = {"mission_id": "str"}  # checked when present (the GCS sends it, the truth does not)
 SCHEMA: dict[str, dict[str, str]] = {
     "box/state": {
         "t_mission_s": "num",
@@ -150,12 +152,15 @@ def prefix(mission_id: str) -> str:
 
 def generic(key: str) -> str:
     """'vehicle/3/state' -> 'vehicle/<n>/state' (the SCHEMA entry of a concrete key)."""
-    return re.sub(r"^(vehicle|link)/\d+/", r"\1/<n>/", key)
+    return re.sub(r"^(vehicle|link)/[1-4]/", r"\1/<n>/", key)
 
 
-def envelope(seq: int, t_s: float, wall_s: float) -> dict:
-    """The fields every payload starts with."""
-    return {"schema": VERSION, "seq": seq, "t_s": num(t_s), "wall_s": wall_s}
+def envelope(seq: int, t_s: float, wall_s: float, mission_id: str | None = None) -> dict:
+    """The fields every payload starts with (``mission_id``: the publisher's, when it says)."""
+    doc = {"schema": VERSION, "seq": seq, "t_s": num(t_s), "wall_s": wall_s}
+    if mission_id is not None:
+        doc["mission_id"] = mission_id
+    return doc
 
 
 def num(x) -> float | None:
@@ -331,6 +336,11 @@ def _ok(value, kind: str) -> bool:
     return isinstance(value, {"str": str, "bool": bool, "list": list, "dict": dict}[kind])
 
 
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def validate(key: str, doc) -> list[str]:
     """Problems with a payload of ``key`` (relative, e.g. 'vehicle/2/state'); empty when valid."""
     spec = STATUS if key == "status" else {**ENVELOPE, **SCHEMA.get(generic(key), {})}
@@ -339,7 +349,13 @@ def validate(key: str, doc) -> list[str]:
     if not isinstance(doc, dict):
         return [f"{key}: payload is not a document"]
     problems = [f"{key}.{f}: missing" for f in spec if f not in doc]
-    problems += [f"{key}.{f}: expected {t}, got {doc[f]!r}" for f, t in spec.items() if f in doc and not _ok(doc[f], t)]
+    if key != "status":
+        spec = {**spec, **ENVELOPE_OPTIONAL}
+    problems += [
+        f"{key}.{f}: expected {t}, got {_short(doc[f])}" for f, t in spec.items() if f in doc and not _ok(doc[f], t)
+    ]
+    if key != "status" and isinstance(doc.get("seq"), int) and doc["seq"] < 1:
+        problems.append(f"{key}.seq: expected >= 1, got {doc['seq']}")
     if doc.get("schema") != VERSION:
         problems.append(f"{key}.schema: expected {VERSION}, got {doc.get('schema')!r}")
     return problems

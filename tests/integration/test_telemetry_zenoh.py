@@ -12,7 +12,7 @@ from gcs.config import TelemetryRatesConfig
 from gcs.core.records import MissionEvent
 from gcs.telemetry import schema
 from gcs.telemetry.encoding import decode
-from gcs.telemetry.publisher import TelemetryPublisher
+from gcs.telemetry.publisher import STATUS_REFRESH_S, TelemetryPublisher
 from gcs.telemetry.session import zenoh_config
 from tests.conftest import ROOT
 from tests.integration.emulator_fixtures import free_tcp_port
@@ -91,6 +91,7 @@ def test_every_key_status_and_liveliness_reach_a_reader():
             assert reader.samples["events"][0]["kind"] == "failsafe" and reader.samples["events"][0]["vehicle"] == 2
             assert all(reader.alive.get(f"alive/link/{n}") for n in schema.VEHICLES)
 
+            time.sleep(STATUS_REFRESH_S + 0.1)  # the status is a snapshot at most this old
             st = reader.status()
             assert schema.validate("status", st) == []
             assert st["mission_id"] == "itest" and st["phase"] == "track"
