@@ -30,7 +30,7 @@ from gcs.telemetry import schema
 from gcs.telemetry.encoding import MIME, encode
 from gcs.telemetry.handoff import Handoff
 from gcs.telemetry.queries import RING, StatusServer
-from gcs.telemetry.session import zenoh_config
+from gcs.telemetry.session import new_threads_niced, zenoh_config
 
 log = logging.getLogger("catenary.telemetry")
 
@@ -127,7 +127,8 @@ class TelemetryPublisher:
         import zenoh
 
         try:
-            self.session = zenoh.open(zenoh_config(self.tcfg, "gcs"))
+            with new_threads_niced():
+                self.session = zenoh.open(zenoh_config(self.tcfg, "gcs"))
         except zenoh.ZError as exc:
             raise TelemetryUnavailable(str(exc).split(" at ")[0]) from None
         self._zenoh, self._encoding = zenoh, zenoh.Encoding(MIME)

@@ -13,7 +13,10 @@ set after it, for every role; the role then fixes mode and endpoints.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
+import os
 import re
 import time
 from pathlib import Path
@@ -21,6 +24,32 @@ from pathlib import Path
 from gcs.config import TelemetryConfig
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+ZENOH_NICE = 10  # the GCS's Zenoh threads below its control loop (and the emulator) for the CPU
+
+log = logging.getLogger("catenary.telemetry")
+
+
+def threads() -> set[int]:
+    """This process's thread ids (Linux; empty elsewhere)."""
+    try:
+        return {int(t) for t in os.listdir("/proc/self/task")}
+    except OSError:
+        return set()
+
+
+@contextlib.contextmanager
+def new_threads_niced(nice: int = ZENOH_NICE):
+    """Lower the CPU priority of the threads started inside the block (Zenoh's runtime, which
+    routes whatever arrives: a flood from another process). Threads they start inherit it. Those
+    threads run Rust only (the GCS gives Zenoh no Python callback), so none holds the GIL while
+    it waits for the CPU; Python threads are never niced (the loop would wait on them)."""
+    before = threads()
+    try:
+        yield
+    finally:
+        for tid in threads() - before:
+            with contextlib.suppress(OSError):  # gone already, or not allowed: keep the default
+                os.setpriority(os.PRIO_PROCESS, tid, max(os.getpriority(os.PRIO_PROCESS, tid), nice))
 
 
 def default_mission_id(config_path: str | Path) -> str:

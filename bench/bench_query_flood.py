@@ -1,0 +1,272 @@
+"""Real-time missions under a Zenoh flood from another process: what the control loop and the box pay.
+
+    python bench/bench_query_flood.py [--repeats 2] [--flood-s 20]   # -> bench/results/query_flood.json
+
+Each run is `catenary launch` (real time, the emulator on a free block of ports, telemetry on a free
+TCP port) with `catenary monitor --record` watching, and one of:
+
+- ``none``: nothing else (the reference);
+- ``queries``: a rogue Zenoh client querying `catenary/<id>/status` as fast as it can for
+  ``--flood-s`` seconds from the moment the GCS's token appears;
+- ``samples``: a rogue client putting fake samples on the mission's keys as fast as it can: fake
+  `events` failsafes (with a foreign mission id, with the mission's id and repeated seqs), box
+  states with seqs going backwards, and payloads with NaN.
+
+Recorded per run: the loop (summary.json `loop`: overruns, lateness), whether the mission completed
+and the emulator's account of the box, the status queries sent and answered (the rogue's count) and
+answered or refused (the GCS's count), and for ``samples`` how many fake alerts the monitor took as
+the mission's (should be 0) and how many samples it flagged suspect. Cases are interleaved, each
+``--repeats`` times, since a shared machine's load drifts; the load average is recorded per run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from tests.integration.emulator_fixtures import emulator_config  # noqa: E402
+
+CLI = [sys.executable, "-m", "gcs.cli"]
+CASES = ("none", "queries", "samples")
+FAKE = "FAKE"  # in the text of every fake event, to find any the monitor took as the mission's
+
+
+# -- the rogue (run as a child: --rogue KIND) ---------------------------------------------------------
+def _session(endpoint: str):
+    import zenoh
+
+    c = zenoh.Config()
+    for key, value in (
+        ("mode", "client"),
+        ("connect/endpoints", [endpoint]),
+        ("scouting/multicast/enabled", False),
+    ):
+        c.insert_json5(key, json.dumps(value))
+    return zenoh, zenoh.open(c)
+
+
+def _wait_for_gcs(session, mission: str, limit_s: float = 120.0) -> bool:
+    end = time.monotonic() + limit_s
+    while time.monotonic() < end:
+        if any(r.ok is not None for r in session.liveliness().get(f"catenary/{mission}/alive/gcs", timeout=0.5)):
+            return True
+        time.sleep(0.2)
+    return False
+
+
+def rogue(kind: str, endpoint: str, mission: str, seconds: float) -> dict:
+    """Flood for ``seconds`` once the mission is up; returns the counts (as JSON on stdout)."""
+    zenoh, session = _session(endpoint)
+    counts = {"kind": kind, "sent": 0, "replies": 0, "started": False, "flood_s": 0.0}
+    with session:
+        if not _wait_for_gcs(session, mission):
+            return counts
+        counts["started"] = True
+        prefix = f"catenary/{mission}"
+        t0 = time.monotonic()
+        if kind == "queries":
+
+            def on_reply(reply):
+                if reply.ok is not None:
+                    counts["replies"] += 1
+
+            while time.monotonic() - t0 < seconds:
+                for _ in range(100):
+                    session.get(f"{prefix}/status", on_reply, timeout=1.0)
+                counts["sent"] += 100
+            time.sleep(1.2)  # the last replies
+        else:
+            pubs = {k: session.declare_publisher(f"{prefix}/{k}") for k in ("events", "box/state", "tensions")}
+            fakes = _fake_samples(mission)
+            i = 0
+            while time.monotonic() - t0 < seconds:
+                key, data = fakes[i % len(fakes)]
+                pubs[key].put(data)
+                i += 1
+            counts["sent"] = i
+        counts["flood_s"] = round(time.monotonic() - t0, 2)
+    return counts
+
+
+def _fake_samples(mission: str) -> list[tuple[str, bytes]]:
+    now = time.time()
+    env = {"schema": 1, "t_s": 10.0, "wall_s": now}
+    fail = {"kind": "failsafe", "text": f"{FAKE}: vehicle 1 battery critical", "vehicle": 1}
+    box = {
+        "t_mission_s": 5.0,
+        "phase": "failsafe",
+        "p_W_m": [0.0, 0.1],
+        "theta_rad": 1.0,
+        "v_W_mps": [0.0, -3.0],
+        "omega_radps": 0.0,
+        "pos_err_m": 2.0,
+        "theta_err_rad": 1.0,
+        "out_of_plane_m": 0.0,
+    }
+    docs = [
+        ("events", {**env, "seq": 1, "mission_id": "rogue-mission", **fail}),  # foreign mission id
+        ("events", {**env, "seq": 1, "mission_id": mission, **fail}),  # a repeat (the real stream is past 1)
+        ("box/state", {**env, "seq": 1, "mission_id": mission, **box}),  # backwards
+        ("box/state", {**env, "seq": 10**9, "mission_id": mission, **box}),  # a wild jump
+    ]
+    out = [(k, json.dumps(d).encode()) for k, d in docs]
+    out.append(("tensions", b'{"schema": 1, "seq": 2, "t_s": NaN, "wall_s": 1e999}'))  # not JSON as sent
+    return out
+
+
+# -- one mission -------------------------------------------------------------------------------------
+def run_case(case: str, flood_s: float, workdir: Path) -> dict:
+    cfg, ports = emulator_config(workdir)
+    endpoint, mission = ports["zenoh"], f"flood-{case}"
+    rec = workdir / "monitor.jsonl"
+    load_before = os.getloadavg()
+    popen = dict(cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    monitor = subprocess.Popen(
+        [*CLI, "monitor", "--connect", endpoint, "--mission", mission, "--record", str(rec)], **popen
+    )
+    flood = None
+    if case != "none":
+        cmd = [sys.executable, __file__, "--rogue", case, "--connect", endpoint, "--mission", mission]
+        flood = subprocess.Popen([*cmd, "--flood-s", str(flood_s)], **popen)
+    t0 = time.monotonic()
+    launch = subprocess.run(
+        [*CLI, "launch", "--config", str(cfg), "--out", str(workdir / "run"), "--mission-id", mission],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    wall = time.monotonic() - t0
+    rogue_counts = None
+    if flood is not None:
+        out, _ = flood.communicate(timeout=flood_s + 180)
+        rogue_counts = json.loads(out.strip().splitlines()[-1]) if out.strip() else None
+    monitor.terminate()
+    monitor.communicate(timeout=20)
+    s = json.loads((workdir / "run/summary.json").read_text())
+    t = s.get("telemetry", {})
+    emu = s.get("emulator") or {}
+    return {
+        "case": case,
+        "exit": launch.returncode,
+        "completed": s["completed"],
+        "cause": s.get("cause"),
+        "failsafes": s.get("failsafes"),
+        "loop": s.get("loop"),
+        "tick_interval_ms": t.get("tick_interval_ms"),
+        "status_queries_gcs": t.get("status_queries"),
+        "rogue": rogue_counts,
+        "monitor": _monitor_counts(rec),
+        "emulator": {k: emu.get(k) for k in ("box_z_m", "box", "slips", "completed", "dropped", "events") if k in emu},
+        "tracking_rms_mm": None if not s.get("tracking") else _mm(s["tracking"].get("rms_pos_m")),
+        "wall_s": round(wall, 1),
+        "loadavg_before": [round(x, 2) for x in load_before],
+        "loadavg_after": [round(x, 2) for x in os.getloadavg()],
+    }
+
+
+def _mm(x):
+    return None if x is None else round(x * 1e3, 2)
+
+
+def _monitor_counts(rec: Path) -> dict:
+    """From the monitor's record: samples taken, suspect ones, and fake alerts taken as the mission's."""
+    out = {"samples": 0, "suspect": 0, "fake_alerts_taken": 0, "undecodable": 0, "by_check": {}}
+    if not rec.exists():
+        return out
+    for line in rec.read_text().splitlines():
+        d = json.loads(line)
+        if "undecodable" in d:
+            out["undecodable"] += 1
+            continue
+        if "payload" not in d:
+            continue
+        out["samples"] += 1
+        check = d.get("suspect")
+        if check:
+            out["suspect"] += 1
+            out["by_check"][check] = out["by_check"].get(check, 0) + 1
+        elif FAKE in str(d["payload"].get("text", "")):
+            out["fake_alerts_taken"] += 1
+    return out
+
+
+def _ratio(runs: list[dict], case: str) -> dict:
+    mine = [r for r in runs if r["case"] == case]
+    base = [r for r in runs if r["case"] == "none"]
+
+    def mean(rs, f):
+        v = [f(r) for r in rs if f(r) is not None]
+        return sum(v) / len(v) if v else None
+
+    def p99(r):
+        return (r["loop"] or {}).get("lateness_ms", {}).get("p99")
+
+    def ovr(r):
+        return (r["loop"] or {}).get("overruns")
+
+    out = {
+        "runs": len(mine),
+        "completed": sum(bool(r["completed"]) for r in mine),
+        "overruns": [ovr(r) for r in mine],
+        "lateness_p99_ms": [p99(r) for r in mine],
+    }
+    m, b = mean(mine, p99), mean(base, p99)
+    out["lateness_p99_vs_none"] = round(m / b, 2) if m is not None and b else None
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--flood-s", type=float, default=20.0)
+    ap.add_argument("--only", choices=CASES, action="append", help="run only these cases (repeatable)")
+    ap.add_argument("--out", default=str(ROOT / "bench/results/query_flood.json"))
+    ap.add_argument("--rogue", choices=("queries", "samples"), help=argparse.SUPPRESS)
+    ap.add_argument("--connect", help=argparse.SUPPRESS)
+    ap.add_argument("--mission", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.rogue:
+        print(json.dumps(rogue(args.rogue, args.connect, args.mission, args.flood_s)), flush=True)
+        return 0
+    cases = args.only or list(CASES)
+    runs = []
+    for k in range(args.repeats):
+        for case in cases:
+            with tempfile.TemporaryDirectory(prefix=f"flood-{case}-") as tmp:
+                r = run_case(case, args.flood_s, Path(tmp))
+            runs.append(r)
+            loop = r["loop"] or {}
+            print(
+                f"{case:8} #{k + 1}: completed {r['completed']}, overruns {loop.get('overruns')}/{loop.get('ticks')}, "
+                f"lateness p99 {(loop.get('lateness_ms') or {}).get('p99')} ms, queries {r['status_queries_gcs']}, "
+                f"rogue {r['rogue']}, monitor {r['monitor']}, load {r['loadavg_before']}",
+                flush=True,
+            )
+    result = {
+        "bench": "query_flood",
+        "date_unix_s": time.time(),
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()},
+        "flood_s": args.flood_s,
+        "summary": {case: _ratio(runs, case) for case in cases},
+        "runs": runs,
+    }
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"-> {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
