@@ -42,17 +42,25 @@ FAKE = "FAKE"  # in the text of every fake event, to find any the monitor took a
 
 
 # -- the rogue (run as a child: --rogue KIND) ---------------------------------------------------------
-def _session(endpoint: str):
+def _session(endpoint: str, limit_s: float = 120.0):
+    """A client of the GCS, retried until the GCS listens (the rogue starts before the mission)."""
     import zenoh
 
-    c = zenoh.Config()
-    for key, value in (
-        ("mode", "client"),
-        ("connect/endpoints", [endpoint]),
-        ("scouting/multicast/enabled", False),
-    ):
-        c.insert_json5(key, json.dumps(value))
-    return zenoh, zenoh.open(c)
+    end = time.monotonic() + limit_s
+    while True:
+        c = zenoh.Config()
+        for key, value in (
+            ("mode", "client"),
+            ("connect/endpoints", [endpoint]),
+            ("scouting/multicast/enabled", False),
+        ):
+            c.insert_json5(key, json.dumps(value))
+        try:
+            return zenoh, zenoh.open(c)
+        except zenoh.ZError:
+            if time.monotonic() > end:
+                raise
+            time.sleep(0.2)
 
 
 def _wait_for_gcs(session, mission: str, limit_s: float = 120.0) -> bool:
@@ -149,8 +157,8 @@ def run_case(case: str, flood_s: float, workdir: Path) -> dict:
     wall = time.monotonic() - t0
     rogue_counts = None
     if flood is not None:
-        out, _ = flood.communicate(timeout=flood_s + 180)
-        rogue_counts = json.loads(out.strip().splitlines()[-1]) if out.strip() else None
+        out, err = flood.communicate(timeout=flood_s + 180)
+        rogue_counts = json.loads(out.strip().splitlines()[-1]) if out.strip() else {"error": err[-300:]}
     monitor.terminate()
     monitor.communicate(timeout=20)
     s = json.loads((workdir / "run/summary.json").read_text())

@@ -54,7 +54,7 @@ def make_pki(folder):
         .sign(ca_key, hashes.SHA256())
     )
     _write(folder / "ca", ca_key, ca)
-    for cn in ("catenary-gcs", "operator-1", "rogue"):
+    for cn in ("catenary-gcs", "catenary-emulator", "operator-1", "rogue"):
         key = ec.generate_private_key(ec.SECP256R1())
         cert = (
             x509.CertificateBuilder()
@@ -77,7 +77,7 @@ def make_pki(folder):
 
 
 # The GCS's access control, as in docs/telemetry.md: operators subscribe, query the status and watch
-# liveliness, and receive; they may put, reply or declare nothing.
+# liveliness, and receive; they may put, reply or declare nothing. The emulator puts only its truth.
 ACL = {
     "enabled": True,
     "default_permission": "deny",
@@ -96,9 +96,29 @@ ACL = {
             "messages": ["put", "delete", "reply", "liveliness_token"],
             "key_exprs": ["catenary/**"],
         },
+        {
+            "id": "truth-put",
+            "permission": "allow",
+            "flows": ["ingress"],
+            "messages": ["put", "liveliness_token"],
+            "key_exprs": ["catenary/*/truth/**", "catenary/*/alive/truth"],
+        },
+        {
+            "id": "truth-learn",
+            "permission": "allow",
+            "flows": ["egress"],
+            "messages": ["declare_subscriber"],
+            "key_exprs": ["catenary/**"],
+        },
     ],
-    "subjects": [{"id": "operators", "cert_common_names": ["operator-1"]}],
-    "policies": [{"rules": ["operators-ask", "operators-receive"], "subjects": ["operators"]}],
+    "subjects": [
+        {"id": "operators", "cert_common_names": ["operator-1", "operator-2"]},
+        {"id": "emulator", "cert_common_names": ["catenary-emulator"]},
+    ],
+    "policies": [
+        {"rules": ["operators-ask", "operators-receive"], "subjects": ["operators"]},
+        {"rules": ["truth-put", "truth-learn"], "subjects": ["emulator"]},
+    ],
 }
 
 
@@ -141,8 +161,9 @@ def test_mutual_tls_and_access_control_keep_a_rogue_out(tmp_path):
                 zenoh.open(zenoh_config(reader(None), "monitor"))
             # A certificate from the CA but no rights: connected, yet what it puts goes nowhere.
             rogue = zenoh.open(zenoh_config(reader("rogue"), "monitor"))
+            emulator = zenoh.open(zenoh_config(reader("catenary-emulator"), "truth"))
             try:
-                time.sleep(0.3)
+                time.sleep(0.5)
                 fake = {
                     "schema": 1,
                     "seq": 99,
@@ -153,8 +174,12 @@ def test_mutual_tls_and_access_control_keep_a_rogue_out(tmp_path):
                     "text": "FAKE",
                     "vehicle": 1,
                 }
+                truth = {"schema": 1, "seq": 1, "t_s": 1.0, "wall_s": 1.0, "kind": "world", "text": "wind"}
                 for _ in range(50):
                     rogue.put("catenary/tls/events", json.dumps(fake))
+                    rogue.put("catenary/tls/truth/events", json.dumps(fake))
+                    emulator.put("catenary/tls/events", json.dumps(fake))  # the emulator: its truth only
+                emulator.put("catenary/tls/truth/events", json.dumps(truth))
                 time.sleep(0.3)
                 pub.on_event(MissionEvent(3.0, "failsafe", "vehicle 2: battery low", 2))
                 for k in range(20):
@@ -163,8 +188,10 @@ def test_mutual_tls_and_access_control_keep_a_rogue_out(tmp_path):
                 assert monitor.until(lambda: "box/state" in monitor.samples and "events" in monitor.samples)
                 monitor.until(lambda: False, 0.5)
                 assert [e["text"] for e in monitor.samples["events"]] == ["vehicle 2: battery low"]
+                assert [e["text"] for e in monitor.samples["truth/events"]] == ["wind"]
                 assert monitor.status()["mission_id"] == "tls"  # the operator's query is allowed
             finally:
                 rogue.close()
+                emulator.close()
         finally:
             monitor.close()

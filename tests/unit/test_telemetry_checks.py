@@ -7,9 +7,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from gcs.telemetry import schema
-from gcs.telemetry.checks import MAX_JUMP, RESYNC, SeqCheck
+from gcs.telemetry.checks import CHECKS, MAX_JUMP, RESYNC, SeqCheck
 from gcs.telemetry.encoding import MAX_PAYLOAD_BYTES, decode, encode
 from gcs.telemetry.monitor_view import MissionView, render
+from tests.conftest import ROOT
 
 MISSION = "m1"
 
@@ -158,3 +159,10 @@ def test_a_stream_that_really_jumped_is_followed_again_after_a_few_samples():
 def test_encoded_documents_decode_to_themselves():
     doc = event(3)
     assert decode(encode(doc)) == doc == json.loads(encode(doc))
+
+
+def test_docs_list_every_check_and_the_envelopes_mission_id():
+    doc = (ROOT / "docs/telemetry.md").read_text()
+    section = doc[doc.index("### What the monitor trusts") :]
+    assert [c for c in CHECKS if f"| `{c}` |" not in section] == []
+    assert all(f"| `{f}` |" in doc for f in schema.ENVELOPE_OPTIONAL)
