@@ -27,6 +27,7 @@ from gcs.telemetry.session import reader_endpoints, zenoh_config
 
 INBOX_MAX = 20000  # samples waiting to be drawn; beyond it they are dropped here, never at the GCS's cost
 STATUS_EVERY_S = 2.0
+HOLD_EVENTS_S = 5.0  # events wait this long at most for the first status (monitor_view.MissionView)
 NICE = 10  # CPU priority below the mission's processes
 MAX_KEY_CHARS = 120  # a received key longer than any documented one is cut before it is kept
 
@@ -176,9 +177,13 @@ class Monitor:
         # Other missions' GCS tokens: one appearing while this one is live is flagged (not followed).
         others = session.liveliness().declare_subscriber(f"{schema.ROOT}/*/alive/gcs", self._on_mission, history=True)
         next_status = next_draw = 0.0
+        release_at = time.monotonic() + HOLD_EVENTS_S
         try:
             while True:
                 now = time.monotonic()
+                if view.pending and view.status is None and now > release_at:
+                    view.release_pending()
+                    self._decided(view)
                 if now >= next_status:
                     next_status = now + STATUS_EVERY_S
                     session.get(f"{prefix}/status", self._on_status, timeout=STATUS_EVERY_S)
@@ -228,9 +233,15 @@ class Monitor:
                 continue
             if kind == "status":
                 self._suspect(view.on_status(doc, key))
-                continue
-            suspect = view.on_sample(rel, doc)
-            line = {"rx_wall_s": rx, "key": rel, "payload": doc}
+            else:
+                view.on_sample(rel, doc)
+            self._decided(view, rx)
+
+    def _decided(self, view: MissionView, rx: float | None = None) -> None:
+        """Record and print the samples the view has decided on (held events may come later)."""
+        while view.decided:
+            rel, doc, suspect = view.decided.popleft()
+            line = {"rx_wall_s": rx if rx is not None else time.time(), "key": rel, "payload": doc}
             if suspect is not None:
                 line["suspect"] = suspect.check
             self._write(line)
@@ -280,11 +291,12 @@ class Monitor:
 
 
 def record_summary(path: Path) -> dict:
-    """Per key: samples and seq gaps in a --record file (used by tests and for a quick look)."""
+    """Per key: samples and seq gaps in a --record file (used by tests and for a quick look); the
+    samples the monitor found suspect are left out."""
     out: dict = {}
     for line in path.read_text().splitlines():
         d = json.loads(line)
-        if "payload" not in d:
+        if "payload" not in d or "suspect" in d:
             continue
         k = out.setdefault(d["key"], {"samples": 0, "missed": 0, "last": None})
         seq = d["payload"]["seq"]

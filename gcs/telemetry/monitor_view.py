@@ -10,6 +10,7 @@ from gcs.telemetry import schema
 from gcs.telemetry.checks import SampleChecks, Suspect
 
 MAX_INVALID_KEYS = 32
+MAX_PENDING = 50  # events held until the first status (beyond: checked at once)
 ALERT_KINDS = {"failsafe", "slip"}  # the mission's own alerts (from samples that passed the checks)
 
 
@@ -29,6 +30,12 @@ class MissionView:
         self.invalid: dict[str, list[str]] = {}  # the latest schema problem per key
         self.suspects: collections.deque = collections.deque(maxlen=8)  # the latest Suspects
         self.suspect_counts: collections.Counter = collections.Counter()  # per check
+        # Every sample decided, in order: (key, doc, None if taken else why not), for the record.
+        self.decided: collections.deque = collections.deque()
+        # Events that arrived before the first status: held until it anchors their seq (a forger
+        # racing the GCS's first event would otherwise be taken), or until release_pending().
+        self.pending: list[tuple[str, dict]] = []
+        self._holding = True
 
     def flag(self, suspect: Suspect) -> None:
         self.suspects.append(suspect)
@@ -37,8 +44,16 @@ class MissionView:
             self.invalid[suspect.key] = [suspect.detail]  # bounded: a forger's keys are many
 
     def on_sample(self, key: str, doc) -> Suspect | None:
-        """Take a decoded sample; returns why it was not taken (also flagged), or None."""
+        """Take a decoded sample; returns why it was not taken (also flagged), or None (taken, or
+        held: ``decided`` says which when it is)."""
+        if key == "events" and self._holding and len(self.pending) < MAX_PENDING:
+            self.pending.append((key, doc))
+            return None
+        return self._take(key, doc)
+
+    def _take(self, key: str, doc) -> Suspect | None:
         suspect = self.checks.sample(key, doc)
+        self.decided.append((key, doc, suspect))
         if suspect is not None:
             self.flag(suspect)
             return suspect
@@ -46,6 +61,18 @@ class MissionView:
         if key in ("events", "truth/events"):
             self.events.append((key, doc))
         return None
+
+    def release_pending(self, recent: list | None = None) -> None:
+        """Stop holding events: check those held, after ``recent`` (the status's history, taken
+        first; a held event that is one of them is the same sample, not a repeat)."""
+        self._holding = False
+        recent = recent or []
+        for e in recent:
+            self._take("events", e)
+        for key, doc in self.pending:
+            if doc not in recent:
+                self._take(key, doc)
+        self.pending = []
 
     def flag_mission(self, other: str) -> Suspect | None:
         """Another mission id's GCS token appeared while this mission is followed."""
@@ -67,9 +94,8 @@ class MissionView:
             return suspect
         self.status_source = source
         self.status = doc
-        if "events" not in self.latest and doc["recent_events"]:  # joined late: the GCS's recent history
-            for e in doc["recent_events"]:
-                self.on_sample("events", e)
+        if self._holding:  # the first status: the GCS's recent events anchor the events' seq
+            self.release_pending(doc["recent_events"] if "events" not in self.latest else [])
         return None
 
     def on_alive(self, token: str, alive: bool) -> None:

@@ -8,6 +8,8 @@ import sys
 import threading
 import time
 
+import pytest
+
 from gcs.core.records import MissionEvent
 from gcs.telemetry.publisher import TelemetryPublisher
 from gcs.telemetry.queries import BURST, REPLIES_HZ
@@ -15,6 +17,8 @@ from tests.conftest import ROOT
 from tests.integration.emulator_fixtures import free_tcp_port
 from tests.integration.test_telemetry_zenoh import Reader
 from tests.telemetry_fixtures import loopback_telemetry, sample_info, sample_record
+
+pytestmark = pytest.mark.slow  # ~20 s: floods run for seconds
 
 # Another process: a Zenoh client that, once the mission's token is there, runs ``body`` for a few
 # seconds and prints its counts as JSON.

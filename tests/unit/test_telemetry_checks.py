@@ -1,5 +1,6 @@
 """The monitor's checks: fake, replayed or malformed samples are suspect, never the mission's data or alerts."""
 
+import collections
 import json
 
 import pytest
@@ -24,8 +25,15 @@ def alerts(view: MissionView) -> list[str]:
     return [d["text"] for _, d in view.events if d["kind"] == "failsafe"]
 
 
-def test_the_missions_own_stream_passes_and_gaps_count_as_losses():
+def live_view() -> MissionView:
+    """A view that has its first status (no recent events): events are checked as they come."""
     view = MissionView(MISSION)
+    assert view.on_status(status(recent_events=[]), "gcs-zid") is None
+    return view
+
+
+def test_the_missions_own_stream_passes_and_gaps_count_as_losses():
+    view = live_view()
     for seq in (1, 2, 3, 7, 8):
         assert view.on_sample("events", event(seq)) is None
     assert view.missed == {"events": 3} and not view.suspect_counts
@@ -48,7 +56,7 @@ def test_the_missions_own_stream_passes_and_gaps_count_as_losses():
     ],
 )
 def test_a_fake_is_suspect_and_never_a_mission_alert(doc, check):
-    view = MissionView(MISSION)
+    view = live_view()
     for seq in range(1, 5):
         view.on_sample("events", event(seq))
     before = alerts(view)
@@ -65,8 +73,9 @@ def test_a_fake_is_suspect_and_never_a_mission_alert(doc, check):
 
 
 def test_samples_without_a_mission_id_pass_the_truth_publishes_none():
-    view = MissionView(MISSION)
-    assert view.on_sample("events", event(1, mission=None)) is None
+    view = live_view()
+    assert view.on_sample("truth/events", event(1, mission=None)) is None
+    assert view.latest["truth/events"]["seq"] == 1
 
 
 def test_undocumented_keys_and_vehicle_numbers_are_suspect_and_bounded():
@@ -103,6 +112,27 @@ def status(mission=MISSION, **changes) -> dict:
     return {**doc, **changes}
 
 
+def test_a_fake_racing_the_first_event_is_caught_once_the_status_anchors_the_seq():
+    view = MissionView(MISSION)
+    assert view.on_sample("events", event(1, text="FAKE: first")) is None  # held, not shown
+    assert view.on_sample("events", event(2, kind="phase", text="stream")) is None
+    assert alerts(view) == [] and view.events == collections.deque(maxlen=8)
+    real = [event(1, kind="phase", text="connect"), event(2, kind="phase", text="stream")]
+    assert view.on_status(status(recent_events=real), "gcs-zid") is None
+    assert [d["text"] for _, d in view.events] == ["connect", "stream"]  # the GCS's own, once each
+    assert view.suspect_counts == {"seq_back": 1}  # the fake, racing seq 1
+    decided = [(d["text"], s and s.check) for _, d, s in view.decided]
+    assert decided == [("connect", None), ("stream", None), ("FAKE: first", "seq_back")]
+
+
+def test_without_a_status_held_events_are_checked_when_released():
+    view = MissionView(MISSION)
+    view.on_sample("events", event(1))
+    view.release_pending()
+    assert alerts(view) == ["vehicle 2: battery low"]
+    assert view.on_sample("events", event(2)) is None and len(alerts(view)) == 2  # no longer held
+
+
 def test_status_from_a_second_source_or_naming_another_mission_is_suspect():
     view = MissionView(MISSION)
     assert view.on_status(status(), "gcs-zid") is None
@@ -132,7 +162,7 @@ def test_decode_refuses_what_encode_never_writes(data):
 
 
 def test_undecodable_payloads_are_suspect():
-    view = MissionView(MISSION)
+    view = live_view()
     assert view.on_undecodable("tensions", "NaN is not JSON").check == "schema"
     assert view.invalid == {"tensions": ["tensions: NaN is not JSON"]}
 
