@@ -12,6 +12,11 @@ TCP port) with `catenary monitor --record` watching, and one of:
   `events` failsafes (with a foreign mission id, with the mission's id and repeated seqs), box
   states with seqs going backwards, and payloads with NaN.
 
+With ``--publisher``, first the same floods against the publisher alone in this process (no
+mission: a 100 Hz loop calling ``on_tick`` with absolute deadlines, as the runtime does), where
+the machine's noise is smaller: the loop's lateness and overruns (> 5 ms late), this process's CPU
+time, the publisher's counts.
+
 Recorded per run: the loop (summary.json `loop`: overruns, lateness), whether the mission completed
 and the emulator's account of the box, the status queries sent and answered (the rogue's count) and
 answered or refused (the GCS's count), and for ``samples`` how many fake alerts the monitor took as
@@ -209,6 +214,60 @@ def _monitor_counts(rec: Path) -> dict:
     return out
 
 
+# -- the publisher alone -------------------------------------------------------------------------------
+def run_publisher(case: str, seconds: float) -> dict:
+    import resource
+
+    import numpy as np
+
+    from gcs.telemetry.publisher import TelemetryPublisher
+    from tests.integration.emulator_fixtures import free_tcp_port
+    from tests.telemetry_fixtures import loopback_telemetry, sample_info, sample_record
+
+    port = free_tcp_port()
+    mission = f"pub-{case}"
+    with TelemetryPublisher(loopback_telemetry(port), sample_info(mission)) as pub:
+        flood = None
+        if case != "none":
+            cmd = [sys.executable, __file__, "--rogue", case, "--connect", f"tcp/127.0.0.1:{port}"]
+            flood = subprocess.Popen(
+                [*cmd, "--mission", mission, "--flood-s", str(seconds + 2.0)], stdout=subprocess.PIPE, text=True
+            )
+        time.sleep(2.0)  # the rogue is flooding
+        r0, load = resource.getrusage(resource.RUSAGE_SELF), os.getloadavg()
+        late, ticks = [], 0
+        t0 = next_t = time.monotonic()
+        record = sample_record()
+        while next_t - t0 < seconds:
+            pub.on_tick(record)
+            ticks += 1
+            next_t += 0.01
+            wait = next_t - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            late.append(max(0.0, -wait))
+        r1 = resource.getrusage(resource.RUSAGE_SELF)
+        counts = json.loads(flood.communicate(timeout=60)[0].strip().splitlines()[-1]) if flood else None
+        t = pub.summary()["telemetry"]
+    lat = np.asarray(late) * 1e3
+    return {
+        "case": case,
+        "ticks": ticks,
+        "overruns_5ms": int((lat > 5.0).sum()),
+        "lateness_ms": {
+            "p50": round(float(np.percentile(lat, 50)), 3),
+            "p99": round(float(np.percentile(lat, 99)), 3),
+            "max": round(float(lat.max()), 3),
+        },
+        "process_cpu_s": round(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime, 3),
+        "loop_s": seconds,
+        "status_queries_gcs": t.get("status_queries"),
+        "queue_dropped": t["queue_dropped"],
+        "rogue": counts,
+        "loadavg_before": [round(x, 2) for x in load],
+    }
+
+
 def _ratio(runs: list[dict], case: str) -> dict:
     mine = [r for r in runs if r["case"] == case]
     base = [r for r in runs if r["case"] == "none"]
@@ -234,10 +293,17 @@ def _ratio(runs: list[dict], case: str) -> dict:
     return out
 
 
+def _revision() -> str | None:
+    proc = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    return proc.stdout.strip() or None
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--flood-s", type=float, default=20.0)
+    ap.add_argument("--publisher", action="store_true", help="first the floods against the publisher alone")
+    ap.add_argument("--publisher-only", action="store_true", help="only those (no missions)")
     ap.add_argument("--only", choices=CASES, action="append", help="run only these cases (repeatable)")
     ap.add_argument("--out", default=str(ROOT / "bench/results/query_flood.json"))
     ap.add_argument("--rogue", choices=("queries", "samples"), help=argparse.SUPPRESS)
@@ -248,8 +314,21 @@ def main() -> int:
         print(json.dumps(rogue(args.rogue, args.connect, args.mission, args.flood_s)), flush=True)
         return 0
     cases = args.only or list(CASES)
+    publisher = []
+    if args.publisher or args.publisher_only:
+        for k in range(args.repeats):
+            for case in cases:
+                r = run_publisher(case, 10.0)
+                publisher.append(r)
+                print(
+                    f"publisher {case:8} #{k + 1}: overruns {r['overruns_5ms']}/{r['ticks']}, "
+                    f"lateness {r['lateness_ms']}"
+                    f" ms, cpu {r['process_cpu_s']} s, queries {r['status_queries_gcs']}, rogue {r['rogue']}, "
+                    f"load {r['loadavg_before']}",
+                    flush=True,
+                )
     runs = []
-    for k in range(args.repeats):
+    for k in range(0 if args.publisher_only else args.repeats):
         for case in cases:
             with tempfile.TemporaryDirectory(prefix=f"flood-{case}-") as tmp:
                 r = run_case(case, args.flood_s, Path(tmp))
@@ -266,7 +345,9 @@ def main() -> int:
         "date_unix_s": time.time(),
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()},
         "flood_s": args.flood_s,
-        "summary": {case: _ratio(runs, case) for case in cases},
+        "code": _revision(),
+        "publisher_alone": publisher,
+        "summary": {case: _ratio(runs, case) for case in cases} if runs else None,
         "runs": runs,
     }
     out = Path(args.out)
