@@ -3,8 +3,8 @@
 On the control loop ``on_tick`` only decides which rate groups are due (wall-clock rates from
 config) and hands the immutable TickRecord to a bounded queue: a few microseconds, never I/O. One
 thread encodes and puts; every publisher uses CongestionControl.DROP, so a slow or stalled
-subscriber costs samples, never time. The same thread keeps the liveliness tokens and, twice a
-second, encodes the status document; a thread of its own answers the status queryable from that
+subscriber costs samples, never time. The same thread keeps the liveliness tokens and, four times
+a second, encodes the status document; a thread of its own answers the status queryable from that
 copy at a bounded rate (queries.py), so a flood of queries costs dropped queries, not loop time.
 Nothing here subscribes: no Zenoh input reaches the mission.
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import logging
 import os
 import re
 import time
@@ -25,8 +24,6 @@ from gcs.config import TelemetryConfig
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 ZENOH_NICE = 10  # the GCS's Zenoh threads below its control loop (and the emulator) for the CPU
-
-log = logging.getLogger("catenary.telemetry")
 
 
 def threads() -> set[int]:
