@@ -138,7 +138,7 @@ def _fake_samples(mission: str) -> list[tuple[str, bytes]]:
 
 
 # -- one mission -------------------------------------------------------------------------------------
-def run_case(case: str, flood_s: float, workdir: Path) -> dict:
+def run_case(case: str, flood_s: float, workdir: Path, rogue_nice: int = 0) -> dict:
     cfg, ports = emulator_config(workdir)
     endpoint, mission = ports["zenoh"], f"flood-{case}"
     rec = workdir / "monitor.jsonl"
@@ -150,7 +150,8 @@ def run_case(case: str, flood_s: float, workdir: Path) -> dict:
     flood = None
     if case != "none":
         cmd = [sys.executable, __file__, "--rogue", case, "--connect", endpoint, "--mission", mission]
-        flood = subprocess.Popen([*cmd, "--flood-s", str(flood_s)], **popen)
+        nice = ["nice", "-n", str(rogue_nice)] if rogue_nice else []
+        flood = subprocess.Popen([*nice, *cmd, "--flood-s", str(flood_s)], **popen)
     t0 = time.monotonic()
     launch = subprocess.run(
         [*CLI, "launch", "--config", str(cfg), "--out", str(workdir / "run"), "--mission-id", mission],
@@ -171,6 +172,7 @@ def run_case(case: str, flood_s: float, workdir: Path) -> dict:
     emu = s.get("emulator") or {}
     return {
         "case": case,
+        "rogue_nice": rogue_nice if case != "none" else None,
         "exit": launch.returncode,
         "completed": s["completed"],
         "cause": s.get("cause"),
@@ -268,8 +270,8 @@ def run_publisher(case: str, seconds: float) -> dict:
     }
 
 
-def _ratio(runs: list[dict], case: str) -> dict:
-    mine = [r for r in runs if r["case"] == case]
+def _ratio(runs: list[dict], case: str, nice: int | None) -> dict:
+    mine = [r for r in runs if r["case"] == case and r["rogue_nice"] == nice]
     base = [r for r in runs if r["case"] == "none"]
 
     def mean(rs, f):
@@ -305,6 +307,13 @@ def main() -> int:
     ap.add_argument("--publisher", action="store_true", help="first the floods against the publisher alone")
     ap.add_argument("--publisher-only", action="store_true", help="only those (no missions)")
     ap.add_argument("--only", choices=CASES, action="append", help="run only these cases (repeatable)")
+    ap.add_argument(
+        "--rogue-nice",
+        type=int,
+        action="append",
+        help="the rogue's nice value (repeatable: each is a variant; 19 approximates a rogue on another "
+        "machine, whose CPU is not the mission's; default 0)",
+    )
     ap.add_argument("--out", default=str(ROOT / "bench/results/query_flood.json"))
     ap.add_argument("--rogue", choices=("queries", "samples"), help=argparse.SUPPRESS)
     ap.add_argument("--connect", help=argparse.SUPPRESS)
@@ -328,14 +337,17 @@ def main() -> int:
                     flush=True,
                 )
     runs = []
+    nices = args.rogue_nice or [0]
+    variants = [(c, n) for c in cases for n in ([None] if c == "none" else nices)]
     for k in range(0 if args.publisher_only else args.repeats):
-        for case in cases:
+        for case, nice in variants:
             with tempfile.TemporaryDirectory(prefix=f"flood-{case}-") as tmp:
-                r = run_case(case, args.flood_s, Path(tmp))
+                r = run_case(case, args.flood_s, Path(tmp), nice or 0)
             runs.append(r)
             loop = r["loop"] or {}
             print(
-                f"{case:8} #{k + 1}: completed {r['completed']}, overruns {loop.get('overruns')}/{loop.get('ticks')}, "
+                f"{case:8} nice {nice} #{k + 1}: completed {r['completed']}, "
+                f"overruns {loop.get('overruns')}/{loop.get('ticks')}, "
                 f"lateness p99 {(loop.get('lateness_ms') or {}).get('p99')} ms, queries {r['status_queries_gcs']}, "
                 f"rogue {r['rogue']}, monitor {r['monitor']}, load {r['loadavg_before']}",
                 flush=True,
@@ -347,7 +359,9 @@ def main() -> int:
         "flood_s": args.flood_s,
         "code": _revision(),
         "publisher_alone": publisher,
-        "summary": {case: _ratio(runs, case) for case in cases} if runs else None,
+        "summary": {f"{c} (rogue nice {n})" if n is not None else c: _ratio(runs, c, n) for c, n in variants}
+        if runs
+        else None,
         "runs": runs,
     }
     out = Path(args.out)

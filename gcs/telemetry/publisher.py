@@ -135,9 +135,6 @@ class TelemetryPublisher:
         key = f"{self.prefix}/status"
         queryable = self.session.declare_queryable(key, zenoh.handlers.RingChannel(RING))
         self._status = StatusServer(queryable, key, self._encoding)
-        self._refresh_status(force=True)
-        self._status.start()
-        self._token = self.session.liveliness().declare_token(f"{self.prefix}/alive/gcs")
         for key in self.keys + ["events", "mission/phase"]:
             self._pubs[key] = self.session.declare_publisher(
                 f"{self.prefix}/{key}",
@@ -145,6 +142,13 @@ class TelemetryPublisher:
                 congestion_control=zenoh.CongestionControl.DROP,
                 priority=zenoh.Priority.INTERACTIVE_HIGH if key == "events" else zenoh.Priority.DATA,
             )
+        # The first event, in every status from the first one on: a monitor anchors the events'
+        # seq on it, so a forger racing the GCS to seq 1 is caught (docs: What the monitor trusts).
+        now = time.time()
+        self._recent.append(self._put("events", schema.event(MissionEvent(0.0, "info", "telemetry up")), 0.0, now))
+        self._refresh_status(force=True)
+        self._status.start()
+        self._token = self.session.liveliness().declare_token(f"{self.prefix}/alive/gcs")
         self._thread = threading.Thread(target=self._run, name="telemetry", daemon=True)
         self._thread.start()
         return self

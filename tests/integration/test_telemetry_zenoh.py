@@ -96,7 +96,7 @@ def test_every_key_status_and_liveliness_reach_a_reader():
             assert schema.validate("status", st) == []
             assert st["mission_id"] == "itest" and st["phase"] == "track"
             assert st["config"]["digest"] == "sha256:0" and set(st["keys"]) == periodic
-            assert [e["text"] for e in st["recent_events"]] == ["vehicle 2: battery low"]
+            assert [e["text"] for e in st["recent_events"]] == ["telemetry up", "vehicle 2: battery low"]
             assert len(st["health"]["links"]) == 4 and st["health"]["loop"]["ticks"] == 40
 
             pub.on_tick(sample_record(13.0, healthy=False))  # heartbeats 9 s old: the links' tokens go
