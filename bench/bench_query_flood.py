@@ -1,6 +1,7 @@
 """Real-time missions under a Zenoh flood from another process: what the control loop and the box pay.
 
-    python bench/bench_query_flood.py [--repeats 2] [--flood-s 20]   # -> bench/results/query_flood.json
+    python bench/bench_query_flood.py --publisher --repeats 2 --rogue-nice 0 --rogue-nice 19
+                                                           # -> bench/results/query_flood.json
 
 Each run is `catenary launch` (real time, the emulator on a free block of ports, telemetry on a free
 TCP port) with `catenary monitor --record` watching, and one of:
@@ -22,6 +23,9 @@ and the emulator's account of the box, the status queries sent and answered (the
 answered or refused (the GCS's count), and for ``samples`` how many fake alerts the monitor took as
 the mission's (should be 0) and how many samples it flagged suspect. Cases are interleaved, each
 ``--repeats`` times, since a shared machine's load drifts; the load average is recorded per run.
+The rogue runs on the mission's own machine and, as fast as it goes, takes a whole core of it:
+with ``--rogue-nice 19`` it only takes what the mission leaves idle, which is how a rogue on
+another machine (whose CPU is not the mission's) looks from here.
 """
 
 from __future__ import annotations
