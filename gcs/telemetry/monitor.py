@@ -26,6 +26,7 @@ from gcs.telemetry.monitor_view import ALERT_KINDS, MissionView, render
 from gcs.telemetry.session import reader_endpoints, zenoh_config
 
 INBOX_MAX = 20000  # samples waiting to be drawn; beyond it they are dropped here, never at the GCS's cost
+CONTROL_MAX = 1000  # status replies and liveliness changes: apart, so a flood of samples cannot crowd them out
 STATUS_EVERY_S = 2.0
 HOLD_EVENTS_S = 5.0  # events wait this long at most for the first status (monitor_view.MissionView)
 NICE = 10  # CPU priority below the mission's processes
@@ -75,6 +76,7 @@ class Monitor:
         self.source = ", ".join(endpoints)
         self.deadline = time.monotonic() + args.timeout if args.once else None
         self.inbox: Handoff | None = None
+        self.control: Handoff | None = None
         self.record = open(args.record, "a") if args.record else None
         self.tty = sys.stdout.isatty() and not args.json
         self._said = None
@@ -155,22 +157,23 @@ class Monitor:
         self.inbox.put(("sample", str(sample.key_expr), sample.payload.to_bytes()))
 
     def _on_alive(self, sample) -> None:
-        self.inbox.put(("alive", str(sample.key_expr), sample.kind == self.z.SampleKind.PUT))
+        self.control.put(("alive", str(sample.key_expr), sample.kind == self.z.SampleKind.PUT))
 
     def _on_mission(self, sample) -> None:
-        self.inbox.put(("mission", str(sample.key_expr), sample.kind == self.z.SampleKind.PUT))
+        self.control.put(("mission", str(sample.key_expr), sample.kind == self.z.SampleKind.PUT))
 
     def _on_status(self, reply) -> None:
         if reply.ok is not None:
             rid = reply.replier_id
             source = str(rid.zid) if rid is not None else "?"
-            self.inbox.put(("status", source, reply.ok.payload.to_bytes()))
+            self.control.put(("status", source, reply.ok.payload.to_bytes()))
 
     # -- the main loop --------------------------------------------------------------------------------
     def _watch(self, session, mission: str) -> int:
         prefix = schema.prefix(mission)
         view = MissionView(mission)
         self.inbox = Handoff(INBOX_MAX)  # nothing left over from a previous mission
+        self.control = Handoff(CONTROL_MAX)
         self.say(f"watching mission {mission} at {self.source}")
         sub = session.declare_subscriber(f"{prefix}/**", self._on_sample)
         live = session.liveliness().declare_subscriber(f"{prefix}/alive/**", self._on_alive, history=True)
@@ -209,10 +212,13 @@ class Monitor:
 
     def _drain(self, view: MissionView, cut: int) -> None:
         for _ in range(5000):
-            try:
-                kind, key, data = self.inbox.get(0)
+            try:  # status and liveliness first: what anchors the checks
+                kind, key, data = self.control.get(0)
             except queue.Empty:
-                return
+                try:
+                    kind, key, data = self.inbox.get(0)
+                except queue.Empty:
+                    return
             rx = time.time()
             rel = key[cut:][:MAX_KEY_CHARS]
             if kind == "alive":

@@ -10,7 +10,7 @@ from gcs.telemetry import schema
 from gcs.telemetry.checks import SampleChecks, Suspect
 
 MAX_INVALID_KEYS = 32
-MAX_PENDING = 50  # events held until the first status (beyond: checked at once)
+MAX_PENDING = 50  # events held until the first status (beyond: not kept)
 ALERT_KINDS = {"failsafe", "slip"}  # the mission's own alerts (from samples that passed the checks)
 
 
@@ -35,6 +35,7 @@ class MissionView:
         # Events that arrived before the first status: held until it anchors their seq (a forger
         # racing the GCS's first event would otherwise be taken), or until release_pending().
         self.pending: list[tuple[str, dict]] = []
+        self.pending_dropped = 0
         self._holding = True
 
     def flag(self, suspect: Suspect) -> None:
@@ -46,8 +47,11 @@ class MissionView:
     def on_sample(self, key: str, doc) -> Suspect | None:
         """Take a decoded sample; returns why it was not taken (also flagged), or None (taken, or
         held: ``decided`` says which when it is)."""
-        if key == "events" and self._holding and len(self.pending) < MAX_PENDING:
-            self.pending.append((key, doc))
+        if key == "events" and self._holding:
+            if len(self.pending) < MAX_PENDING:
+                self.pending.append((key, doc))
+            else:  # a flood before the status: the GCS's own come again in its recent events
+                self.pending_dropped += 1
             return None
         return self._take(key, doc)
 

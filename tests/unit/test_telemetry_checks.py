@@ -125,6 +125,15 @@ def test_a_fake_racing_the_first_event_is_caught_once_the_status_anchors_the_seq
     assert decided == [("connect", None), ("stream", None), ("FAKE: first", "seq_back")]
 
 
+def test_a_flood_of_fakes_before_the_status_cannot_push_one_through():
+    view = MissionView(MISSION)
+    for _ in range(500):
+        view.on_sample("events", event(1, text="FAKE: flood"))
+    assert len(view.pending) == 50 and view.pending_dropped == 450 and alerts(view) == []
+    view.on_status(status(recent_events=[event(1, kind="info", text="telemetry up")]), "gcs-zid")
+    assert [d["text"] for _, d in view.events] == ["telemetry up"] and view.suspect_counts == {"seq_repeat": 50}
+
+
 def test_without_a_status_held_events_are_checked_when_released():
     view = MissionView(MISSION)
     view.on_sample("events", event(1))

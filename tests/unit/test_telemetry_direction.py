@@ -21,7 +21,7 @@ WRITES = {
 READS = {"declare_subscriber", "declare_advanced_subscriber", "get"}
 
 
-QUEUES = {"inbox", "_q"}  # local queue.SimpleQueue objects: their put() is not Zenoh's
+QUEUES = {"inbox", "control", "_q"}  # local queues (Handoff): their put() is not Zenoh's
 
 
 def calls(path):
