@@ -319,6 +319,11 @@ def main() -> int:
         "machine, whose CPU is not the mission's; default 0)",
     )
     ap.add_argument("--out", default=str(ROOT / "bench/results/query_flood.json"))
+    ap.add_argument(
+        "--before",
+        metavar="FILE",
+        help="a result of this bench run on earlier code, kept under 'before' for comparison",
+    )
     ap.add_argument("--rogue", choices=("queries", "samples"), help=argparse.SUPPRESS)
     ap.add_argument("--connect", help=argparse.SUPPRESS)
     ap.add_argument("--mission", help=argparse.SUPPRESS)
@@ -368,6 +373,8 @@ def main() -> int:
         else None,
         "runs": runs,
     }
+    if args.before:
+        result["before"] = json.loads(Path(args.before).read_text())
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2) + "\n")
