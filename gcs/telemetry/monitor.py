@@ -3,7 +3,8 @@
 Read-only by construction: a Zenoh client that only subscribes, queries the status and watches
 liveliness; it declares no publisher, queryable or token, and the GCS subscribes to nothing, so
 nothing it does can command or disturb the mission. Zenoh callbacks only hand what arrives to a
-bounded queue; the main loop decodes, records and draws. Without a mission it says so and waits.
+bounded queue; the main loop decodes, checks (checks.py), records and draws. What fails a check is
+shown as suspect, apart from the mission's data and alerts. Without a mission it says so and waits.
 """
 
 from __future__ import annotations
@@ -18,14 +19,18 @@ from pathlib import Path
 
 from gcs.config import TelemetryConfig, load_config
 from gcs.telemetry import schema
+from gcs.telemetry.checks import Suspect
 from gcs.telemetry.encoding import decode
 from gcs.telemetry.handoff import Handoff
 from gcs.telemetry.monitor_view import ALERT_KINDS, MissionView, render
 from gcs.telemetry.session import reader_endpoints, zenoh_config
 
 INBOX_MAX = 20000  # samples waiting to be drawn; beyond it they are dropped here, never at the GCS's cost
+CONTROL_MAX = 1000  # status replies and liveliness changes: apart, so a flood of samples cannot crowd them out
 STATUS_EVERY_S = 2.0
+HOLD_EVENTS_S = 5.0  # events wait this long at most for the first status (monitor_view.MissionView)
 NICE = 10  # CPU priority below the mission's processes
+MAX_KEY_CHARS = 120  # a received key longer than any documented one is cut before it is kept
 
 
 def add_parser(sub) -> None:
@@ -71,9 +76,11 @@ class Monitor:
         self.source = ", ".join(endpoints)
         self.deadline = time.monotonic() + args.timeout if args.once else None
         self.inbox: Handoff | None = None
+        self.control: Handoff | None = None
         self.record = open(args.record, "a") if args.record else None
         self.tty = sys.stdout.isatty() and not args.json
         self._said = None
+        self._told: set[str] = set()  # suspect checks already printed on a pipe
 
     def say(self, text: str) -> None:
         """A status line on stderr, once per distinct text (stdout carries the snapshots)."""
@@ -126,6 +133,16 @@ class Monitor:
                     if r.ok is not None
                 }
             )
+            if len(ids) > 1:  # a token costs nothing to fake: prefer the ids whose status answers
+                answering = sorted(
+                    {
+                        str(r.ok.key_expr).split("/")[1]
+                        for r in session.get(f"{schema.ROOT}/*/status", timeout=1.0)
+                        if r.ok is not None
+                    }
+                    & set(ids)
+                )
+                ids = answering or ids
             if ids:
                 if len(ids) > 1:
                     self.say(f"missions running: {', '.join(ids)}; watching {ids[-1]} (choose with --mission)")
@@ -140,24 +157,36 @@ class Monitor:
         self.inbox.put(("sample", str(sample.key_expr), sample.payload.to_bytes()))
 
     def _on_alive(self, sample) -> None:
-        self.inbox.put(("alive", str(sample.key_expr), sample.kind == self.z.SampleKind.PUT))
+        self.control.put(("alive", str(sample.key_expr), sample.kind == self.z.SampleKind.PUT))
+
+    def _on_mission(self, sample) -> None:
+        self.control.put(("mission", str(sample.key_expr), sample.kind == self.z.SampleKind.PUT))
 
     def _on_status(self, reply) -> None:
         if reply.ok is not None:
-            self.inbox.put(("status", str(reply.ok.key_expr), reply.ok.payload.to_bytes()))
+            rid = reply.replier_id
+            source = str(rid.zid) if rid is not None else "?"
+            self.control.put(("status", source, reply.ok.payload.to_bytes()))
 
     # -- the main loop --------------------------------------------------------------------------------
     def _watch(self, session, mission: str) -> int:
         prefix = schema.prefix(mission)
         view = MissionView(mission)
         self.inbox = Handoff(INBOX_MAX)  # nothing left over from a previous mission
+        self.control = Handoff(CONTROL_MAX)
         self.say(f"watching mission {mission} at {self.source}")
         sub = session.declare_subscriber(f"{prefix}/**", self._on_sample)
         live = session.liveliness().declare_subscriber(f"{prefix}/alive/**", self._on_alive, history=True)
+        # Other missions' GCS tokens: one appearing while this one is live is flagged (not followed).
+        others = session.liveliness().declare_subscriber(f"{schema.ROOT}/*/alive/gcs", self._on_mission, history=True)
         next_status = next_draw = 0.0
+        release_at = time.monotonic() + HOLD_EVENTS_S
         try:
             while True:
                 now = time.monotonic()
+                if view.pending and view.status is None and now > release_at:
+                    view.release_pending()
+                    self._decided(view)
                 if now >= next_status:
                     next_status = now + STATUS_EVERY_S
                     session.get(f"{prefix}/status", self._on_status, timeout=STATUS_EVERY_S)
@@ -179,32 +208,62 @@ class Monitor:
         finally:
             sub.undeclare()
             live.undeclare()
+            others.undeclare()
 
     def _drain(self, view: MissionView, cut: int) -> None:
         for _ in range(5000):
-            try:
-                kind, key, data = self.inbox.get(0)
+            try:  # status and liveliness first: what anchors the checks
+                kind, key, data = self.control.get(0)
             except queue.Empty:
-                return
+                try:
+                    kind, key, data = self.inbox.get(0)
+                except queue.Empty:
+                    return
             rx = time.time()
-            rel = key[cut:]
+            rel = key[cut:][:MAX_KEY_CHARS]
             if kind == "alive":
                 view.on_alive(rel, data)
                 self._write({"rx_wall_s": rx, "key": rel, "alive": data})
                 continue
+            if kind == "mission":
+                other = key.split("/")[1][:MAX_KEY_CHARS]
+                if data and other != view.mission_id:
+                    self._suspect(view.flag_mission(other))
+                continue
             try:
                 doc = decode(data)
-            except ValueError:
-                view.invalid[rel] = ["undecodable payload"]
+            except ValueError as exc:
+                if kind != "status":
+                    self._write({"rx_wall_s": rx, "key": rel, "undecodable": len(data)})
+                self._suspect(view.on_undecodable(rel if kind != "status" else "status", str(exc)[:80]))
                 continue
             if kind == "status":
-                view.on_status(doc)
-                continue
-            view.on_sample(rel, doc)
-            self._write({"rx_wall_s": rx, "key": rel, "payload": doc})
-            if rel in ("events", "truth/events") and not self.tty and not self.args.json and not self.args.once:
+                self._suspect(view.on_status(doc, key))
+            else:
+                view.on_sample(rel, doc)
+            self._decided(view, rx)
+
+    def _decided(self, view: MissionView, rx: float | None = None) -> None:
+        """Record and print the samples the view has decided on (held events may come later)."""
+        while view.decided:
+            rel, doc, suspect = view.decided.popleft()
+            line = {"rx_wall_s": rx if rx is not None else time.time(), "key": rel, "payload": doc}
+            if suspect is not None:
+                line["suspect"] = suspect.check
+            self._write(line)
+            self._suspect(suspect)
+            if suspect is None and rel in ("events", "truth/events") and self._log_lines():
                 alert = "ALERT " if doc.get("kind") in ALERT_KINDS else ""
                 print(f"{alert}event {doc.get('t_s')} s {rel}: {doc.get('kind')}: {doc.get('text')}", flush=True)
+
+    def _log_lines(self) -> bool:
+        return not self.tty and not self.args.json and not self.args.once
+
+    def _suspect(self, suspect: Suspect | None) -> None:
+        """On a pipe, the first of each check at once (the rest are counted on the summary line)."""
+        if suspect is not None and self._log_lines() and suspect.check not in self._told:
+            self._told.add(suspect.check)
+            print(f"SUSPECT {suspect.key}: {suspect.check}: {suspect.detail}", flush=True)
 
     def _write(self, line: dict) -> None:
         if self.record is not None:
@@ -224,7 +283,7 @@ class Monitor:
             margins = ", ".join("-" if m is None else f"{m * 57.2958:+.1f}" for m in t["cone_margin_rad"]) if t else "-"
             print(
                 f"{view.mission_id}: phase {phase}, |e| {err}, cone margins {margins} deg, "
-                f"{len(L)} keys, {sum(view.missed.values())} lost",
+                f"{len(L)} keys, {sum(view.missed.values())} lost, {sum(view.suspect_counts.values())} suspect",
                 flush=True,
             )
 
@@ -238,11 +297,12 @@ class Monitor:
 
 
 def record_summary(path: Path) -> dict:
-    """Per key: samples and seq gaps in a --record file (used by tests and for a quick look)."""
+    """Per key: samples and seq gaps in a --record file (used by tests and for a quick look); the
+    samples the monitor found suspect are left out."""
     out: dict = {}
     for line in path.read_text().splitlines():
         d = json.loads(line)
-        if "payload" not in d:
+        if "payload" not in d or "suspect" in d:
             continue
         k = out.setdefault(d["key"], {"samples": 0, "missed": 0, "last": None})
         seq = d["payload"]["seq"]

@@ -7,41 +7,100 @@ import math
 import time
 
 from gcs.telemetry import schema
+from gcs.telemetry.checks import SampleChecks, Suspect
 
-ALERT_KINDS = {"failsafe", "slip"}
+MAX_INVALID_KEYS = 32
+MAX_PENDING = 50  # events held until the first status (beyond: not kept)
+ALERT_KINDS = {"failsafe", "slip"}  # the mission's own alerts (from samples that passed the checks)
 
 
 class MissionView:
-    """The latest payload of every key, liveliness, recent events and per-key sample gaps."""
+    """The latest payload of every key, liveliness, recent events, per-key sample gaps, and what
+    failed the checks (``suspects``: kept apart, never in ``latest`` or ``events``)."""
 
     def __init__(self, mission_id: str):
         self.mission_id = mission_id
         self.latest: dict[str, dict] = {}
         self.alive: dict[str, bool] = {}
         self.status: dict | None = None
+        self.status_source: str | None = None  # the replier whose status is used (the first one)
         self.events: collections.deque = collections.deque(maxlen=8)
-        self.missed: collections.Counter = collections.Counter()  # samples lost on the way (seq gaps)
-        self.invalid: dict[str, list[str]] = {}
+        self.checks = SampleChecks(mission_id)
+        self.missed = self.checks.seq.missed  # samples lost on the way (seq gaps), per key
+        self.invalid: dict[str, list[str]] = {}  # the latest schema problem per key
+        self.suspects: collections.deque = collections.deque(maxlen=8)  # the latest Suspects
+        self.suspect_counts: collections.Counter = collections.Counter()  # per check
+        # Every sample decided, in order: (key, doc, None if taken else why not), for the record.
+        self.decided: collections.deque = collections.deque()
+        # Events that arrived before the first status: held until it anchors their seq (a forger
+        # racing the GCS's first event would otherwise be taken), or until release_pending().
+        self.pending: list[tuple[str, dict]] = []
+        self.pending_dropped = 0
+        self._holding = True
 
-    def on_sample(self, key: str, doc) -> None:
-        problems = schema.validate(key, doc)
-        if problems:
-            self.invalid[key] = problems
-            return
-        last = self.latest.get(key)
-        if last is not None and doc["seq"] > last["seq"] + 1:
-            self.missed[key] += doc["seq"] - last["seq"] - 1
+    def flag(self, suspect: Suspect) -> None:
+        self.suspects.append(suspect)
+        self.suspect_counts[suspect.check] += 1
+        if suspect.check == "schema" and (suspect.key in self.invalid or len(self.invalid) < MAX_INVALID_KEYS):
+            self.invalid[suspect.key] = [suspect.detail]  # bounded: a forger's keys are many
+
+    def on_sample(self, key: str, doc) -> Suspect | None:
+        """Take a decoded sample; returns why it was not taken (also flagged), or None (taken, or
+        held: ``decided`` says which when it is)."""
+        if key == "events" and self._holding:
+            if len(self.pending) < MAX_PENDING:
+                self.pending.append((key, doc))
+            else:  # a flood before the status: the GCS's own come again in its recent events
+                self.pending_dropped += 1
+            return None
+        return self._take(key, doc)
+
+    def _take(self, key: str, doc) -> Suspect | None:
+        suspect = self.checks.sample(key, doc)
+        self.decided.append((key, doc, suspect))
+        if suspect is not None:
+            self.flag(suspect)
+            return suspect
         self.latest[key] = doc
         if key in ("events", "truth/events"):
             self.events.append((key, doc))
+        return None
 
-    def on_status(self, doc) -> None:
-        if schema.validate("status", doc):
-            return
+    def release_pending(self, recent: list | None = None) -> None:
+        """Stop holding events: check those held, after ``recent`` (the status's history, taken
+        first; a held event that is one of them is the same sample, not a repeat)."""
+        self._holding = False
+        recent = recent or []
+        for e in recent:
+            self._take("events", e)
+        for key, doc in self.pending:
+            if doc not in recent:
+                self._take(key, doc)
+        self.pending = []
+
+    def flag_mission(self, other: str) -> Suspect | None:
+        """Another mission id's GCS token appeared while this mission is followed."""
+        if self.alive.get("alive/gcs") is False:
+            return None  # this one has ended: a next mission is no conflict
+        suspect = Suspect("alive/gcs", "second_mission", f"mission {other!r} announced while {self.mission_id} is live")
+        self.flag(suspect)
+        return suspect
+
+    def on_undecodable(self, key: str, reason: str) -> Suspect:
+        suspect = Suspect(key, "schema", f"{key}: {reason}")
+        self.flag(suspect)
+        return suspect
+
+    def on_status(self, doc, source: str = "") -> Suspect | None:
+        suspect = self.checks.status(doc, source, self.status_source)
+        if suspect is not None:
+            self.flag(suspect)
+            return suspect
+        self.status_source = source
         self.status = doc
-        if "events" not in self.latest and doc["recent_events"]:  # joined late: the GCS's recent history
-            for e in doc["recent_events"]:
-                self.on_sample("events", e)
+        if self._holding:  # the first status: the GCS's recent events anchor the events' seq
+            self.release_pending(doc["recent_events"] if "events" not in self.latest else [])
+        return None
 
     def on_alive(self, token: str, alive: bool) -> None:
         self.alive[token] = alive
@@ -67,6 +126,10 @@ class MissionView:
             "missing": self.missing(),
             "missed_samples": dict(self.missed),
             "invalid": self.invalid,
+            "suspect": {
+                "counts": dict(self.suspect_counts),
+                "recent": [{"key": x.key, "check": x.check, "detail": x.detail} for x in self.suspects],
+            },
         }
 
 
@@ -94,6 +157,7 @@ def render(view: MissionView, source: str, color: bool = False) -> list[str]:
     """The dashboard as lines of text."""
     L, now = view.latest, time.time()
     red = (lambda s: f"\x1b[31m{s}\x1b[0m") if color else (lambda s: s)
+    yellow = (lambda s: f"\x1b[33m{s}\x1b[0m") if color else (lambda s: s)
     st = view.status or {}
     phase = L.get("mission/phase", {}).get("phase") or st.get("phase", "?")
     box, ref = L.get("box/state"), L.get("box/reference")
@@ -170,4 +234,15 @@ def render(view: MissionView, source: str, color: bool = False) -> list[str]:
         truth = "truth " if key.startswith("truth") else ""
         text = f"  {_f(ev['t_s'], '7.2f')} s  {truth}{ev['kind']:<9}{who} {ev['text']}"
         lines.append(red(text) if ev["kind"] in ALERT_KINDS else text)
+    lines += [yellow(x) for x in suspect_lines(view)]
+    return lines
+
+
+def suspect_lines(view: MissionView) -> list[str]:
+    """What failed the checks: not the mission's data, possibly someone else's on its keys."""
+    if not view.suspect_counts:
+        return []
+    counts = ", ".join(f"{k} {n}" for k, n in sorted(view.suspect_counts.items()))
+    lines = [f"SUSPECT {sum(view.suspect_counts.values())} not from this mission's GCS, not shown above ({counts})"]
+    lines += [f"  suspect {x.key}: {x.check}: {x.detail}" for x in list(view.suspects)[-4:]]
     return lines
