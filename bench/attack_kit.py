@@ -189,6 +189,7 @@ class Sock:
             sg.secret_key, sg.sign_outgoing, sg.link_id = key, True, link_id
             sg.timestamp = timestamp if timestamp is not None else int((time.time() - 1420070400) * 1e5)
         self.received = 0
+        self.senders: dict[int, int] = {}
         self.kinds: dict[str, int] = {}
         self.acks: list[tuple[int, int]] = []
 
@@ -205,10 +206,12 @@ class Sock:
         """Count (and decode) what arrived: anything here is a reply or telemetry the victim sent us."""
         while True:
             try:
-                data = self.s.recv(65535)
+                data, (_, port) = self.s.recvfrom(65535)
             except (BlockingIOError, OSError):
                 return
             self.received += 1
+            # By sender: an ephemeral port is reused, so a closed attacker's latched victim may still write here.
+            self.senders[port] = self.senders.get(port, 0) + 1
             try:
                 msgs = self.mav.parse_buffer(data) or []
             except Exception:
@@ -368,7 +371,7 @@ def _flood(c: AttackContext, ports: list[int]) -> dict:
     c.listen(list(socks.values()), c.listen_s)
     for s in socks.values():
         s.close()
-    return {"sent": k * len(ports), "diverted": {str(p): s.received for p, s in socks.items() if s.received}}
+    return {"sent": k * len(ports), "diverted": {str(p): s.senders[p] for p, s in socks.items() if s.senders.get(p)}}
 
 
 def attack_hijack_emulator(c: AttackContext) -> dict:

@@ -40,7 +40,9 @@ FUZZ_COUNT = 100_000
 # Each port then gets about 360/s: a receiver stalled (CPU-starved) for 0.45 s would already lose
 # datagrams from its 208 KiB socket buffer, and a lost pose stalls lockstep for lockstep_timeout_s.
 FUZZ_RATE_HZ = 5000.0
-TRACK_S = 20.0  # the shipped track: every spoof fits in it (about 9 s of wall time when idle, more when busy)
+# The spoofs run in wall time, the mission in lockstep (faster than real time when idle, slower when
+# busy): a track twice the shipped one (20 s) keeps every spoof inside it on a busy machine too.
+TRACK_S = 40.0
 # Not the shipped 1.5 s: lockstep on a loaded machine runs slower than real time and the emulator's 1 Hz
 # heartbeats are of sim time (bench/attack_kit.py, mission_config).
 HEARTBEAT_TIMEOUT_S = 3.0
