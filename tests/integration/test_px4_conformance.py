@@ -379,7 +379,8 @@ BOUNDS = {
     "failover: CURRENT_MODE after the STATUSTEXT (s)": (-0.15, 0.15),  # sent on the change, not at 2 Hz
     "descent speed from 2.0 to 1.2 m (m/s)": (0.45, 0.8),
     "descent speed 1.5-0.3 s before touchdown (m/s)": (0.15, 0.45),
-    "Landing detected after the Land (s)": (7.0, 13.0),
+    # PX4 SITL itself has measured 11 s (../shared/px4-sitl/README.md) and 14.4 s (a CI run) here.
+    "Landing detected after the Land (s)": (7.0, 16.0),
     "Disarmed by landing after Landing detected (s)": (1.5, 2.6),
 }
 
