@@ -15,8 +15,8 @@ of box time in two runs; the OFFBOARD and arm ACKs then came one period later in
 vehicles fly, every period is gated, so the flights are the same up to that 20 ms shift: aligned on
 the first take_up_slack row, positions agree to 2.4e-7 m (the float32 resolution of ATT_POS_MOCAP and
 LOCAL_POSITION_NED near 2 m, fed back through the loop, from a plant that sat 20 ms longer on the
-ground), tracking errors to 8.6e-7 m, the tracking RMS to 3e-10 m (2e-7 m once on a busy machine), and a phase may end one tick
-apart; the landing (Land mode, no OFFBOARD: real-time pace again) took 941 and 943 ticks.
+ground), tracking errors to 8.6e-7 m, the tracking RMS to 3e-10 m (2e-7 m once on a busy machine),
+and a phase may end one tick apart; the landing (Land mode, no OFFBOARD: real-time pace again) took 941 and 943 ticks.
 ``same_flight`` asserts that, with 10x margin on the values.
 """
 
