@@ -244,8 +244,9 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
         self._telemetry = apply_message(self._telemetry, kind, msg, now)
 
     # -- the interface --------------------------------------------------------------------------
-    async def command(self, command: int, *params: float, timeout_s: float = 0.5, retries: int = 3) -> int:
-        """Send COMMAND_LONG until it is acknowledged; returns the MAV_RESULT (raises CommandError if none)."""
+    async def command(self, command: int, *params: float, timeout_s: float = 0.5, retries: int = 5) -> int:
+        """Send COMMAND_LONG until it is acknowledged; returns the MAV_RESULT (raises CommandError if none).
+        Five tries: with 10 % loss each way three fail together once in 140 commands, five once in 4000."""
         p = [float(x) for x in params] + [math.nan] * (7 - len(params))
         loop = asyncio.get_running_loop()
         for confirmation in range(retries):
@@ -260,7 +261,7 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
         raise CommandError(command, None)
 
     async def set_param(
-        self, name: str, value: float, integer: bool = False, timeout_s: float = 0.5, retries: int = 3
+        self, name: str, value: float, integer: bool = False, timeout_s: float = 0.5, retries: int = 5
     ) -> None:
         """PARAM_SET until the vehicle echoes the value in PARAM_VALUE. PX4 encodes INT32 parameters
         bytewise: the int's four bytes travel in the float field."""

@@ -179,7 +179,7 @@ class MavsdkLink(CommandVerbs):
             self._heartbeat.set()
 
     # -- the interface --------------------------------------------------------------------------
-    async def command(self, command: int, *params: float, timeout_s: float = 0.5, retries: int = 3) -> int:
+    async def command(self, command: int, *params: float, timeout_s: float = 0.5, retries: int = 5) -> int:
         """COMMAND_LONG through MAVSDK (its retries and timeouts); returns the final MAV_RESULT,
         raises CommandError without one. ``timeout_s``/``retries`` only bound the wait from here."""
         if self._direct is None:

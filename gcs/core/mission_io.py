@@ -22,7 +22,7 @@ class VehicleInput:
 
     sysid: int
     state: VehicleState | None  # in the plane; None before the first position and attitude
-    heartbeat_age_s: float  # inf before the first heartbeat
+    heartbeat_age_s: float  # of the newest HEARTBEAT or CURRENT_MODE (the autopilot's status); inf before one
     telemetry_age_s: float  # age of the newest position or attitude
     mode: str  # PX4 mode name (gcs.core.px4_modes), e.g. "OFFBOARD", "HOLD", "LAND"
     armed: bool

@@ -249,7 +249,7 @@ class MissionCore:
     def _link_lost(self, v: VehicleInput) -> str | None:
         s = self.settings
         if not v.heartbeat_age_s <= s.heartbeat_timeout_s:
-            return f"vehicle {v.sysid}: link lost (no heartbeat for {v.heartbeat_age_s:.1f} s)"
+            return f"vehicle {v.sysid}: link lost (no HEARTBEAT or CURRENT_MODE for {v.heartbeat_age_s:.1f} s)"
         if not v.telemetry_age_s <= s.stale_s:
             return f"vehicle {v.sysid}: stale state ({v.telemetry_age_s:.2f} s old)"
         return None

@@ -45,6 +45,14 @@ def vehicle_state(link: VehicleLink, t_s: float, dz_m: float = 0.0) -> VehicleSt
     return VehicleState(t_s, (east, -down - dz_m), (ve, -vd), phi, -tel.rates_FRD_radps[0])
 
 
+def status_age_s(tel, heartbeat_age_s: float) -> float:
+    """Age (s) of the autopilot's newest status message: HEARTBEAT or CURRENT_MODE. PX4 sends the
+    first at 1 Hz and the second at 2 Hz; on a lossy link (10 % loss) a lone lost heartbeat would
+    already exceed a 1.5 s timeout, three status messages a second do not (0.1 ** 4 per 1.5 s)."""
+    mode_age_s = time.monotonic() - tel.mode_mono_s if tel.mode_mono_s is not None else math.inf
+    return min(heartbeat_age_s, mode_age_s)
+
+
 def vehicle_input(link: VehicleLink, t_s: float, dz_m: float = 0.0) -> VehicleInput:
     """The link's state with what lies out of the plane: NED north position and velocity
     (LOCAL_POSITION_NED x, vx; positive north), the thrust axis's pitch and the heading."""
@@ -63,7 +71,7 @@ def vehicle_input(link: VehicleLink, t_s: float, dz_m: float = 0.0) -> VehicleIn
     return VehicleInput(
         link.sysid,
         state,
-        h.heartbeat_age_s,
+        status_age_s(tel, h.heartbeat_age_s),
         h.telemetry_age_s,
         tel.mode,
         tel.armed,
