@@ -24,7 +24,7 @@ from vehicle_bridge.commands import AUTOPILOT, RATES_IGNORED, CommandVerbs
 from vehicle_bridge.decode import AUTOPILOT_KINDS, apply_message
 from vehicle_bridge.link import CommandError, LinkHealth, VehicleTelemetry
 from vehicle_bridge.serial_port import open_serial
-from vehicle_bridge.signing import enable_signing, unknown, verified
+from vehicle_bridge.signing import enable_signing, is_signed_v2, unknown, verified
 from vehicle_bridge.urls import parse_url
 
 log = logging.getLogger("catenary.link")
@@ -192,8 +192,7 @@ class MavlinkLink(asyncio.DatagramProtocol, CommandVerbs):
         if getattr(bad, "reason", "") != "Invalid signature":
             return False
         data = bytes(bad.data)
-        unsigned = len(data) >= 10 and data[0] == mavlink2.PROTOCOL_MARKER_V2 and not data[2] & 0x01
-        return unsigned and data[5] == self.sysid
+        return is_signed_v2(data) is False and data[5] == self.sysid
 
     def _send(self, msg) -> None:
         buf = pack(self.mav, msg)

@@ -124,6 +124,15 @@ async def run_preflight(
         if link.health().duplicate_sysid:
             problems.append(f"sysid {link.sysid}: two vehicles answer with this sysid")
 
+    async def refusable_interval(link: VehicleLink, msg_id: int, refused: list[tuple[int, int]]) -> None:
+        """Ask for ``msg_id`` at the mode rate; a refusal is noted in ``refused``, no answer raises."""
+        try:
+            await link.set_message_interval(msg_id, MODE_PERIOD_S)
+        except CommandError as exc:
+            if exc.result is None:
+                raise
+            refused.append((link.sysid, exc.result))
+
     heartbeat_refused: list[tuple[int, int]] = []
     current_mode_refused: list[tuple[int, int]] = []
 
@@ -135,19 +144,9 @@ async def run_preflight(
         # The mode travels only in HEARTBEAT: at PX4's 1 Hz a vehicle switched out of OFFBOARD would go
         # unnoticed for up to a second while the team flies on without it. PX4 always refuses this one
         # (MAV_RESULT_FAILED): expected, the mode is then seen at 1 Hz. No answer at all stays a problem.
-        try:
-            await link.set_message_interval(HEARTBEAT, MODE_PERIOD_S)
-        except CommandError as exc:
-            if exc.result is None:
-                raise
-            heartbeat_refused.append((link.sysid, exc.result))
+        await refusable_interval(link, HEARTBEAT, heartbeat_refused)
         # So the mode comes from CURRENT_MODE, which PX4 streams on request; refused, it stays at 1 Hz.
-        try:
-            await link.set_message_interval(CURRENT_MODE, MODE_PERIOD_S)
-        except CommandError as exc:
-            if exc.result is None:
-                raise
-            current_mode_refused.append((link.sysid, exc.result))
+        await refusable_interval(link, CURRENT_MODE, current_mode_refused)
         if offboard_loss_action is not None:
             await link.set_param("COM_OBL_RC_ACT", OFFBOARD_LOSS_ACTIONS[offboard_loss_action], integer=True)
             await link.set_param("COM_OF_LOSS_T", offboard_loss_timeout_s)
