@@ -458,9 +458,73 @@ def cmd_connect(args) -> int:
     return 0 if summary["completed"] else 1
 
 
+def cmd_px4_hil(args) -> int:
+    """`catenary px4 --physics catenary`: four PX4 SITL instances flying the plant over HIL, until stopped."""
+    import asyncio
+
+    from gcs.flight.px4_sitl import SitlError, resolve_sitl_dir
+    from sim_backend.emulator_process import watch_parent
+    from sim_backend.emulator_truth import truth_publisher
+    from sim_backend.experiments import ground_plant_state, plant_params_of
+    from sim_backend.hil_process import READY, HilSession, hil_group
+    from sim_backend.hil_world import HilWorld
+    from sim_backend.plant import Plant
+
+    if args.instances != 4 or args.box_pose:
+        raise CliError("--physics catenary flies the plant's four vehicles: no --instances or --box-pose")
+    path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
+    cfg = _load(args, path)
+    if cfg.vehicle is None or cfg.plant is None or cfg.cables is None:
+        raise CliError(f"{path}: --physics catenary needs the full plant ([plant], [vehicle], [cables])")
+    try:
+        sitl = resolve_sitl_dir(args.sitl)
+        params = plant_params_of(cfg)
+        plant = Plant(params, ground_plant_state(params), 1.0 / cfg.sim.physics_rate_hz)
+        world = HilWorld(cfg, plant, sitl, args.first, truth=truth_publisher(cfg, args.mission_id))
+    except (SitlError, OSError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    out = Path(args.out or "runs/px4").resolve()
+    session = HilSession(cfg, world, hil_group(sitl, out, args.first))
+    h = cfg.px4_hil
+    ports = f"{h.tcp_port_base + args.first}-{h.tcp_port_base + args.first + 3}"
+
+    def ready(elapsed_s: float) -> None:
+        print(
+            f"{READY}: 4 PX4 instances {args.first}-{args.first + 3} (sysid {args.first + 1}-{args.first + 4}) fly "
+            f"the catenary plant over HIL (TCP {ports}, lockstep, {h.speed:g}x real time); EKF2 ready in "
+            f"{elapsed_s:.1f} s; box mocap -> udp {world.ecfg.host}:{world.ecfg.mocap_send_port}; logs {out}. "
+            "Ctrl-C stops.",
+            flush=True,
+        )
+
+    async def main() -> None:
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.add_signal_handler(sig, stop.set)
+        watch_parent(stop.set)  # started by `launch`: never outlive it
+        await session.run(stop, ready)
+
+    try:
+        asyncio.run(main())
+    except (SitlError, TimeoutError, OSError) as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        if world.truth is not None:
+            world.truth.close()
+        if args.report:
+            from gcs.report.jsonfile import write_json
+
+            write_json(Path(args.report), session.report())
+    return 0
+
+
 def cmd_px4(args) -> int:
     """`catenary px4`: N real PX4 SITL instances (SIH), and optionally a static box pose, until Ctrl-C."""
     import asyncio
+
+    if args.physics == "catenary":
+        return cmd_px4_hil(args)
 
     from gcs.flight.px4_sitl import (
         BoxPosePublisher,
@@ -717,6 +781,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--box-sysid", type=number(1, 255, integer=True), default=200, help="the box pose's MAVLink sysid (default 200)"
     )
     px.add_argument("--box-rate", type=number(0.1, 1000), default=50.0, help="box pose rate, Hz (default 50)")
+    px.add_argument(
+        "--physics",
+        choices=("sih", "catenary"),
+        default="sih",
+        help="sih: PX4's own one-vehicle simulator (default); catenary: the four vehicles of the project's plant "
+        "with the box, over MAVLink's HIL interface in lockstep",
+    )
+    px.add_argument(
+        "--config", help="with --physics catenary: the mission and plant TOML (default configs/emulator.toml)"
+    )
+    px.add_argument("--report", help="with --physics catenary: write what really happened (JSON) here on stop")
+    px.add_argument("--mission-id", type=mission_id, help="with --physics catenary: publish the plant's truth under it")
     px.add_argument(
         "--ready-timeout", type=number(above=0), default=60.0, help="s to wait for 'Ready for takeoff!' (default 60)"
     )

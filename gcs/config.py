@@ -241,11 +241,12 @@ class WorldEventConfig(Strict):
     """A change to the simulated world at simulated time t_s."""
 
     # mocap_cut: the box pose stops; mode_switch: a vehicle leaves OFFBOARD (as by a pilot's switch)
-    kind: Literal["wind", "mass_step", "motor_loss", "mocap_cut", "mode_switch"]
+    # gps_loss: a vehicle's GPS stops (PX4 in the loop only: `--vehicles px4`)
+    kind: Literal["wind", "mass_step", "motor_loss", "mocap_cut", "mode_switch", "gps_loss"]
     t_s: NonNegative
     force_W_N: Vec2 = (0.0, 0.0)  # wind on the box, (y, z)
     mass_kg: Positive = 0.1  # mass_step
-    vehicle: Annotated[int, Field(ge=1, le=4)] = 1  # motor_loss, mode_switch
+    vehicle: Annotated[int, Field(ge=1, le=4)] = 1  # motor_loss, mode_switch, gps_loss
     mode: Literal["HOLD", "LAND"] = "HOLD"  # mode_switch
 
 
@@ -282,6 +283,41 @@ class EmulatorConfig(Strict):
         ports.update({f"emulator.gcs_bind_base + {i}": self.gcs_bind_base + i for i in range(4)})
         ports["emulator.mocap_bind_port"] = self.mocap_bind_port
         return ports
+
+
+class Px4HilConfig(Strict):
+    """Real PX4 SITL flying the plant over MAVLink's HIL interface (`--vehicles px4`, `catenary px4
+    --physics catenary`): the sensors our plant gives PX4, and how PX4 is set up to match it. Home and
+    the mocap ports are the [emulator] section's."""
+
+    airframe: str = "10016_none_iris"  # PX4's airframe with an external simulator; rotor geometry from its file
+    tcp_port_base: Annotated[int, Field(ge=1, le=65000)] = 4560  # PX4 instance i connects to 4560 + i
+    imu_rate_hz: Annotated[float, Field(ge=100, le=1000)] = 250.0  # PX4's IMU_INTEG_RATE in SITL
+    mag_rate_hz: Annotated[float, Field(ge=10, le=250)] = 50.0
+    baro_rate_hz: Annotated[float, Field(ge=10, le=250)] = 50.0
+    gps_rate_hz: Annotated[float, Field(ge=1, le=50)] = 10.0
+    truth_rate_hz: Annotated[float, Field(ge=1, le=250)] = 50.0  # HIL_STATE_QUATERNION, logged by PX4
+    # The field at the default home (PX4's world magnetic model near 47.4 N, 8.5 E); PX4 checks the reading
+    # against its own model at the GPS position: change these with the home.
+    mag_strength_gauss: Annotated[float, Field(gt=0, le=1)] = 0.48
+    mag_inclination_deg: Annotated[float, Field(ge=-90, le=90)] = 63.5
+    mag_declination_deg: Annotated[float, Field(ge=-180, le=180)] = 3.0
+    # One standard deviation of white noise per reading; PX4 rejects a reading that repeats exactly.
+    noise_scale: Annotated[float, Field(gt=0, le=100)] = 1.0  # times the defaults of sim_backend.hil_sensors
+    seed: Annotated[int, Field(ge=0)] = 0
+    connect_timeout_s: Annotated[float, Field(gt=0, le=300)] = 60.0  # for every PX4 to connect
+    ready_timeout_s: Annotated[float, Field(gt=0, le=600)] = 120.0  # for every EKF2 to converge ("Ready for takeoff!")
+    actuator_timeout_s: Annotated[float, Field(gt=0, le=10)] = 1.0  # wall time to wait for a PX4's rotor commands
+    speed: Annotated[float, Field(gt=0, le=10)] = 1.0  # simulated seconds per wall second, at most
+    params: dict[str, float] = {}  # more PX4 parameters, set after boot (after those derived from [vehicle])
+
+    @field_validator("params")
+    @classmethod
+    def _param_names(cls, v: dict[str, float]) -> dict[str, float]:
+        for name in v:
+            if not re.fullmatch(r"[A-Z][A-Z0-9_]{0,15}", name):
+                raise ValueError(f"{name!r} is not a PX4 parameter name (A-Z, 0-9, _; at most 16)")
+        return v
 
 
 class LinksConfig(Strict):
@@ -512,6 +548,7 @@ class ExperimentConfig(Strict):
     cables: CablesConfig | None = None
     gcs: GcsConfig | None = None
     emulator: EmulatorConfig | None = None
+    px4_hil: Px4HilConfig = Px4HilConfig()
     links: LinksConfig = LinksConfig()
     mission: MissionConfig = MissionConfig()
     limits: LimitsConfig = LimitsConfig()

@@ -555,11 +555,7 @@ class Emulator:
         # with the packing of the vehicles' telemetry below.
         if t >= self._mocap_next or self.lockstep:  # lockstep: one pose per period, to pace the GCS
             self._mocap_next = max(self._mocap_next + 1.0 / self.ecfg.mocap_rate_hz, t)
-            b = self.plant.state.box
-            q = planar_angle_to_q_ned_frd(b[2])
-            self.world.send(
-                self.world.mav.att_pos_mocap_encode(int(t * 1e6), list(q), 0.0, b[0], -b[1], [math.nan] + [0.0] * 20)
-            )
+            send_box_pose(self.world, t, self.plant.state.box)
         if t >= self._world_hb_next:
             self._world_hb_next = t + 1.0
             self.world.send(
@@ -757,6 +753,13 @@ class Emulator:
                 link.stats, goodsig=sg.goodsig_count, badsig=sg.badsig_count, rejected=sg.reject_count
             )
         return out
+
+
+def send_box_pose(link: Link, t_s: float, box: list[float]) -> None:
+    """The box pose (y, z, theta of the plant's state) as a mocap bridge sends it: ATT_POS_MOCAP in NED,
+    stamped with the simulated time (us), no covariance."""
+    q = planar_angle_to_q_ned_frd(box[2])
+    link.send(link.mav.att_pos_mocap_encode(int(t_s * 1e6), list(q), 0.0, box[0], -box[1], [math.nan] + [0.0] * 20))
 
 
 def _resolve(fut: asyncio.Future) -> None:

@@ -31,6 +31,9 @@ from vehicle_bridge.codec import pack
 
 READY_TEXT = "Ready for takeoff!"
 SIH_ENV = {"PX4_SYS_AUTOSTART": "10040", "PX4_SIMULATOR": "sihsim", "PX4_SIM_MODEL": "sihsim_quadx"}
+# Airframe 10016_none_iris without PX4_SIMULATOR: simulator_mavlink, a TCP client of 4560 + i (HIL).
+HIL_ENV = {"PX4_SYS_AUTOSTART": "10016"}
+SIM_VARIABLES = ("PX4_SIMULATOR", "PX4_SIM_MODEL", "PX4_SYS_AUTOSTART", "PX4_SIM_HOSTNAME", "PX4_SIM_HOST_ADDR")
 API_BIND_BASE, API_SEND_BASE, GCS_BIND_BASE, GCS_SEND_PORT = 14580, 14540, 18570, 14550
 REPO = Path(__file__).resolve().parents[2]
 
@@ -146,7 +149,9 @@ class Px4Group:
     out: Path
     count: int
     first: int = 0
+    env: dict[str, str] = field(default_factory=lambda: dict(SIH_ENV))  # which simulator: SIH_ENV or HIL_ENV
     instances: list[Instance] = field(default_factory=list)
+    binary: Path | None = None  # the px4 started (beside it: its px4-<module> clients)
 
     def check_free(self) -> None:
         for i in range(self.first, self.first + self.count):
@@ -160,8 +165,9 @@ class Px4Group:
 
     def start(self) -> None:
         self.check_free()
-        env = {**os.environ, **SIH_ENV}
-        binary = px4_binary(self.sitl, self.out)
+        inherited = {k: v for k, v in os.environ.items() if k not in SIM_VARIABLES}
+        env = {**inherited, **self.env}
+        self.binary = binary = px4_binary(self.sitl, self.out)
         for i in range(self.first, self.first + self.count):
             work = self.out / f"px4-{i}"
             work.mkdir(parents=True, exist_ok=True)

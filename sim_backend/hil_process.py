@@ -1,0 +1,146 @@
+"""`catenary px4 --physics catenary`: four PX4 SITL instances flying the project's plant (HIL).
+
+Adapter (processes, sockets). Order matters: the world's TCP servers listen before PX4 starts (PX4
+connects once, as a client); PX4 becomes ready ("Ready for takeoff!", EKF2 converged) only while the
+world feeds it sensors; PX4's parameters that must match the plant are set through its own shell
+client (``px4-param --instance i set``) once it is ready; on stop PX4 is stopped first, while the
+world still feeds it (a PX4 waiting for sensors ignores SIGTERM).
+
+A PX4 instance that exits during the run does not stop the world: its vehicle's motors stop and the
+rest fly on, which is what a mission's failsafes are tested against. Its exit is logged and reported.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from pathlib import Path
+
+from gcs.config import ExperimentConfig
+from gcs.flight.px4_sitl import HIL_ENV, Px4Group, SitlError, last_line
+from sim_backend.hil_world import HilWorld
+
+log = logging.getLogger("catenary.hil")
+
+READY = "PX4 SITL ready"
+
+
+def px4_params(cfg: ExperimentConfig) -> dict[str, float]:
+    """PX4 parameters that make PX4 fly the plant's vehicles as the built-in emulator's model does:
+    attitude P and rate limits from [vehicle], hover thrust; then [px4_hil] params (they win)."""
+    v = cfg.vehicle
+    out: dict[str, float] = {}
+    if v is not None:
+        out.update(
+            MC_ROLL_P=v.mc_roll_p,
+            MC_PITCH_P=v.mc_roll_p,
+            MC_ROLLRATE_MAX=v.rate_max_deg_s,
+            MC_PITCHRATE_MAX=v.rate_max_deg_s,
+            MPC_THR_HOVER=v.thr_hover,
+        )
+    out.update(cfg.px4_hil.params)
+    return out
+
+
+async def set_params(group: Px4Group, params: dict[str, float]) -> None:
+    """Each parameter on every instance through PX4's shell client; SitlError on the first refusal."""
+    client = group.binary.parent / "px4-param"
+    for inst in group.instances:
+        for name, value in params.items():
+            proc = await asyncio.create_subprocess_exec(
+                str(client),
+                "--instance",
+                str(inst.index),
+                "set",
+                name,
+                f"{value:g}",
+                cwd=inst.workdir,
+                stdout=asyncio.subprocess.PIPE,
+                stderr=asyncio.subprocess.STDOUT,
+            )
+            out, _ = await proc.communicate()
+            if proc.returncode != 0:
+                text = out.decode(errors="replace").strip().splitlines()
+                why = text[-1] if text else f"exit code {proc.returncode}"
+                raise SitlError(f"PX4 instance {inst.index}: param set {name} {value:g} failed: {why}")
+    log.info("PX4 parameters set on %d instance(s): %s", len(group.instances), params)
+
+
+async def wait_ready(group: Px4Group, world_task: asyncio.Task, timeout_s: float) -> float:
+    """Seconds until every instance logged "Ready for takeoff!"; SitlError naming the first that
+    exited or timed out, or the world's own error (e.g. a PX4 that never connected)."""
+    t0 = time.monotonic()
+    while not all(inst.ready() for inst in group.instances):
+        if world_task.done():
+            world_task.result()  # raises the world's error
+            raise SitlError("the world stopped before PX4 was ready")
+        for inst in group.dead():
+            raise SitlError(
+                f"PX4 instance {inst.index} exited ({inst.proc.returncode}) before ready; "
+                f"{inst.log_path}: {last_line(inst.log_path)}"
+            )
+        if time.monotonic() - t0 > timeout_s:
+            late = next(inst for inst in group.instances if not inst.ready())
+            raise SitlError(
+                f"PX4 instance {late.index} not ready (EKF2 not converged?) after {timeout_s:g} s; "
+                f"{late.log_path}: {last_line(late.log_path)}"
+            )
+        await asyncio.sleep(0.1)
+    return time.monotonic() - t0
+
+
+class HilSession:
+    """The world and the PX4 group of one `catenary px4 --physics catenary` run."""
+
+    def __init__(self, cfg: ExperimentConfig, world: HilWorld, group: Px4Group):
+        self.cfg, self.world, self.group = cfg, world, group
+        self.exits: list[dict] = []
+
+    async def run(self, stop: asyncio.Event, on_ready) -> None:
+        world, group = self.world, self.group
+        await world.open()
+        group.start()
+        world_task = asyncio.create_task(world.run())
+        try:
+            elapsed = await wait_ready(group, world_task, self.cfg.px4_hil.ready_timeout_s)
+            await set_params(group, px4_params(self.cfg))
+            on_ready(elapsed)
+            seen: set[int] = set()
+            while not stop.is_set() and not world_task.done():
+                for inst in group.dead():
+                    if inst.index not in seen:
+                        seen.add(inst.index)
+                        self.exits.append({"instance": inst.index, "t_s": world.t_s, "code": inst.proc.returncode})
+                        log.warning(
+                            "PX4 instance %d exited (%s) at t = %.2f s: its motors stop",
+                            inst.index,
+                            inst.proc.returncode,
+                            world.t_s,
+                        )
+                try:
+                    await asyncio.wait_for(stop.wait(), 0.2)
+                except asyncio.TimeoutError:
+                    pass
+            if world_task.done():
+                world_task.result()
+        finally:
+            # PX4 first, while the world still answers it; then the world.
+            await asyncio.to_thread(group.stop, 10.0)
+            world.stopped.set()
+            if not world_task.done():
+                await asyncio.wait({world_task}, timeout=2.0)
+            world.close()
+
+    def report(self) -> dict:
+        r = self.world.report()
+        r["px4"] = {
+            "instances": [inst.index for inst in self.group.instances],
+            "exits": self.exits,
+            "logs": [str(p) for inst in self.group.instances for p in sorted(inst.workdir.glob("log/**/*.ulg"))],
+        }
+        return r
+
+
+def hil_group(sitl: Path, out: Path, first: int) -> Px4Group:
+    return Px4Group(sitl, out, 4, first, env=dict(HIL_ENV))

@@ -1,0 +1,162 @@
+"""What a vehicle's sensors read, from the plant's truth: the fields of MAVLink's HIL_SENSOR and HIL_GPS.
+
+Pure (math and numpy's seeded generator; no I/O). Frames: the vehicle's attitude ``q_NB`` (w, x, y, z)
+turns body FRD into NED; positions, velocities and accelerations come in NED about the home point.
+
+- Accelerometer: specific force in FRD, f = R_NB^T (a - g) with g = (0, 0, +g) in NED: a vehicle at
+  rest reads (0, 0, -g).
+- Gyroscope: body rates in FRD.
+- Magnetometer: the home's field (strength, inclination, declination: the world magnetic model's
+  values there, which PX4 checks the reading against) in FRD, gauss.
+- Barometer: the ISA pressure at the vehicle's altitude above mean sea level, hPa; temperature ISA.
+- GPS: latitude and longitude of the NED offset from home (a local tangent plane: metres to degrees),
+  altitude, NED velocity, a 3-D fix with 10 satellites, HDOP/VDOP as eph/epv.
+
+Noise. PX4 takes a sensor whose value repeats exactly for about 100 samples as stale and stops using
+it (measured: a noise-free magnetometer left EKF2 without heading, "Arming denied: resolve system
+health failures"); so every channel gets white Gaussian noise (and an optional constant bias), from
+a generator seeded per vehicle: the same seed, the same readings.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+EARTH_RADIUS_M = 6_378_137.0  # WGS-84 equatorial radius: the local tangent plane's scale
+# HIL_SENSOR.fields_updated bits (MAVLink HIL_SENSOR_UPDATED_FLAGS)
+ACCEL_GYRO_BITS = 0x3F
+MAG_BITS = 0x1C0
+BARO_BITS = 0x200 | 0x800 | 0x1000  # absolute pressure, pressure altitude, temperature
+
+
+@dataclass(frozen=True)
+class Home:
+    """The world origin on Earth: where the plant's W origin (and each vehicle's GPS) is."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float  # above mean sea level
+
+
+@dataclass(frozen=True)
+class MagneticField:
+    strength_gauss: float
+    inclination_deg: float  # positive down
+    declination_deg: float  # positive east of true north
+
+    def ned_gauss(self) -> tuple[float, float, float]:
+        inc, dec = math.radians(self.inclination_deg), math.radians(self.declination_deg)
+        horizontal = self.strength_gauss * math.cos(inc)
+        return horizontal * math.cos(dec), horizontal * math.sin(dec), self.strength_gauss * math.sin(inc)
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """One standard deviation of white noise per reading (and constant biases), in the units below."""
+
+    accel_mps2: float = 0.02
+    gyro_radps: float = 0.002
+    mag_gauss: float = 0.001
+    baro_hpa: float = 0.002  # about 1.7 cm of altitude
+    gps_m: float = 0.005
+    gps_mps: float = 0.01
+    accel_bias_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gyro_bias_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class ImuReading:
+    """HIL_SENSOR's fields (FRD; gauss; hPa; m; deg C)."""
+
+    accel_FRD_mps2: tuple[float, float, float]
+    gyro_FRD_radps: tuple[float, float, float]
+    mag_FRD_gauss: tuple[float, float, float]
+    abs_pressure_hpa: float
+    pressure_alt_m: float
+    temperature_degc: float
+
+
+@dataclass(frozen=True)
+class GpsReading:
+    """HIL_GPS's fields in their units: degrees, metres AMSL, m/s NED."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    v_NED_mps: tuple[float, float, float]
+    eph_m: float
+    epv_m: float
+    satellites: int = 10
+    fix_type: int = 3
+
+
+def rotation_NB(q_NB: tuple[float, float, float, float]) -> np.ndarray:
+    """The rotation matrix of a unit quaternion (w, x, y, z): body vectors to NED."""
+    w, x, y, z = q_NB
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def isa_pressure_hpa(alt_amsl_m: float) -> float:
+    """International Standard Atmosphere pressure (hPa) at an altitude (m) in the troposphere."""
+    return 1013.25 * (1.0 - 2.25577e-5 * alt_amsl_m) ** 5.25588
+
+
+def isa_temperature_degc(alt_amsl_m: float) -> float:
+    return 15.0 - 0.0065 * alt_amsl_m
+
+
+def ned_to_lla(home: Home, north_m: float, east_m: float, down_m: float) -> tuple[float, float, float]:
+    """Latitude, longitude (deg) and altitude (m) of an NED offset from home, on the local tangent plane."""
+    lat = home.lat_deg + math.degrees(north_m / EARTH_RADIUS_M)
+    lon = home.lon_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(home.lat_deg))))
+    return lat, lon, home.alt_m - down_m
+
+
+class VehicleSensors:
+    """One vehicle's sensors; ``seed`` makes its noise repeatable."""
+
+    def __init__(self, home: Home, field: MagneticField, noise: SensorNoise, gravity_mps2: float, seed: int):
+        self.home, self.noise, self.g = home, noise, gravity_mps2
+        self.field_NED = np.array(field.ned_gauss())
+        self._rng = np.random.default_rng(seed)
+
+    def _noisy(self, values, sd: float, bias=(0.0, 0.0, 0.0)) -> tuple[float, float, float]:
+        out = np.asarray(values, dtype=float) + np.asarray(bias) + sd * self._rng.standard_normal(3)
+        return float(out[0]), float(out[1]), float(out[2])
+
+    def imu(
+        self,
+        q_NB: tuple[float, float, float, float],
+        omega_FRD_radps: tuple[float, float, float],
+        p_NED_m: tuple[float, float, float],
+        a_NED_mps2: tuple[float, float, float],
+    ) -> ImuReading:
+        """Every HIL_SENSOR field from the vehicle's attitude, rates, position and acceleration."""
+        n = self.noise
+        R_T = rotation_NB(q_NB).T
+        specific = R_T @ (np.asarray(a_NED_mps2) - np.array([0.0, 0.0, self.g]))
+        alt = self.home.alt_m - p_NED_m[2]
+        baro_sd = n.baro_hpa * float(self._rng.standard_normal())
+        return ImuReading(
+            self._noisy(specific, n.accel_mps2, n.accel_bias_mps2),
+            self._noisy(omega_FRD_radps, n.gyro_radps, n.gyro_bias_radps),
+            self._noisy(R_T @ self.field_NED, n.mag_gauss),
+            isa_pressure_hpa(alt) + baro_sd,
+            alt,
+            isa_temperature_degc(alt),
+        )
+
+    def gps(self, p_NED_m: tuple[float, float, float], v_NED_mps: tuple[float, float, float]) -> GpsReading:
+        n = self.noise
+        pn, pe, pd = self._noisy(p_NED_m, n.gps_m)
+        lat, lon, alt = ned_to_lla(self.home, pn, pe, pd)
+        return GpsReading(lat, lon, alt, self._noisy(v_NED_mps, n.gps_mps), eph_m=0.3, epv_m=0.4)
