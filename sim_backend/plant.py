@@ -113,6 +113,37 @@ class PlantState:
     pull_angle_B_deg: list[float] = field(default_factory=lambda: [math.nan, math.nan])
 
 
+@dataclass(frozen=True)
+class Vehicle3D:
+    """One vehicle in 3-D, in W (north, y east, z up), at the plant's latest step. The acceleration is
+    that of the step's final force evaluation (thrust, cable, gravity, gear normal force; ground
+    friction, an impulse, is not in it): an accelerometer measures it minus gravity."""
+
+    t_s: float
+    p_W_m: tuple[float, float, float]
+    v_W_mps: tuple[float, float, float]
+    a_W_mps2: tuple[float, float, float]
+    gear_normal_N: float  # the ground's push on the landing gear, 0 in the air
+
+    @property
+    def on_ground(self) -> bool:
+        return self.gear_normal_N > 0.0
+
+
+@dataclass(frozen=True)
+class BoxConstraint:
+    """What holds the planar box in its plane: the cables' net north force on it (N) and their moments
+    about the axes through its centre of mass along W y (east) and W z (up), right-handed about each
+    (N m), at the latest step; and the largest magnitude of each so far."""
+
+    north_force_N: float
+    moment_y_Nm: float
+    moment_z_Nm: float
+    max_north_force_N: float
+    max_moment_y_Nm: float
+    max_moment_z_Nm: float
+
+
 class LiveState:
     """``Plant.state``: PlantState's fields, read from the plant's state array whenever asked (so it
     follows the plant as it steps). Read-only: each read gives new lists of Python floats."""
@@ -241,12 +272,15 @@ class Plant:
             c[b : b + K.CABLE_SIZE] = (
                 cb.stiffness_Npm,
                 cb.damping_Nspm,
-                cb.x_offset_m**2,
                 cb.length_m - params.box_depth_m,
                 0.5 * (lo + hi),
                 0.5 * (hi - lo),
                 *p_B,
             )
+        c[K.HALF_DEPTH] = 0.5 * params.box_depth_m
+        for j in range(4):  # onboard-flown vehicles stay at this north, beyond their edge's end
+            x = 0.5 * params.box_depth_m + params.cables[ROBOT_OF_VEHICLE[j]].x_offset_m
+            s[K.EXTERNAL + K.EXTERNAL_SIZE * j + K.X_M] = x if j < 2 else -x
         self._refresh_constants()
         for j, vs in enumerate(state.vehicles):  # motors start at whatever force the state holds
             ob = self.onboard[j]
@@ -301,6 +335,69 @@ class Plant:
     def set_wind(self, force_W_N: tuple[float, float]) -> None:
         self.external_force_W_N = force_W_N
         self.events.append((self.state.t_s, f"wind on box {force_W_N[0]:+.2f}, {force_W_N[1]:+.2f} N"))
+
+    # -- vehicles flown externally (e.g. by PX4 over HIL, through sim_backend/quadrotor.py) ---------
+    def fly_externally(self, vehicle: int) -> None:
+        """From now on ``vehicle`` is flown by the caller: ``set_thrust`` before each step gives its
+        thrust; its onboard loop, motor lag and attitude integration stop. It starts with its present
+        thrust along its planar thrust axis, no north velocity."""
+        m, e = self._m, K.EXTERNAL + K.EXTERNAL_SIZE * vehicle
+        if m[e + K.FLOWN_EXTERNALLY] != 0.0:
+            return
+        v = K.VEHICLES + K.VEHICLE_SIZE * vehicle
+        phi, force_N = m[v + 2], m[v + 6]
+        m[e + K.FLOWN_EXTERNALLY] = 1.0
+        m[e + K.THRUST_N], m[e + K.B3_X], m[e + K.B3_Y], m[e + K.B3_Z] = force_N, 0.0, -math.sin(phi), math.cos(phi)
+        m[v + 7] = 0.0  # no onboard torque
+        self._run(0, initial=True)  # this step's accelerations with the vehicle's own forces
+
+    def flown_externally(self, vehicle: int) -> bool:
+        return self._m[K.EXTERNAL + K.EXTERNAL_SIZE * vehicle + K.FLOWN_EXTERNALLY] != 0.0
+
+    def set_thrust(
+        self, vehicle: int, force_N: float, b3_W: tuple[float, float, float], roll_rate_radps: float = 0.0
+    ) -> None:
+        """Thrust of an externally flown vehicle for the next steps: magnitude (N, >= 0) along ``b3_W``
+        (W: north, y, z; normalized here). Also writes its reported planar tilt phi (the roll of b3 in
+        the y-z plane) and ``roll_rate_radps`` as its rate. The held acceleration of the current step
+        takes the new thrust, so that the next step's first half kick uses it."""
+        m, e = self._m, K.EXTERNAL + K.EXTERNAL_SIZE * vehicle
+        if m[e + K.FLOWN_EXTERNALLY] == 0.0:
+            raise ValueError(f"vehicle {vehicle + 1} is flown onboard: call fly_externally first")
+        bx, by, bz = (float(b) for b in b3_W)
+        norm = math.sqrt(bx * bx + by * by + bz * bz)
+        if not (math.isfinite(force_N) and force_N >= 0.0 and math.isfinite(norm) and norm > 1e-9):
+            raise ValueError(f"vehicle {vehicle + 1}: thrust {force_N!r} N along {b3_W!r} is not a thrust")
+        bx, by, bz = bx / norm, by / norm, bz / norm
+        old = m[e + K.THRUST_N]
+        mass = self.params.vehicles[vehicle].mass_kg
+        a = K.ACC + 3 + 3 * vehicle
+        m[e + K.AX_MPS2] += (force_N * bx - old * m[e + K.B3_X]) / mass
+        m[a] += (force_N * by - old * m[e + K.B3_Y]) / mass
+        m[a + 1] += (force_N * bz - old * m[e + K.B3_Z]) / mass
+        m[e + K.THRUST_N], m[e + K.B3_X], m[e + K.B3_Y], m[e + K.B3_Z] = force_N, bx, by, bz
+        v = K.VEHICLES + K.VEHICLE_SIZE * vehicle
+        m[v + 2], m[v + 5], m[v + 6] = math.atan2(-by, bz), roll_rate_radps, force_N
+
+    def vehicle_3d(self, vehicle: int) -> Vehicle3D:
+        """Vehicle ``vehicle``'s position, velocity and acceleration in W (north, y, z) and gear contact."""
+        m, e = self._m, K.EXTERNAL + K.EXTERNAL_SIZE * vehicle
+        v, a = K.VEHICLES + K.VEHICLE_SIZE * vehicle, K.ACC + 3 + 3 * vehicle
+        return Vehicle3D(
+            m[K.T_S],
+            (m[e + K.X_M], m[v], m[v + 1]),
+            (m[e + K.VX_MPS], m[v + 3], m[v + 4]),
+            (m[e + K.AX_MPS2], m[a], m[a + 1]),
+            m[e + K.GEAR_NORMAL_N],
+        )
+
+    def gear_normal_N(self, vehicle: int) -> float:
+        """The ground's push on the vehicle's gear at the latest step (N; 0 in the air)."""
+        return self._m[K.EXTERNAL + K.EXTERNAL_SIZE * vehicle + K.GEAR_NORMAL_N]
+
+    def box_constraint(self) -> BoxConstraint:
+        """The forces and moments that keep the box planar (see plant_kernel's docstring)."""
+        return BoxConstraint(*self._m[K.CONSTRAINT : K.CONSTRAINT + 6].tolist())
 
     # -- outputs -----------------------------------------------------------------------------
     def box_state(self) -> BoxState:

@@ -66,6 +66,29 @@ def ned_to_planar(north_m: float, east_m: float, down_m: float) -> tuple[float, 
     return east_m, -down_m
 
 
+def ned_to_w(north: float, east: float, down: float) -> tuple[float, float, float]:
+    """A NED vector (position, velocity, force, ...) in the plant's 3-D W: (north, y = east, z = up)."""
+    return north, east, -down
+
+
+def w_to_ned(north: float, y: float, z: float) -> tuple[float, float, float]:
+    """A W vector (north, y = east, z = up) in NED (north, east, down): the inverse of ``ned_to_w``."""
+    return north, y, -z
+
+
+def frd_to_ned(q: tuple[float, float, float, float], v: tuple[float, float, float]) -> tuple[float, float, float]:
+    """An FRD body vector in NED, for the attitude quaternion q = [w, x, y, z] (body FRD to NED, unit)."""
+    w, x, y, z = q
+    vx, vy, vz = v
+    # v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z): the rotation without building the matrix.
+    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
+    return (
+        vx + 2.0 * (w * cx + y * cz - z * cy),
+        vy + 2.0 * (w * cy + z * cx - x * cz),
+        vz + 2.0 * (w * cz + x * cy - y * cx),
+    )
+
+
 def planar_angle_to_q_ned_frd(phi_rad: float) -> tuple[float, float, float, float]:
     """Quaternion [w, x, y, z] (body FRD to NED) of a vehicle tilted by phi in the plane."""
     half = -0.5 * phi_rad
