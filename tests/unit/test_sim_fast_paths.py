@@ -153,6 +153,48 @@ def test_compiled_plant_equals_the_plant_in_cpython():
     assert sum("slipped off its edge" in text for _, text in pure.events) == 2
 
 
+def thrust_from_above(rnd: random.Random, force_range_N=(3.0, 9.0)) -> tuple[float, tuple[float, float, float]]:
+    """A random thrust (N) and axis b3 (W: north, y, z) up to 0.4 rad off vertical, in any direction."""
+    tilt, heading = rnd.uniform(0.0, 0.4), rnd.uniform(-math.pi, math.pi)
+    b3 = (math.sin(tilt) * math.cos(heading), math.sin(tilt) * math.sin(heading), math.cos(tilt))
+    return rnd.uniform(*force_range_N), b3
+
+
+@pytest.mark.skipif(not plant_jit.COMPILED, reason="numba not installed (or CATENARY_PLANT_PURE=1)")
+def test_vehicles_flown_externally_compiled_advanced_and_in_cpython_agree():
+    """Vehicles 1 and 4 flown externally (3-D: north motion, 3-D cables, gear friction in both
+    horizontal directions) beside two onboard ones, from the ground until the cables slip: the compiled
+    loop advancing ten steps per call, the same stepping once per call, and the loop in CPython."""
+    plants = [landed_plant(), landed_plant(), landed_plant()]
+    plants[2]._kernel = plant_kernel.run_on_lists
+    for p in plants:
+        p.fly_externally(0)
+        p.fly_externally(3)
+    rnd = random.Random(3)
+    lifted = False
+    for k in range(0, 3000, 10):
+        inputs = [(*thrust_from_above(rnd), rnd.uniform(-1.0, 1.0)) for _ in (0, 3)]
+        setpoints = [
+            VehicleSetpoint(planar_angle_to_q_ned_frd(rnd.uniform(-0.6, 0.6)), rnd.uniform(0.5, 0.95)) for _ in (1, 2)
+        ]
+        for p in plants:
+            for j, (force_N, b3, roll_rate) in zip((0, 3), inputs):
+                p.set_thrust(j, force_N, b3, roll_rate)
+            for j, sp in zip((1, 2), setpoints):
+                p.set_setpoint(j, sp)
+        plants[0].advance(10)
+        for p in plants[1:]:
+            for _ in range(10):
+                p.step()
+        assert_same_plant(plants[0], plants[1], f"advanced, after step {k + 10}")
+        assert_same_plant(plants[2], plants[1], f"CPython, after step {k + 10}")
+        lifted |= plants[1].vehicle_3d(0).gear_normal_N == 0.0
+    assert lifted
+    assert max(abs(plants[1].vehicle_3d(j).p_W_m[0]) for j in (0, 3)) > 0.8  # flown off their north
+    assert plants[1].box_constraint().max_north_force_N > 0.0
+    assert sum("slipped off its edge" in text for _, text in plants[1].events) >= 1
+
+
 def run_step_by_step(name, plant, controller, layer, trajectory, cones, settings, events):
     """The closed loop as obviously as it goes: every step checks events, measurement, tick and
     setpoints, then advances the plant by one step; the trajectory is evaluated afresh each time."""
