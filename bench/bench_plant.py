@@ -7,6 +7,7 @@ with ``--baseline`` the two trees are measured in alternation, so their ratio is
 
     python bench/bench_plant.py                    # -> bench/results/plant.json
     python bench/bench_plant.py --baseline main    # and main's figures, interleaved, with the speed-up
+    python bench/bench_plant.py --team-only        # the PX4 path's physics step -> bench/results/plant_team.json
     pip install -e '.[bench]'                      # brings RotorPy for the per vehicle-step comparison
 """
 
@@ -112,6 +113,89 @@ def measure(experiment: int, duration_s: float, plant_steps: int) -> dict:
     }
 
 
+def measure_team(plant_steps: int) -> dict:
+    """Per physics step (us), in this process's runtime (numba, or CPython with CATENARY_PLANT_PURE=1):
+    today's plant with four onboard-flown vehicles; the plant with four vehicles flown externally, given
+    thrust and axis each step (``set_thrust``); and the PX4-in-the-loop physics step: four rigid
+    bodies (sim_backend/quadrotor.py, iris geometry) and that plant (QuadrotorTeam.step)."""
+    from gcs.config import load_config
+    from gcs.core.frames import planar_angle_to_q_ned_frd
+    from gcs.core.types import VehicleSetpoint
+    from sim_backend import plant_jit
+    from sim_backend.airframe import parse_airframe
+    from sim_backend.experiments import ground_plant_state, plant_params_of
+    from sim_backend.plant import Plant
+    from sim_backend.quadrotor_team import QuadrotorTeam
+
+    sys.path.insert(0, str(ROOT))
+    from tests.unit.test_airframe import IRIS  # the iris's CA_ROTOR* lines, as PX4 SITL's airframe
+
+    params = plant_params_of(load_config(ROOT / "configs/full_exp2.toml"))
+
+    def airborne() -> Plant:  # vehicles 0.3 m above their landed places, cables slack: hover
+        st = ground_plant_state(params)
+        for v in st.vehicles:
+            v[1] += 0.3
+            v[6] = params.vehicles[0].mass_kg * params.gravity_mps2
+        return Plant(params, st)
+
+    def per_step_us(step, repeats: int = 5) -> float:
+        samples = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(plant_steps):
+                step()
+            samples.append((time.perf_counter() - t0) / plant_steps * 1e6)
+        return statistics.median(samples)
+
+    onboard = airborne()
+    for j in range(4):
+        onboard.set_setpoint(j, VehicleSetpoint(planar_angle_to_q_ned_frd(0.0), 0.5))
+    external = airborne()
+    for j in range(4):
+        external.fly_externally(j)
+    weight = params.vehicles[0].mass_kg * params.gravity_mps2
+
+    def external_step():
+        for j in range(4):
+            external.set_thrust(j, weight, (0.0, 0.0, 1.0), 0.0)
+        external.step()
+
+    team = QuadrotorTeam.of_plant(airborne(), parse_airframe(IRIS))
+    for j in range(4):
+        team.set_commands(j, [params.vehicles[j].thr_hover] * 4)
+    onboard_us = per_step_us(onboard.step)
+    team_us = per_step_us(team.step)
+    return {
+        "runtime": "numba" if plant_jit.COMPILED else "CPython",
+        "onboard_plant_step_us": onboard_us,
+        "external_plant_step_us": per_step_us(external_step),
+        "team_step_us": team_us,
+        "team_over_onboard": team_us / onboard_us,
+        "team_real_time_factor_at_1kHz": 1e3 / team_us,
+    }
+
+
+def measure_team_in(pure: bool, plant_steps: int) -> dict:
+    """``measure_team`` in a fresh interpreter of this tree, compiled or (``pure``) in CPython."""
+    code = (
+        f"import json, sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); import bench_plant; "
+        f"print(json.dumps(bench_plant.measure_team({plant_steps})))"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "CATENARY_PLANT_PURE": "1" if pure else "0"}
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, check=True)
+    return json.loads(proc.stdout.splitlines()[-1])
+
+
+def print_team(figures: list[dict]) -> None:
+    for f in figures:
+        print(
+            f"  {f['runtime']:>7}: per step, onboard plant {f['onboard_plant_step_us']:.1f} us; externally flown plant "
+            f"{f['external_plant_step_us']:.1f} us; 4 bodies + plant {f['team_step_us']:.1f} us "
+            f"({f['team_over_onboard']:.1f}x onboard, {f['team_real_time_factor_at_1kHz']:.0f}x real time at 1 kHz)"
+        )
+
+
 def measure_in(tree: Path, experiment: int, duration_s: float, plant_steps: int) -> dict:
     """``measure`` in a fresh interpreter importing ``tree``'s code."""
     code = (
@@ -178,7 +262,29 @@ def main() -> None:
     ap.add_argument("--plant-steps", type=int, default=5000)
     ap.add_argument("--baseline", help="a revision (e.g. main) measured in alternation with this tree")
     ap.add_argument("--out", default=str(ROOT / "bench/results/plant.json"))
+    ap.add_argument(
+        "--team-only",
+        action="store_true",
+        help="only the PX4-in-the-loop physics step against the onboard plant -> bench/results/plant_team.json",
+    )
     args = ap.parse_args()
+
+    team = [measure_team_in(pure, args.plant_steps) for pure in (False, True)]
+    if args.team_only:
+        out = Path(args.out if args.out != ap.get_default("out") else ROOT / "bench/results/plant_team.json")
+        report = {
+            "benchmark": "plant_team",
+            "machine": {"python": platform.python_version(), "processor": platform.machine(), "cores": os.cpu_count()},
+            "physics_hz": 1000,
+            "plant_steps": args.plant_steps,
+            "externally_flown": team,
+        }
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(report, indent=2) + "\n")
+        print("PX4-in-the-loop physics step (median of 5):")
+        print_team(team)
+        print(f"wrote {out}")
+        return
 
     with tempfile.TemporaryDirectory(prefix="bench_plant_") as tmp:
         trees = {"this tree": ROOT}
@@ -207,6 +313,7 @@ def main() -> None:
         "per_vehicle_step_us": per_vehicle_us,
         "rotorpy_multirotor_step_us": {"RK45 (its default)": rotorpy_us, "RK23": rotorpy_step_us(2000, "RK23")},
         "ratio_rotorpy_RK45_over_ours_per_vehicle": (rotorpy_us / per_vehicle_us) if rotorpy_us else None,
+        "externally_flown": team,
     }
     if args.baseline:
         base = figures[args.baseline]
@@ -251,6 +358,8 @@ def main() -> None:
         )
     else:
         print(f"per vehicle-step: ours {per_vehicle_us:.1f} us (RotorPy not installed: pip install -e '.[bench]')")
+    print("PX4-in-the-loop physics step (median of 5):")
+    print_team(team)
     print(f"wrote {args.out}")
 
 
