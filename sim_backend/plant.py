@@ -18,6 +18,13 @@ it is stable at 1 kHz and the energy of an undamped oscillation stays within a f
 drift. Damping forces use the half-step velocities. Ground friction is applied as a velocity impulse
 capped by mu N dt, which gives exact stiction instead of the creep of a smoothed friction law. The onboard
 attitude controller runs at its own rate with zero-order hold; motors follow a first-order lag.
+
+Who flies. Each vehicle is flown onboard (the planar attitude loop above, its north fixed beyond its
+edge's end) or, after ``fly_externally(j)``, by the caller: ``set_thrust`` gives its thrust and axis
+in 3-D before each step (sim_backend/quadrotor_team.py does so from four rigid bodies flown by rotor
+commands, e.g. PX4's over HIL), and the plant moves it in 3-D on its 3-D cable segments.
+``vehicle_3d`` reads its position, velocity, acceleration (W: north, y, z) and gear contact. The box
+stays planar; ``box_constraint`` reports what holds it there (plant_kernel's docstring).
 """
 
 from __future__ import annotations
