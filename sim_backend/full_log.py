@@ -134,13 +134,14 @@ class FullLog:
         {B} and how far it lies outside its cone; (0, NaN, 0) while the cable is slack or off."""
         box, tension, angle = s["box"], s["tension_N"][:, i], s["pull_angle_B_deg"][:, i]
         py, pz = self._plant.state.contact_p_B_m[i]  # the true contact
-        dx = self._plant.params.cables[i].x_offset_m
+        half_depth = 0.5 * self._plant.params.box_depth_m
         with np.errstate(all="ignore"):  # rows without a pull compute garbage, masked out below
             cy = box[:, 0] + cos_th * py - sin_th * pz
             cz = box[:, 1] + sin_th * py + cos_th * pz
             sy = sz = 0.0
             for j in (i, i + 2):  # the cable's two segments, to its front and back vehicle
                 dy, dz = vehicles[:, j, 0] - cy, vehicles[:, j, 1] - cz
+                dx = s["north_m"][:, j] - (half_depth if j < 2 else -half_depth)  # from its edge's end
                 seg = np.sqrt(dy * dy + dz * dz + dx * dx)
                 sy, sz = sy + dy / seg, sz + dz / seg
             pulling = (s["attached"][:, i] != 0.0) & (tension > 0.0) & np.isfinite(angle)

@@ -484,7 +484,8 @@ class Plant:
 
 def snapshot_fields(snapshots: np.ndarray) -> dict[str, np.ndarray]:
     """Views of ``Plant.snapshot()`` copies stacked as rows (n, size): ``t_s`` (n,), ``box`` (n, 6: y, z,
-    theta, vy, vz, omega), ``vehicles`` (n, 4, 8: as ``PlantState.vehicles``), ``tension_N``,
+    theta, vy, vz, omega), ``vehicles`` (n, 4, 8: as ``PlantState.vehicles``), ``north_m`` (n, 4: each
+    vehicle's north, m), ``tension_N``,
     ``pull_angle_B_deg`` and ``attached`` (n, 2: 1.0 or 0.0), ``box_mass_kg`` (n,), ``tilt_sp_rad`` (n, 4)."""
     n = len(snapshots)
     onboard = snapshots[:, K.ONBOARD : K.ONBOARD + 4 * K.ONBOARD_SIZE].reshape(n, 4, K.ONBOARD_SIZE)
@@ -492,6 +493,7 @@ def snapshot_fields(snapshots: np.ndarray) -> dict[str, np.ndarray]:
         "t_s": snapshots[:, K.T_S],
         "box": snapshots[:, K.BOX : K.BOX + 6],
         "vehicles": snapshots[:, K.VEHICLES : K.VEHICLES + 4 * K.VEHICLE_SIZE].reshape(n, 4, K.VEHICLE_SIZE),
+        "north_m": snapshots[:, K.EXTERNAL + K.X_M : K.EXTERNAL + 4 * K.EXTERNAL_SIZE : K.EXTERNAL_SIZE],
         "tension_N": snapshots[:, K.TENSION_N : K.TENSION_N + 2],
         "pull_angle_B_deg": snapshots[:, K.PULL_ANGLE_B_DEG : K.PULL_ANGLE_B_DEG + 2],
         "attached": snapshots[:, K.ATTACHED : K.ATTACHED + 2],
