@@ -41,6 +41,9 @@ ONBOARD_SIZE = 7
 HAS_SETPOINT, TILT_SP_RAD, FORCE_SP_N, RATE_INTEGRAL, FORCE_CMD_N, TORQUE_CMD_NM, THRUST_SCALE = range(7)
 EXTERNAL = ONBOARD + 4 * ONBOARD_SIZE  # per vehicle, EXTERNAL_SIZE floats at EXTERNAL + EXTERNAL_SIZE * j
 EXTERNAL_SIZE = 9
+# Flown externally (flag); north and north velocity (every vehicle; fixed for onboard ones); the held
+# thrust (N) and unit axis b3 in W; the last step's north acceleration (its y, z ones are in ACC, with
+# alpha 0 for an externally flown vehicle) and the ground's normal force on its gear (N).
 FLOWN_EXTERNALLY, X_M, VX_MPS, THRUST_N, B3_X, B3_Y, B3_Z, AX_MPS2, GEAR_NORMAL_N = range(9)
 # The box's out-of-plane constraint: north force (N), moments about W y and W z (N m) of the latest
 # force evaluation, then the max |.| of each so far.
