@@ -18,6 +18,7 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from gcs.core.geodesy import lla_problem
 from vehicle_bridge.urls import parse_url
 
 Positive = Annotated[float, Field(gt=0)]
@@ -276,6 +277,11 @@ class EmulatorConfig(Strict):
     def _key(cls, v: str | None) -> str | None:
         return _hex_key(v)
 
+    @property
+    def home_lla(self) -> tuple[float, float, float]:
+        """(lat deg, lon deg, alt m): where the vehicles' ground is, and their EKF origin (GPS_GLOBAL_ORIGIN)."""
+        return self.home_lat_deg, self.home_lon_deg, self.home_alt_m
+
     def bind_ports(self) -> dict[str, int]:
         """The UDP ports the emulator binds on ``host``, each named by its key."""
         ports = {f"emulator.api_bind_base + {i}": self.api_bind_base + i for i in range(4)}
@@ -298,11 +304,22 @@ class LinksConfig(Strict):
     # offset removed from every later height: for EKFs whose ground is not the box's (PX4 SITL: up to
     # 0.7 m off). None: heights as reported (EKFs fusing the box's motion capture).
     vehicle_ground_z_m: float | None = None
+    # [lat deg, lon deg, alt m AMSL] of the world frame's origin (y east, z up, north out of the plane):
+    # each vehicle's EKF origin (GPS_GLOBAL_ORIGIN) is asked for at preflight and its offset from this
+    # added to every later position. For EKFs with GPS, whose local origin is their first fix.
+    world_origin_lla: tuple[float, float, float] | None = None
 
     @field_validator("signing_key_hex")
     @classmethod
     def _key(cls, v: str | None) -> str | None:
         return _hex_key(v)
+
+    @field_validator("world_origin_lla")
+    @classmethod
+    def _origin(cls, v: tuple[float, float, float] | None) -> tuple[float, float, float] | None:
+        if v is not None and (why := lla_problem(*v)):
+            raise ValueError(why)
+        return v
 
     @field_validator("vehicle_urls")
     @classmethod
@@ -347,6 +364,11 @@ class LinksConfig(Strict):
             raise ValueError(f"vehicle_urls needs 4 URLs (one per vehicle), got {len(self.vehicle_urls)}")
         if len(self.sysids) != 4 or len(set(self.sysids)) != 4:
             raise ValueError(f"sysids needs 4 distinct ids, got {self.sysids}")
+        if self.world_origin_lla is not None and self.vehicle_ground_z_m is not None:
+            raise ValueError(
+                "world_origin_lla and vehicle_ground_z_m exclude each other: with GPS the EKF origins place "
+                "the vehicles (remove vehicle_ground_z_m)"
+            )
         return self
 
 

@@ -22,7 +22,7 @@ RATES_IGNORED = (
 
 class CommandVerbs:
     """Mixin over the link's ``command()`` (which returns the MAV_RESULT): arm, disarm, set_mode, land,
-    set_message_interval, each raising CommandError unless accepted."""
+    set_message_interval, request_message, each raising CommandError unless accepted."""
 
     _heartbeat: asyncio.Event
 
@@ -55,3 +55,7 @@ class CommandVerbs:
 
     async def set_message_interval(self, message_id: int, interval_s: float) -> None:
         await self._accepted(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 * interval_s)
+
+    async def request_message(self, message_id: int) -> None:
+        """MAV_CMD_REQUEST_MESSAGE: the vehicle sends message ``message_id`` once (if it accepts)."""
+        await self._accepted(mavlink2.MAV_CMD_REQUEST_MESSAGE, message_id)

@@ -7,6 +7,10 @@ CURRENT_MODE: ``AUTOPILOT_KINDS``) is the caller's job.
 The mode (``custom_mode``) comes from HEARTBEAT and from CURRENT_MODE (id 436, MAVLink's development
 dialect): PX4 v1.16 refuses a faster HEARTBEAT but streams CURRENT_MODE on request, and sends it at
 once when the mode changes. Whichever arrived last is the mode; armed comes from HEARTBEAT only.
+
+GPS_GLOBAL_ORIGIN (49) is the EKF's local origin (PX4 sends it once when its EKF sets it, and on
+MAV_CMD_REQUEST_MESSAGE); ESTIMATOR_STATUS (230) carries the EKF's solution flags. Both come from a
+socket: a value that is not a number or out of range is dropped, the last valid one stays.
 """
 
 from __future__ import annotations
@@ -15,10 +19,20 @@ import dataclasses
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from gcs.core.geodesy import lla_problem
 from vehicle_bridge.link import VehicleTelemetry
 
 TELEMETRY_KINDS = frozenset(
-    {"HEARTBEAT", "CURRENT_MODE", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "EXTENDED_SYS_STATE", "SYS_STATUS"}
+    {
+        "HEARTBEAT",
+        "CURRENT_MODE",
+        "LOCAL_POSITION_NED",
+        "ATTITUDE_QUATERNION",
+        "EXTENDED_SYS_STATE",
+        "SYS_STATUS",
+        "GPS_GLOBAL_ORIGIN",
+        "ESTIMATOR_STATUS",
+    }
 )
 AUTOPILOT_KINDS = frozenset({"HEARTBEAT", "CURRENT_MODE"})  # the autopilot's state: from its component only
 
@@ -55,17 +69,84 @@ def apply_message(t: VehicleTelemetry, kind: str, msg, now_mono_s: float) -> Veh
     if kind == "EXTENDED_SYS_STATE":
         return dataclasses.replace(t, landed_state=msg.landed_state)
     if kind == "SYS_STATUS":
-        unhealthy = unhealthy_sensors(
-            msg.onboard_control_sensors_present, msg.onboard_control_sensors_enabled, msg.onboard_control_sensors_health
-        )
+        present = msg.onboard_control_sensors_present
+        unhealthy = unhealthy_sensors(present, msg.onboard_control_sensors_enabled, msg.onboard_control_sensors_health)
         return dataclasses.replace(
             t,
             battery_V=msg.voltage_battery / 1000.0,
             battery_remaining_pct=msg.battery_remaining,
-            sensors_healthy=not unhealthy,
+            # PX4 v1.16's first SYS_STATUS after boot has nothing present (measured on SIH): not yet judged.
+            sensors_healthy=None if present == 0 else not unhealthy,
             sensors_unhealthy=unhealthy,
         )
+    if kind == "GPS_GLOBAL_ORIGIN":
+        # getattr: MAVSDK's JSON may lack a field.
+        lla = origin_lla(
+            getattr(msg, "latitude", None), getattr(msg, "longitude", None), getattr(msg, "altitude", None)
+        )
+        return t if lla is None else dataclasses.replace(t, ekf_origin_lla=lla, ekf_origin_mono_s=now_mono_s)
+    if kind == "ESTIMATOR_STATUS":
+        flags = getattr(msg, "flags", None)
+        if not _is_int(flags) or not 0 <= flags <= 0xFFFF:
+            return t
+        return dataclasses.replace(t, estimator_flags=flags)
     return t
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def origin_lla(lat_e7, lon_e7, alt_mm) -> tuple[float, float, float] | None:
+    """GPS_GLOBAL_ORIGIN's integers (degE7, degE7, mm) as (deg, deg, m); None unless integers of a
+    usable point (gcs.core.geodesy.lla_problem)."""
+    if not (_is_int(lat_e7) and _is_int(lon_e7) and _is_int(alt_mm)):
+        return None
+    lla = (lat_e7 * 1e-7, lon_e7 * 1e-7, alt_mm * 1e-3)
+    return None if lla_problem(*lla) else lla
+
+
+# ESTIMATOR_STATUS flags a usable EKF sets (attitude, velocity, relative and absolute horizontal
+# position, absolute height) and those it must not (a GPS glitch, bad accelerometer data).
+# CONST_POS_MODE is not a fault: PX4 v1.16 sets it with the vehicle at rest (0x3ff on the ground).
+ESTIMATOR_NEEDED = (
+    mavlink2.ESTIMATOR_ATTITUDE
+    | mavlink2.ESTIMATOR_VELOCITY_HORIZ
+    | mavlink2.ESTIMATOR_VELOCITY_VERT
+    | mavlink2.ESTIMATOR_POS_HORIZ_REL
+    | mavlink2.ESTIMATOR_POS_HORIZ_ABS
+    | mavlink2.ESTIMATOR_POS_VERT_ABS
+)
+ESTIMATOR_FAULTS = mavlink2.ESTIMATOR_GPS_GLITCH | mavlink2.ESTIMATOR_ACCEL_ERROR
+# SYS_STATUS bits PX4 sets from its estimator: AHRS (attitude), XY position control (a valid local
+# position), Z altitude control (a valid height).
+ESTIMATOR_SENSORS = (
+    mavlink2.MAV_SYS_STATUS_AHRS
+    | mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mavlink2.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+)
+
+
+def estimator_problem(t: VehicleTelemetry) -> str | None:
+    """What is wrong with the vehicle's estimate ("XY_POSITION_CONTROL (SYS_STATUS); ESTIMATOR_STATUS
+    lacks POS_HORIZ_ABS"), None if nothing is known wrong (no ESTIMATOR_STATUS: SYS_STATUS alone)."""
+    parts = []
+    if t.sensors_unhealthy & ESTIMATOR_SENSORS:
+        parts.append(f"{sensor_names(t.sensors_unhealthy & ESTIMATOR_SENSORS)} (SYS_STATUS)")
+    if t.estimator_flags is not None:
+        missing, faults = ESTIMATOR_NEEDED & ~t.estimator_flags, ESTIMATOR_FAULTS & t.estimator_flags
+        if missing:
+            parts.append(f"ESTIMATOR_STATUS lacks {_flag_names(missing)}")
+        if faults:
+            parts.append(f"ESTIMATOR_STATUS reports {_flag_names(faults)}")
+    return "; ".join(parts) or None
+
+
+def _flag_names(bits: int) -> str:
+    enum = mavlink2.enums["ESTIMATOR_STATUS_FLAGS"]
+    return ", ".join(
+        enum[1 << k].name.removeprefix("ESTIMATOR_") for k in range(16) if bits & (1 << k) and (1 << k) in enum
+    )
 
 
 def unhealthy_sensors(present: int, enabled: int, health: int) -> int:

@@ -34,6 +34,10 @@ class VehicleTelemetry:
     battery_remaining_pct: int | None = None
     sensors_healthy: bool | None = None  # every present and enabled SYS_STATUS sensor healthy
     sensors_unhealthy: int = 0  # SYS_STATUS bits present and enabled but not healthy
+    estimator_flags: int | None = None  # ESTIMATOR_STATUS flags (ESTIMATOR_STATUS_FLAGS bits)
+    # The EKF's local origin (GPS_GLOBAL_ORIGIN): (lat deg, lon deg, alt m AMSL), and when it arrived.
+    ekf_origin_lla: tuple[float, float, float] | None = None
+    ekf_origin_mono_s: float | None = None
 
     @property
     def mode(self) -> str:
@@ -89,6 +93,8 @@ class VehicleLink(Protocol):
     async def land(self) -> None: ...
 
     async def set_message_interval(self, message_id: int, interval_s: float) -> None: ...
+
+    async def request_message(self, message_id: int) -> None: ...
 
     async def set_param(self, name: str, value: float, integer: bool = False) -> None: ...
 
