@@ -50,6 +50,7 @@ API_RATES = {
     "GPS_RAW_INT": 5.0,
     "HOME_POSITION": 0.5,
     "CURRENT_MODE": 0.5,
+    "ESTIMATOR_STATUS": 0.0,  # PX4 v1.16 streams it on request only (SET_MESSAGE_INTERVAL 230 accepted)
 }
 GCS_RATES = {
     "HEARTBEAT": 1.0,
@@ -63,12 +64,19 @@ GCS_RATES = {
     "GPS_RAW_INT": 1.0,
     "HOME_POSITION": 0.5,
     "CURRENT_MODE": 0.5,
+    "ESTIMATOR_STATUS": 0.0,
 }
 # PX4 v1.16 sends CURRENT_MODE when its vehicle_status is new: that is published at 2 Hz and on every
 # change, so a 10 Hz request gives 2 Hz, plus a mode change within one requested period (measured on SITL).
 CURRENT_MODE_REPEAT_S = 0.5
 MSG_IDS = {name: getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in API_RATES}
 MSG_IDS["AUTOPILOT_VERSION"] = mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+# The EKF origin: PX4 sends it once when its EKF sets it, and on MAV_CMD_REQUEST_MESSAGE 49.
+MSG_IDS["GPS_GLOBAL_ORIGIN"] = mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN
+# ESTIMATOR_STATUS flags of PX4 v1.16's converged EKF2 (measured on SIH): 0x3ff at rest, which includes
+# CONST_POS_MODE (set while the vehicle is at rest), 0x37f without it in flight.
+ESTIMATOR_OK_AT_REST = 0x3FF
+ESTIMATOR_OK_MOVING = ESTIMATOR_OK_AT_REST & ~mavlink2.ESTIMATOR_CONST_POS_MODE
 AUTOPILOT = mavlink2.MAV_COMP_ID_AUTOPILOT1  # each vehicle's, and the mocap source's, component
 SENSORS_OK = (
     mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO
@@ -293,6 +301,7 @@ class Emulator:
         self._mocap_next = 0.0
         self._text_id = 0
         self._world_hb_next = 0.0
+        self._origin_sent = False  # GPS_GLOBAL_ORIGIN once at start, as PX4 when its EKF sets the origin
         self.stopped = asyncio.Event()
         self.behind_s = 0.0  # real time lost to CPU starvation (the plant ran slower than the wall clock)
 
@@ -571,9 +580,12 @@ class Emulator:
                     mavlink2.MAV_STATE_ACTIVE,
                 )
             )
+        origin_now, self._origin_sent = not self._origin_sent, True
         for slot in self.vehicles:
             self._send_texts(slot)
             for link in slot.links:
+                if origin_now:
+                    link.send(self._telemetry(slot, link, "GPS_GLOBAL_ORIGIN"))
                 for name, rate in link.rates.items():
                     if rate > 0 and t >= link.next_due[name]:
                         link.next_due[name] = max(link.next_due[name] + 1.0 / rate, t)
@@ -650,6 +662,15 @@ class Emulator:
                 0.0,
                 0.0,
             )
+        if name == "GPS_GLOBAL_ORIGIN":
+            # LOCAL_POSITION_NED is in the world frame W: its origin is home, at W's z = 0, which lies
+            # ground_z_m below the ground whose altitude home_alt_m is (GLOBAL_POSITION_INT's altitude).
+            alt_mm = round((e.home_alt_m - self.plant.params.ground_z_m) * 1000)
+            lat_e7, lon_e7 = round(e.home_lat_deg * 1e7), round(e.home_lon_deg * 1e7)
+            return m.gps_global_origin_encode(lat_e7, lon_e7, alt_mm, int(self.t_s * 1e6))
+        if name == "ESTIMATOR_STATUS":
+            flags = ESTIMATOR_OK_AT_REST if self.landed(slot.index) else ESTIMATOR_OK_MOVING
+            return m.estimator_status_encode(int(self.t_s * 1e6), flags, 0.02, 0.02, 0.03, 0.0, 0.0, 0.0, 0.5, 0.8)
         if name == "AUTOPILOT_VERSION":
             return m.autopilot_version_encode(
                 CAPABILITIES, PX4_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x0011, slot.index + 1

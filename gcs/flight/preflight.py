@@ -11,6 +11,19 @@ reports the RC receiver enabled but not present and not healthy without RC, so h
 present & enabled sensors only; it never signs, so with a signing key it is reported as unsigned,
 not as silent. Each vehicle's measured start position must lie inside the geofence (the fence is
 applied to measured positions in flight; SIH's EKF ground is 0.2-0.55 m below z = 0: configs/px4_sitl.toml).
+
+Estimator health, measured on PX4 v1.16 SITL (SIH, GPS): its first SYS_STATUS has nothing present
+(not judged); until EKF2 has a position, SYS_STATUS reports XY_POSITION_CONTROL (0x4000) present and
+enabled but not healthy (about 2 s after boot); then every present and enabled bit is healthy.
+ESTIMATOR_STATUS (230) is not streamed on the API link by default but on request (SET_MESSAGE_INTERVAL
+and REQUEST_MESSAGE both ACCEPTED); its flags go 0x400 (GPS_GLITCH, before GPS is fused), 0x24, 0xa4,
+0xe5, then 0x3ff (attitude, velocities, positions relative and absolute, heights, predictions, and
+CONST_POS_MODE: at rest) about 3 s after boot, and stay there. So both are judged
+(vehicle_bridge.decode.estimator_problem): a vehicle whose SYS_STATUS estimator bits are unhealthy or
+whose ESTIMATOR_STATUS lacks a position fails, after the settle time, with "estimator not healthy".
+
+With a world origin ([links] world_origin_lla) each vehicle's EKF origin is requested
+(gcs.flight.origins) and the start positions checked against the geofence are in the world frame.
 """
 
 from __future__ import annotations
@@ -22,7 +35,8 @@ import time
 from pymavlink.dialects.v20 import common as mavlink2
 
 from gcs.flight.box_source import MocapBoxSource
-from vehicle_bridge.decode import sensor_names
+from gcs.flight.origins import no_origin_line, origin_offsets_neu_m, wait_origin
+from vehicle_bridge.decode import ESTIMATOR_SENSORS, estimator_problem, sensor_names
 from vehicle_bridge.link import CommandError, VehicleLink
 
 log = logging.getLogger("catenary.preflight")
@@ -30,12 +44,15 @@ log = logging.getLogger("catenary.preflight")
 HEARTBEAT, LOCAL_POSITION_NED = mavlink2.MAVLINK_MSG_ID_HEARTBEAT, mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 ATTITUDE_QUATERNION, SYS_STATUS = mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink2.MAVLINK_MSG_ID_SYS_STATUS
 CURRENT_MODE = 436  # MAVLINK_MSG_ID_CURRENT_MODE, in MAVLink's development dialect (not in common)
+ESTIMATOR_STATUS = mavlink2.MAVLINK_MSG_ID_ESTIMATOR_STATUS
+ESTIMATOR_PERIOD_S = 0.5
 MODE_PERIOD_S = 0.1  # the mode at 10 Hz: a vehicle leaving OFFBOARD is noticed within 0.1 s
 # PX4 COM_OBL_RC_ACT: what a vehicle does when our setpoints stop (4 Land, 5 Hold).
 OFFBOARD_LOSS_ACTIONS = {"land": 4, "hold": 5}
 
 
 HEALTH_SETTLE_S = 5.0  # how long an unhealthy vehicle may take to report healthy before it is refused
+ORIGIN_TIMEOUT_S = 3.0  # after the settle time: how long a vehicle's EKF origin may take to arrive
 
 
 async def _wait(predicate, timeout_s: float, poll_s: float = 0.05) -> bool:
@@ -96,9 +113,12 @@ async def run_preflight(
     offboard_loss_action: str | None,
     offboard_loss_timeout_s: float = 1.0,
     geofence: tuple[tuple[float, float], tuple[float, float]] | None = None,
+    world_origin_lla: tuple[float, float, float] | None = None,
 ) -> list[str]:
     """All checks; ``offboard_loss_action`` None leaves the vehicles' parameters alone (dry run);
-    ``geofence`` ((y0, y1), (z0, z1)), world plane, z up: every vehicle must start inside it."""
+    ``geofence`` ((y0, y1), (z0, z1)), world plane, z up: every vehicle must start inside it;
+    ``world_origin_lla`` (lat deg, lon deg, alt m): every vehicle must report its EKF origin, and
+    its start is placed in the world frame by that origin's offset."""
     problems: list[str] = []
     answered = await asyncio.gather(*(_heard(link, connect_timeout_s) for link in links))
     unsigned = [link.sysid for link, ok in zip(links, answered) if not ok and _unsigned(link)]
@@ -124,10 +144,12 @@ async def run_preflight(
         if link.health().duplicate_sysid:
             problems.append(f"sysid {link.sysid}: two vehicles answer with this sysid")
 
-    async def refusable_interval(link: VehicleLink, msg_id: int, refused: list[tuple[int, int]]) -> None:
-        """Ask for ``msg_id`` at the mode rate; a refusal is noted in ``refused``, no answer raises."""
+    async def refusable_interval(
+        link: VehicleLink, msg_id: int, refused: list[tuple[int, int]], period_s: float = MODE_PERIOD_S
+    ) -> None:
+        """Ask for ``msg_id`` every ``period_s``; a refusal is noted in ``refused``, no answer raises."""
         try:
-            await link.set_message_interval(msg_id, MODE_PERIOD_S)
+            await link.set_message_interval(msg_id, period_s)
         except CommandError as exc:
             if exc.result is None:
                 raise
@@ -135,6 +157,7 @@ async def run_preflight(
 
     heartbeat_refused: list[tuple[int, int]] = []
     current_mode_refused: list[tuple[int, int]] = []
+    estimator_refused: list[tuple[int, int]] = []
 
     async def configure(link: VehicleLink) -> None:
         # Vehicle state at the control rate: PX4's default 30 Hz position would be up to 33 ms old.
@@ -147,6 +170,8 @@ async def run_preflight(
         await refusable_interval(link, HEARTBEAT, heartbeat_refused)
         # So the mode comes from CURRENT_MODE, which PX4 streams on request; refused, it stays at 1 Hz.
         await refusable_interval(link, CURRENT_MODE, current_mode_refused)
+        # The EKF's own flags (PX4 streams them on request only); refused, SYS_STATUS alone judges it.
+        await refusable_interval(link, ESTIMATOR_STATUS, estimator_refused, ESTIMATOR_PERIOD_S)
         if offboard_loss_action is not None:
             await link.set_param("COM_OBL_RC_ACT", OFFBOARD_LOSS_ACTIONS[offboard_loss_action], integer=True)
             await link.set_param("COM_OF_LOSS_T", offboard_loss_timeout_s)
@@ -168,6 +193,13 @@ async def run_preflight(
             ", ".join(sorted({str(r) for _, r in current_mode_refused})),
         )
 
+    if estimator_refused:
+        log.info(
+            "sysid %s refused ESTIMATOR_STATUS (MAV_RESULT %s): the estimator is judged on SYS_STATUS alone",
+            ", ".join(str(i) for i, _ in sorted(estimator_refused)),
+            ", ".join(sorted({str(r) for _, r in estimator_refused})),
+        )
+
     def reported() -> bool:
         return all(lk.telemetry().sensors_healthy is not None and lk.telemetry().p_NED_m is not None for lk in links)
 
@@ -180,20 +212,31 @@ async def run_preflight(
                 if lk.telemetry().sensors_healthy is None or lk.telemetry().p_NED_m is None
             )
         )
+
     # A vehicle just booted may still be settling (PX4 SITL: XY position control unhealthy for a
     # moment after "Ready for takeoff!"): give its health a few SYS_STATUS periods before judging.
-    await _wait(lambda: all(lk.telemetry().sensors_healthy is not False for lk in links), HEALTH_SETTLE_S)
-    for link in links:
+    def healthy(t) -> bool:
+        return t.sensors_healthy is not False and estimator_problem(t) is None
+
+    await _wait(lambda: all(healthy(lk.telemetry()) for lk in links), HEALTH_SETTLE_S)
+    offsets: list[tuple[float, float, float] | None] = [(0.0, 0.0, 0.0)] * len(links)
+    if world_origin_lla is not None:
+        arrived = await asyncio.gather(*(wait_origin(link, ORIGIN_TIMEOUT_S) for link in links))
+        problems += [no_origin_line(link.sysid) for link, ok in zip(links, arrived) if not ok]
+        offsets = origin_offsets_neu_m(links, world_origin_lla)
+    for link, offset in zip(links, offsets):
         t = link.telemetry()
-        if t.sensors_healthy is False:
-            bad = f": {sensor_names(t.sensors_unhealthy)}" if t.sensors_unhealthy else ""
-            problems.append(f"sysid {link.sysid}: sensors or estimator unhealthy (SYS_STATUS{bad})")
-        if geofence is not None and t.p_NED_m is not None:
+        if (estimator := estimator_problem(t)) is not None:
+            problems.append(f"sysid {link.sysid}: estimator not healthy: {estimator}")
+        if other := t.sensors_unhealthy & ~ESTIMATOR_SENSORS:
+            problems.append(f"sysid {link.sysid}: sensors unhealthy (SYS_STATUS: {sensor_names(other)})")
+        if geofence is not None and t.p_NED_m is not None and offset is not None:
             _, east, down = t.p_NED_m
-            if outside((east, -down), geofence):
+            y, z = east + offset[1], -down + offset[2]  # the world frame: the EKF origin's offset added
+            if outside((y, z), geofence):
                 (y0, y1), (z0, z1) = geofence
                 problems.append(
-                    f"sysid {link.sysid} stands at y = {east:.2f} m, z = {-down:.2f} m, outside the geofence "
+                    f"sysid {link.sysid} stands at y = {y:.2f} m, z = {z:.2f} m, outside the geofence "
                     f"y [{y0:g}, {y1:g}], z [{z0:g}, {z1:g}] m ([limits]; SIH's EKF ground is up to 0.55 m off z = 0)"
                 )
         if t.battery_remaining_pct is not None and 0 <= t.battery_remaining_pct < min_battery_pct:

@@ -24,15 +24,17 @@ from gcs.core.mission_step import MissionCore
 from gcs.core.records import MissionEvent, Observer, TickRecord, run_row
 from gcs.core.types import VehicleState
 from gcs.flight.box_source import BoxSourceHealth, MocapBoxSource
+from gcs.flight.origins import origin_offsets_neu_m
 from gcs.flight.preflight import run_preflight
 from vehicle_bridge.link import VehicleLink
 
 log = logging.getLogger("catenary.runtime")
 
 
-def vehicle_state(link: VehicleLink, t_s: float, dz_m: float = 0.0) -> VehicleState | None:
-    """A link's telemetry in the plane (y east, z up; ``dz_m`` subtracted from z), or None before
-    position and attitude arrived.
+def vehicle_state(link: VehicleLink, t_s: float, offset_yz_m: tuple[float, float] = (0.0, 0.0)) -> VehicleState | None:
+    """A link's telemetry in the world plane (y east, z up), or None before position and attitude
+    arrived. ``offset_yz_m`` (m) is added to its position: where its EKF's local origin lies in the
+    world frame (the EKF origin's east and up offsets, or the ground offset of vehicle_ground_z_m).
 
     The planar tilt is that of the thrust axis in the world (gcs.core.frames.q_ned_frd_to_attitude),
     whatever the vehicle's heading."""
@@ -42,7 +44,7 @@ def vehicle_state(link: VehicleLink, t_s: float, dz_m: float = 0.0) -> VehicleSt
     _, east, down = tel.p_NED_m
     _, ve, vd = tel.v_NED_mps
     phi, _, _ = q_ned_frd_to_attitude(tel.q_NED_FRD)
-    return VehicleState(t_s, (east, -down - dz_m), (ve, -vd), phi, -tel.rates_FRD_radps[0])
+    return VehicleState(t_s, (east + offset_yz_m[0], -down + offset_yz_m[1]), (ve, -vd), phi, -tel.rates_FRD_radps[0])
 
 
 def status_age_s(tel, heartbeat_age_s: float) -> float:
@@ -53,16 +55,17 @@ def status_age_s(tel, heartbeat_age_s: float) -> float:
     return min(heartbeat_age_s, mode_age_s)
 
 
-def vehicle_input(link: VehicleLink, t_s: float, dz_m: float = 0.0) -> VehicleInput:
-    """The link's state with what lies out of the plane: NED north position and velocity
-    (LOCAL_POSITION_NED x, vx; positive north), the thrust axis's pitch and the heading."""
+def vehicle_input(link: VehicleLink, t_s: float, offset_yz_m: tuple[float, float] = (0.0, 0.0)) -> VehicleInput:
+    """The link's state (``vehicle_state``) with what lies out of the plane: NED north position and
+    velocity (LOCAL_POSITION_NED x, vx; positive north: the mission holds it relative to each
+    vehicle's start, so no origin offset applies), the thrust axis's pitch and the heading."""
     tel, h = link.telemetry(), link.health()
     landed = (
         None
         if tel.landed_state == mavlink2.MAV_LANDED_STATE_UNDEFINED
         else tel.landed_state == mavlink2.MAV_LANDED_STATE_ON_GROUND
     )
-    state = vehicle_state(link, t_s, dz_m)
+    state = vehicle_state(link, t_s, offset_yz_m)
     north = north_v = pitch = yaw = 0.0
     if state is not None:
         assert tel.p_NED_m is not None and tel.v_NED_mps is not None and tel.q_NED_FRD is not None
@@ -98,6 +101,9 @@ class FlightSettings:
     # Each vehicle's height at preflight is taken as this (m, z up, the box's frame): its EKF's ground
     # offset is removed from every later z. None: heights as reported (an EKF fusing the same mocap).
     vehicle_ground_z_m: float | None = None
+    # (lat deg, lon deg, alt m) of the world frame's origin: each vehicle's EKF origin's east and up
+    # offsets from it are added to every later position (excludes vehicle_ground_z_m).
+    world_origin_lla: tuple[float, float, float] | None = None
 
 
 @dataclass
@@ -152,7 +158,8 @@ class Runtime:
         self._t0_box_s: float | None = None  # the box clock at the first tick (lockstep only)
         if lockstep:  # the emulator's simulated time runs ahead of ours: its stamps are bounded per step
             box.follow_source_clock()
-        self._dz_m = [0.0] * len(links)  # each vehicle's EKF ground offset (FlightSettings.vehicle_ground_z_m)
+        # Where each vehicle's EKF origin lies in the world plane (y, z; m): added to its positions.
+        self._offset_yz_m = [(0.0, 0.0)] * len(links)
 
     def abort(self) -> None:
         """The operator's Ctrl-C: first a team descent, the second time land everyone now."""
@@ -170,13 +177,23 @@ class Runtime:
             offboard_loss_action=s.offboard_loss_action if s.send_setpoints else None,
             offboard_loss_timeout_s=s.offboard_loss_timeout_s,
             geofence=s.geofence,
+            world_origin_lla=s.world_origin_lla,
         )
         if not problems and self.box.state is not None:
             b = self.box.state
-            if s.vehicle_ground_z_m is not None:
+            if s.world_origin_lla is not None:
+                neu = [o or (0.0, 0.0, 0.0) for o in origin_offsets_neu_m(self.links, s.world_origin_lla)]
+                self._offset_yz_m = [(e, u) for _, e, u in neu]
+                log.info(
+                    "vehicle EKF origins from the world origin (north, east, up m; east and up applied): %s",
+                    ", ".join(f"({n:+.3f}, {e:+.3f}, {u:+.3f})" for n, e, u in neu),
+                )
+            elif s.vehicle_ground_z_m is not None:
                 starts = [vehicle_state(link, 0.0) for link in self.links]
-                self._dz_m = [0.0 if v is None else float(v.p_W_m[1]) - s.vehicle_ground_z_m for v in starts]
-                log.info("vehicle ground offsets (m): %s", ", ".join(f"{dz:+.2f}" for dz in self._dz_m))
+                self._offset_yz_m = [
+                    (0.0, 0.0 if v is None else s.vehicle_ground_z_m - float(v.p_W_m[1])) for v in starts
+                ]
+                log.info("vehicle ground offsets (m): %s", ", ".join(f"{-dz:+.2f}" for _, dz in self._offset_yz_m))
             result.core = self.make_core((float(b.p_W_m[0]), float(b.p_W_m[1]), b.theta_rad))
             problems = result.core.preflight_problems()
         result.preflight_problems = problems
@@ -236,7 +253,7 @@ class Runtime:
             t,
             box,
             self.box.age_s(),
-            tuple(vehicle_input(link, t, dz) for link, dz in zip(self.links, self._dz_m)),
+            tuple(vehicle_input(link, t, off) for link, off in zip(self.links, self._offset_yz_m)),
             elapsed_s,
             self._aborts,
             outcomes,

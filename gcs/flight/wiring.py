@@ -28,6 +28,7 @@ def flight_settings(cfg: ExperimentConfig, *, send_setpoints: bool = True) -> Fl
         send_setpoints=send_setpoints,
         geofence=(tuple(cfg.limits.geofence_y_m), tuple(cfg.limits.geofence_z_m)),
         vehicle_ground_z_m=cfg.links.vehicle_ground_z_m,
+        world_origin_lla=cfg.links.world_origin_lla,
     )
 
 

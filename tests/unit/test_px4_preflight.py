@@ -127,7 +127,7 @@ def test_current_mode_updates_the_mode_and_heartbeat_the_armed_state():
 
 def test_an_unhealthy_sensor_is_named():
     links = [FakeLink(1, health=PX4_HEALTH & ~GPS)] + [FakeLink(i) for i in (2, 3, 4)]
-    assert preflight(links) == ["sysid 1: sensors or estimator unhealthy (SYS_STATUS: GPS)"]
+    assert preflight(links) == ["sysid 1: sensors unhealthy (SYS_STATUS: GPS)"]
 
 
 def test_unsigned_vehicle_with_a_key_is_named_not_silent():
