@@ -61,6 +61,21 @@ def test_an_ekf_ground_offset_is_removed_from_every_height():
         q_NED_FRD=(1.0, 0.0, 0.0, 0.0),
         rates_FRD_radps=(0, 0, 0),
     )
-    dz = -0.67 - 0.1  # measured on the ground at -0.67 m, taken as 0.1 m
-    v = vehicle_input(FakeLink(tel), 7.0, dz)
+    dz = 0.1 - -0.67  # measured on the ground at -0.67 m, taken as 0.1 m
+    v = vehicle_input(FakeLink(tel), 7.0, (0.0, dz))
     assert v.state is not None and v.state.p_W_m[1] == pytest.approx(1.5 - 0.67 + 0.77)
+
+
+def test_an_ekf_origin_offset_moves_the_plane_position_not_north():
+    """[links] world_origin_lla: a vehicle whose EKF origin lies 10 m west of and 0.4 m above the world
+    origin is seen 10 m further west and 0.4 m higher; its north stays relative to its own start."""
+    tel = VehicleTelemetry(
+        1,
+        p_NED_m=(0.8, 0.2, -1.5),
+        v_NED_mps=(0.1, 0.3, -0.2),
+        q_NED_FRD=(1.0, 0.0, 0.0, 0.0),
+        rates_FRD_radps=(0, 0, 0),
+    )
+    v = vehicle_input(FakeLink(tel), 7.0, (-10.0, 0.4))
+    assert v.state is not None and v.state.p_W_m.tolist() == pytest.approx([-9.8, 1.9])
+    assert v.state.v_W_mps.tolist() == pytest.approx([0.3, 0.2]) and (v.north_m, v.north_mps) == (0.8, 0.1)
