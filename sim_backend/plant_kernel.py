@@ -109,9 +109,9 @@ def run(steps, initial, s, c):
         b = VEHICLE_CONSTS + VEHICLE_CONSTS_SIZE * j
         return ONBOARD + ONBOARD_SIZE * j, int(c[b]), c[b + 7], c[b + 8], c[b + 9], c[b + 10]
 
-    def flown(j):  # flown externally (1.0 / 0.0), its held thrust N and unit axis b3 in W
+    def held_thrust(j):  # an externally flown vehicle's thrust N and unit axis b3 in W
         b = EXTERNAL + EXTERNAL_SIZE * j
-        return s[b + FLOWN_EXTERNALLY], s[b + THRUST_N], s[b + B3_X], s[b + B3_Y], s[b + B3_Z]
+        return s[b + THRUST_N], s[b + B3_X], s[b + B3_Y], s[b + B3_Z]
 
     def north(j):
         b = EXTERNAL + EXTERNAL_SIZE * j
@@ -123,7 +123,13 @@ def run(steps, initial, s, c):
     e0, e1, e2, e3 = EXTERNAL, EXTERNAL + EXTERNAL_SIZE, EXTERNAL + 2 * EXTERNAL_SIZE, EXTERNAL + 3 * EXTERNAL_SIZE
     north_acc = [s[e0 + AX_MPS2], s[e1 + AX_MPS2], s[e2 + AX_MPS2], s[e3 + AX_MPS2]]
     gear_normal = [s[e0 + GEAR_NORMAL_N], s[e1 + GEAR_NORMAL_N], s[e2 + GEAR_NORMAL_N], s[e3 + GEAR_NORMAL_N]]
-    externals = (flown(0), flown(1), flown(2), flown(3))
+    flown = (
+        s[e0 + FLOWN_EXTERNALLY] != 0.0,
+        s[e1 + FLOWN_EXTERNALLY] != 0.0,
+        s[e2 + FLOWN_EXTERNALLY] != 0.0,
+        s[e3 + FLOWN_EXTERNALLY] != 0.0,
+    )
+    thrusts = (held_thrust(0), held_thrust(1), held_thrust(2), held_thrust(3))
     box_ay, box_az, box_alpha = s[ACC], s[ACC + 1], s[ACC + 2]
     cables = (cable(0), cable(1))
     corners = (corner(0), corner(1), corner(2), corner(3))
@@ -231,8 +237,8 @@ def run(steps, initial, s, c):
         for j in range(4):
             ob, every, mass, inertia, gear_h, lag = per_vehicle[j]
             py, pz, phi, wy, wz, w, F, Q = vehicles[j]
-            external, thrust, b3x, b3y, b3z = externals[j]
-            if external != 0.0:
+            if flown[j]:
+                thrust, b3x, b3y, b3z = thrusts[j]
                 # Flown externally: thrust along the caller's b3, 3-D cable pull, gravity, landing gear.
                 x, wx = norths[j]
                 if forces:
