@@ -19,7 +19,8 @@ body: its attitude is set level at its present heading and its rates to zero (th
 also holds the heading: a few per cent of the weight at the feet outweighs the rotors' drag torque).
 
 Translation is the plant's (sim_backend/plant.py, flown externally): this module gives it the thrust
-magnitude and axis b3 in W (north, y east, z up).
+magnitude and axis b3 in W (north, y east, z up). The cable is attached at the centre of mass, so it
+pulls the body but puts no moment on it.
 """
 
 from __future__ import annotations
