@@ -52,7 +52,10 @@ def fly(paths: list[Path], lockstep: bool = False) -> list[dict]:
     """Fly one mission per config concurrently in this process; one summary each."""
     with contextlib.ExitStack() as stack:
         emulators = [
-            stack.enter_context(emulator_process(p, *(["--lockstep"] if lockstep else []), cwd=ROOT)) for p in paths
+            stack.enter_context(
+                emulator_process("emulate", "--config", str(p), *(["--lockstep"] if lockstep else []), cwd=ROOT)
+            )
+            for p in paths
         ]
         cfgs = [load_config(p) for p in paths]
 

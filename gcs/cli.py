@@ -40,15 +40,24 @@ class CliError(Exception):
     """A user error: printed as one line, exit code 2."""
 
 
+PX4_PER_TEAM = 4  # `--vehicles px4 --instance N` flies PX4 SITL instances 4 N .. 4 N + 3
+
+
 def _load(args, path: str | Path) -> ExperimentConfig:
     """The config at ``--instance`` (ports shifted), with every port this command binds checked free."""
-    cfg = at_instance(load_config(path), getattr(args, "instance", 0) or 0)
+    from gcs.flight.px4_sitl import hil_binds, hil_mission
+
+    n = getattr(args, "instance", 0) or 0
+    cfg = at_instance(load_config(path), n)
+    px4 = getattr(args, "vehicles", "emulator") == "px4"
+    if px4:  # PX4 instances 4 N .. 4 N + 3 on their own ports; the mocap and telemetry shifted as usual
+        cfg = hil_mission(cfg, PX4_PER_TEAM * n)
     if getattr(args, "lockstep", False) and (problem := cfg.lockstep_problem()):
         raise ConfigError(f"{path}: {problem}")
     if args.command in ("launch", "connect"):
         check_hosts(cfg)
     if args.command == "launch":
-        check_free(gcs_binds(cfg) + emulator_binds(cfg))
+        check_free(gcs_binds(cfg) + (hil_binds(cfg, PX4_PER_TEAM * n) if px4 else emulator_binds(cfg)))
     elif args.command == "emulate":
         check_free(emulator_binds(cfg))
     elif args.command == "connect":
@@ -356,9 +365,16 @@ def cmd_launch(args) -> int:
 
     from gcs.flight.launch import ChildWatch, fly_mission, truth_from_report, write_run_folder
     from gcs.report.run_folder import begin_run
+    from sim_backend.emulator_process import READY as EMULATOR_READY
     from sim_backend.emulator_process import EmulatorDidNotStart, emulator_process
+    from sim_backend.hil_process import READY as HIL_READY
 
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
+    px4 = args.vehicles == "px4"
+    if px4 and args.lockstep:
+        raise CliError(
+            "--vehicles px4 runs in real time: PX4 is in lockstep with the plant, not with the GCS (drop --lockstep)"
+        )
     cfg = _load(args, path)
     out = Path(args.out or "runs/launch")
     from gcs.telemetry import mission_telemetry
@@ -366,26 +382,42 @@ def cmd_launch(args) -> int:
 
     mission_id = args.mission_id or cfg.telemetry.mission_id or default_mission_id(path)
     status = begin_run(out, command="launch", mission_id=mission_id, config=str(path))  # moves the last run aside
-    truth = out / "emulator.json"
+    truth = out / ("px4_world.json" if px4 else "emulator.json")
+    common = (
+        "--config",
+        str(path),
+        "--mission-id",
+        mission_id,
+        "--instance",
+        str(args.instance),
+        "--report",
+        str(truth),
+    )
+    if px4:
+        sitl = ("--sitl", args.sitl) if args.sitl else ()
+        first = ("--first", str(PX4_PER_TEAM * args.instance))
+        child_args, ready, what = (
+            ("px4", "--physics", "catenary", *first, *sitl, "--out", str(out / "px4")),
+            HIL_READY,
+            "PX4 world",
+        )
+    else:
+        child_args, ready, what = ("emulate", *(["--lockstep"] if args.lockstep else [])), EMULATOR_READY, "emulator"
     try:
         with (
             mission_telemetry(cfg, path, mission_id) as observers,
-            emulator_process(
-                path,
-                *("--mission-id", mission_id, "--instance", str(args.instance)),
-                *(["--lockstep"] if args.lockstep else []),
-                *("--report", str(truth)),
-            ) as emulator,
+            emulator_process(*child_args, *common, ready=ready) as emulator,
         ):
             status.update(emulator_pid=emulator.pid)
             _announce(cfg, mission_id, observers)
-            watch = ChildWatch(emulator, "emulator")
+            watch = ChildWatch(emulator, what)
             result = asyncio.run(fly_mission(cfg, out, lockstep=args.lockstep, observers=observers, child=watch))
     except EmulatorDidNotStart as exc:
-        status.update(state="failed", error=f"the emulator did not start: {exc}")
-        raise CliError(f"the emulator did not start: {exc}") from None
+        status.update(state="failed", error=f"the {what} did not start: {exc}")
+        raise CliError(f"the {what} did not start: {exc}") from None
     report = json.loads(truth.read_text()) if truth.exists() else None
-    extra = {"lockstep": args.lockstep, "mission_id": mission_id, **_observed(observers), "emulator": report}
+    extra = {"lockstep": args.lockstep, "mission_id": mission_id, "vehicles": args.vehicles, **_observed(observers)}
+    extra["px4_world" if px4 else "emulator"] = report
     summary = write_run_folder(cfg, out, result, extra, truth_from_report(report), failure=watch.death)
     _report(summary, out)
     return 0 if summary["completed"] else 1
@@ -737,6 +769,16 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("--out", help="run folder (default: runs/launch)")
     la.add_argument("--lockstep", action="store_true", help="run as fast as the loop allows, deterministically")
     la.add_argument(
+        "--vehicles",
+        choices=("emulator", "px4"),
+        default="emulator",
+        help="who flies the plant's vehicles: the built-in emulator (default) or four real PX4 SITL instances "
+        "over HIL (real time; PX4 instances 4N..4N+3 with --instance N)",
+    )
+    la.add_argument(
+        "--sitl", help="with --vehicles px4: PX4 SITL tree (default $PX4_SITL_DIR, else ../shared/px4-sitl)"
+    )
+    la.add_argument(
         "--mission-id",
         type=mission_id,
         help="telemetry key prefix catenary/<ID>/ (default: <config stem>-<MMDD-HHMMSS>)",
@@ -799,6 +841,7 @@ def build_parser() -> argparse.ArgumentParser:
     px.add_argument(
         "--stop-timeout", type=number(above=0), default=5.0, help="s after SIGTERM before SIGKILL (default 5)"
     )
+    _instance_option(px)
     px.set_defaults(func=cmd_px4)
     from gcs.telemetry.monitor import add_parser as add_monitor_parser
 

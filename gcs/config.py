@@ -302,6 +302,7 @@ class Px4HilConfig(Strict):
     mag_rate_hz: Annotated[float, Field(ge=10, le=250)] = 50.0
     baro_rate_hz: Annotated[float, Field(ge=10, le=250)] = 50.0
     gps_rate_hz: Annotated[float, Field(ge=1, le=50)] = 10.0
+    gps_eph_m: Annotated[float, Field(gt=0, le=10)] = 0.02  # the fix's stated accuracy (RTK fixed: about 2 cm)
     truth_rate_hz: Annotated[float, Field(ge=1, le=250)] = 50.0  # HIL_STATE_QUATERNION, logged by PX4
     # The field at the default home (PX4's world magnetic model near 47.4 N, 8.5 E); PX4 checks the reading
     # against its own model at the GPS position: change these with the home.

@@ -83,3 +83,30 @@ def read_airframe(path: str | Path) -> RotorGeometry:
     except OSError as exc:
         raise ValueError(f"{path}: cannot read the airframe ({exc.strerror})") from None
     return parse_airframe(text, str(path))
+
+
+def unit_torques_Nm(geometry: RotorGeometry, thrust_max_N: float) -> tuple[float, float, float]:
+    """The physical roll, pitch and yaw moments (N m) of a unit normalized torque setpoint, as PX4's
+    control allocator turns it into rotor commands for this geometry (ControlAllocationPseudoInverse:
+    the pseudo-inverse of the effectiveness, roll and pitch columns scaled alike by
+    sqrt(max |column|^2 / (n / 2)), yaw by its largest entry) on rotors of ``thrust_max_N`` at u = 1.
+    What PX4's rate gains (MC_ROLLRATE_P, ...: normalized torque per rad/s) mean for the body."""
+    import numpy as np  # only here: the rest of the module is math alone
+
+    def effectiveness(scale: list[float]) -> np.ndarray:
+        cols = []
+        for r, k in zip(geometry.rotors, scale):
+            px, py, _ = r.p_FRD_m
+            cols.append([-py * k, px * k, r.km_m * k, 0.0, 0.0, -k])  # p x a - km a, and a, for a = (0, 0, -1)
+        return np.array(cols).T
+
+    n = len(geometry.rotors)
+    mix = np.linalg.pinv(effectiveness([r.ct for r in geometry.rotors]))
+    rp = math.sqrt(max(mix[:, 0] @ mix[:, 0], mix[:, 1] @ mix[:, 1]) / (n / 2.0))
+    yaw = float(mix[:, 2].max())
+    physical = effectiveness([thrust_max_N] * n)
+    return (
+        float((physical @ (mix[:, 0] / rp))[0]),
+        float((physical @ (mix[:, 1] / rp))[1]),
+        float((physical @ (mix[:, 2] / yaw))[2]),
+    )

@@ -34,13 +34,14 @@ class EmulatorDidNotStart(RuntimeError):
 
 
 @contextlib.contextmanager
-def emulator_process(config: Path, *args: str, cwd: Path | None = None):
-    """Run the emulator for the duration of a ``with`` block; yields the Popen once it is ready.
+def emulator_process(*args: str, ready: str = READY, cwd: Path | None = None, lines: int = 400):
+    """Run the world (``catenary emulate ARGS``, or ``catenary px4 --physics catenary ...``) for the
+    duration of a ``with`` block; yields the Popen once it printed ``ready`` (within ``lines`` lines).
 
     Start it from a thread that lives as long as the block (the main thread): Linux's parent-death
     signal follows the thread that started the child."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "gcs.cli", "emulate", "--config", str(config), *args],
+        [sys.executable, "-m", "gcs.cli", *args],
         cwd=cwd,
         stdin=subprocess.PIPE,  # never written: its end of file tells the child we are gone
         stdout=subprocess.PIPE,
@@ -51,12 +52,12 @@ def emulator_process(config: Path, *args: str, cwd: Path | None = None):
     )
     try:
         seen = []
-        for _ in range(20):  # it prints its ready line once every port is bound (logs may come first)
+        for _ in range(lines):  # it prints its ready line once every port is bound (logs may come first)
             line = proc.stdout.readline()
             seen.append(line)
-            if READY in line or not line:
+            if ready in line or not line:
                 break
-        if READY not in seen[-1]:
+        if ready not in seen[-1]:
             rest = proc.stdout.read() if proc.poll() is not None else ""
             raise EmulatorDidNotStart(("".join(seen) + rest).strip().splitlines()[-1] if seen else "no output")
         # Keep reading its output so a chatty emulator never blocks on a full pipe.

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from gcs.config import ExperimentConfig
 from gcs.flight.px4_sitl import HIL_ENV, Px4Group, SitlError, last_line
+from sim_backend.airframe import RotorGeometry, unit_torques_Nm
 from sim_backend.hil_world import HilWorld
 
 log = logging.getLogger("catenary.hil")
@@ -26,20 +27,26 @@ log = logging.getLogger("catenary.hil")
 READY = "PX4 SITL ready"
 
 
-def px4_params(cfg: ExperimentConfig) -> dict[str, float]:
-    """PX4 parameters that make PX4 fly the plant's vehicles as the built-in emulator's model does:
-    attitude P and rate limits from [vehicle], hover thrust; then [px4_hil] params (they win)."""
-    v = cfg.vehicle
+def px4_params(cfg: ExperimentConfig, geometry: RotorGeometry) -> dict[str, float]:
+    """PX4 parameters that make PX4 fly the plant's vehicles as the built-in emulator's model of PX4
+    does ([vehicle]: attitude P, rate limits, hover thrust, and the rate loop's P and I, converted to
+    PX4's normalized torque through this airframe's allocation: sim_backend.airframe.unit_torques_Nm;
+    rate D off, as in the model); EKF2's GPS noise floors at the fix's stated accuracy; then
+    [px4_hil] params, which win."""
+    v, h = cfg.vehicle, cfg.px4_hil
     out: dict[str, float] = {}
     if v is not None:
-        out.update(
-            MC_ROLL_P=v.mc_roll_p,
-            MC_PITCH_P=v.mc_roll_p,
-            MC_ROLLRATE_MAX=v.rate_max_deg_s,
-            MC_PITCHRATE_MAX=v.rate_max_deg_s,
-            MPC_THR_HOVER=v.thr_hover,
-        )
-    out.update(cfg.px4_hil.params)
+        thrust_max_N = v.mass_kg * cfg.box.gravity_mps2 / (len(geometry.rotors) * v.thr_hover)
+        roll_Nm, pitch_Nm, _ = unit_torques_Nm(geometry, thrust_max_N)
+        out.update(MC_ROLL_P=v.mc_roll_p, MC_PITCH_P=v.mc_roll_p, MPC_THR_HOVER=v.thr_hover)
+        out.update(MC_ROLLRATE_MAX=v.rate_max_deg_s, MC_PITCHRATE_MAX=v.rate_max_deg_s)
+        for axis, unit_Nm in (("ROLL", roll_Nm), ("PITCH", pitch_Nm)):
+            out[f"MC_{axis}RATE_P"] = v.rate_bandwidth_radps * v.inertia_kgm2 / unit_Nm
+            out[f"MC_{axis}RATE_I"] = v.rate_integral_per_s2 * v.inertia_kgm2 / unit_Nm
+            out[f"MC_{axis}RATE_D"] = 0.0
+    # EKF2 takes the GPS's stated accuracy, but not below these (defaults 0.5 m, 0.3 m/s: a consumer fix).
+    out.update(EKF2_GPS_P_NOISE=h.gps_eph_m, EKF2_GPS_V_NOISE=0.05)
+    out.update(h.params)
     return out
 
 
@@ -104,7 +111,7 @@ class HilSession:
         world_task = asyncio.create_task(world.run())
         try:
             elapsed = await wait_ready(group, world_task, self.cfg.px4_hil.ready_timeout_s)
-            await set_params(group, px4_params(self.cfg))
+            await set_params(group, px4_params(self.cfg, world.team.bodies[0].params.geometry))
             on_ready(elapsed)
             seen: set[int] = set()
             while not stop.is_set() and not world_task.done():

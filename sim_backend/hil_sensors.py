@@ -124,8 +124,10 @@ def ned_to_lla(home: Home, north_m: float, east_m: float, down_m: float) -> tupl
 class VehicleSensors:
     """One vehicle's sensors; ``seed`` makes its noise repeatable."""
 
-    def __init__(self, home: Home, field: MagneticField, noise: SensorNoise, gravity_mps2: float, seed: int):
-        self.home, self.noise, self.g = home, noise, gravity_mps2
+    def __init__(
+        self, home: Home, field: MagneticField, noise: SensorNoise, gravity_mps2: float, seed: int, eph_m: float = 0.3
+    ):
+        self.home, self.noise, self.g, self.eph_m = home, noise, gravity_mps2, eph_m
         self.field_NED = np.array(field.ned_gauss())
         self._rng = np.random.default_rng(seed)
 
@@ -159,4 +161,4 @@ class VehicleSensors:
         n = self.noise
         pn, pe, pd = self._noisy(p_NED_m, n.gps_m)
         lat, lon, alt = ned_to_lla(self.home, pn, pe, pd)
-        return GpsReading(lat, lon, alt, self._noisy(v_NED_mps, n.gps_mps), eph_m=0.3, epv_m=0.4)
+        return GpsReading(lat, lon, alt, self._noisy(v_NED_mps, n.gps_mps), eph_m=self.eph_m, epv_m=1.5 * self.eph_m)

@@ -62,7 +62,7 @@ class HilWorld:
         )
         g = plant.params.gravity_mps2
         self.home = home
-        self.sensors = [hs.VehicleSensors(home, field, noise, g, h.seed * 4 + j) for j in range(4)]
+        self.sensors = [hs.VehicleSensors(home, field, noise, g, h.seed * 4 + j, h.gps_eph_m) for j in range(4)]
         key = bytes.fromhex(e.signing_key_hex) if e.signing_key_hex else None
         self.rng = random.Random(h.seed)  # what the mocap Link's (unused) fault model draws from
         self.badlog = RateLimitedLog()

@@ -38,6 +38,35 @@ API_BIND_BASE, API_SEND_BASE, GCS_BIND_BASE, GCS_SEND_PORT = 14580, 14540, 18570
 REPO = Path(__file__).resolve().parents[2]
 
 
+def hil_mission(cfg, first: int):
+    """``cfg`` as flown by PX4 instances ``first``..``first + 3`` on the plant (`--vehicles px4`): the
+    GCS listens where PX4's API links send (14540 + i), expects sysid i + 1, and places each vehicle
+    by its EKF origin relative to the plant's home ([emulator] home: where the world's GPS is)."""
+    from gcs.config import EmulatorConfig
+
+    e = cfg.emulator or EmulatorConfig()
+    links = cfg.links.model_copy(
+        update={
+            "vehicle_urls": [f"udpin:{e.host}:{API_SEND_BASE + first + j}" for j in range(4)],
+            "sysids": [first + j + 1 for j in range(4)],
+            "world_origin_lla": (e.home_lat_deg, e.home_lon_deg, e.home_alt_m),
+            "vehicle_ground_z_m": None,
+            "signing_key_hex": None,  # PX4 v1.16 never signs
+        }
+    )
+    return cfg.model_copy(update={"links": links})
+
+
+def hil_binds(cfg, first: int) -> list:
+    """What `catenary px4 --physics catenary` binds: one TCP port per PX4 and the mocap link."""
+    from gcs.config import EmulatorConfig
+    from gcs.ports import Bind
+
+    e, h = cfg.emulator or EmulatorConfig(), cfg.px4_hil
+    tcp = [Bind(f"px4_hil.tcp_port_base + {first + j}", "tcp", e.host, h.tcp_port_base + first + j) for j in range(4)]
+    return tcp + [Bind("emulator.mocap_bind_port", "udp", e.host, e.mocap_bind_port)]
+
+
 class SitlError(Exception):
     """Something about the SITL tree or an instance, as one line for the user."""
 

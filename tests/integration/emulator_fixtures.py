@@ -86,7 +86,7 @@ def emulator_config(tmp_path: Path, extra: str = "", telemetry: str = "", **emul
 
 
 def running_emulator(config: Path, *args: str):
-    return emulator_process(config, *args, cwd=ROOT)
+    return emulator_process("emulate", "--config", str(config), *args, cwd=ROOT)
 
 
 class MavClient:
