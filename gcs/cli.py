@@ -423,6 +423,7 @@ def cmd_connect(args) -> int:
                     min_battery_pct=s.min_battery_pct,
                     offboard_loss_action=None,
                     geofence=s.geofence,
+                    world_origin_lla=s.world_origin_lla,
                 )
             finally:
                 for link in links:
