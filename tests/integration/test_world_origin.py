@@ -8,10 +8,11 @@ import subprocess
 import sys
 
 import pytest
+from pymavlink.dialects.v20 import common as mavlink2
 
 from gcs.core.geodesy import GeoPoint, displaced
 from tests.conftest import ROOT
-from tests.integration.emulator_fixtures import emulator_config, running_emulator
+from tests.integration.emulator_fixtures import MavClient, emulator_config, running_emulator
 from tests.integration.test_connect import links_section
 
 pytestmark = pytest.mark.slow
@@ -59,3 +60,30 @@ def test_a_world_origin_10_m_east_of_home_moves_every_vehicle_10_m_west(tmp_path
     for sysid, y in starts["home"].items():
         # 1 cm: the printed 2 decimals, the vehicles' own motion on the ground
         assert starts["east"][sysid] == pytest.approx(y - 10.0, abs=0.015), (starts, sysid)
+
+
+def test_the_emulator_sends_its_ekf_origin_at_start_and_on_request_as_px4(tmp_path):
+    """GPS_GLOBAL_ORIGIN once at start (PX4: when its EKF sets the origin) and on REQUEST_MESSAGE 49,
+    at [emulator] home (W's origin: configs/emulator.toml's ground is z = 0); ESTIMATOR_STATUS on
+    SET_MESSAGE_INTERVAL 230 with a converged EKF2's flags at rest (PX4 v1.16 on SIH: 0x3ff)."""
+    cfg, ports = emulator_config(tmp_path, home_lat_deg=-33.8568, home_lon_deg=151.2153, home_alt_m=12.5)
+    api = MavClient(ports["api_send"], ports["api_bind"])  # vehicle 1's API link, listening before the start
+    try:
+        with running_emulator(cfg):
+            first = api.wait("GPS_GLOBAL_ORIGIN", 5.0)
+            assert first is not None and (first.latitude, first.longitude, first.altitude) == (
+                -338568000,
+                1512153000,
+                12500,
+            )
+            ack = api.command(1, mavlink2.MAV_CMD_REQUEST_MESSAGE, mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN)
+            assert ack is not None and ack.result == mavlink2.MAV_RESULT_ACCEPTED
+            again = api.wait("GPS_GLOBAL_ORIGIN", 2.0)
+            assert again is not None and again.latitude == first.latitude
+            assert api.wait("ESTIMATOR_STATUS", 1.0) is None  # not streamed unless asked, as PX4's API link
+            ack = api.command(1, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink2.MAVLINK_MSG_ID_ESTIMATOR_STATUS, 5e5)
+            assert ack is not None and ack.result == mavlink2.MAV_RESULT_ACCEPTED
+            status = api.wait("ESTIMATOR_STATUS", 2.0)
+            assert status is not None and status.flags == 0x3FF
+    finally:
+        api.close()
