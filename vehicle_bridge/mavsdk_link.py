@@ -174,7 +174,14 @@ class MavsdkLink(CommandVerbs):
             self._loop.call_soon_threadsafe(self._on_message, msg.message_name, msg.fields_json, now)
 
     def _on_message(self, kind: str, fields_json: str, now: float) -> None:
-        self._telemetry = apply_message(self._telemetry, kind, SimpleNamespace(**json.loads(fields_json)), now)
+        try:  # MAVSDK's rendering of the frame: whatever it holds is checked by apply_message
+            fields = json.loads(fields_json)
+        except ValueError:
+            fields = None
+        if not isinstance(fields, dict):
+            log.debug("link %s: %s fields not decodable: %.80s", self.url, kind, fields_json)
+            return
+        self._telemetry = apply_message(self._telemetry, kind, SimpleNamespace(**fields), now)
         if kind == "HEARTBEAT":
             self._heartbeat.set()
 
