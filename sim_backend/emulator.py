@@ -26,6 +26,7 @@ from pymavlink.dialects.v20 import development as mavlink2
 
 from gcs.config import EmulatorConfig, ExperimentConfig
 from gcs.core.frames import planar_angle_to_q_ned_frd
+from gcs.core.geodesy import GeoPoint, displaced
 from gcs.core.px4_modes import Px4Mode
 from sim_backend import px4_model as px4
 from sim_backend.flight_stacks import FlightStacks
@@ -103,7 +104,6 @@ CAPABILITIES = (
     | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
 )
 PX4_VERSION = (1 << 24) | (16 << 16) | (0 << 8) | mavlink2.FIRMWARE_VERSION_TYPE_OFFICIAL  # v1.16.0 release
-EARTH_RADIUS_M = 6378137.0
 STATUSTEXT_CHUNK = 50  # STATUSTEXT's text field; PX4 splits longer texts into chunks sharing an id
 # MAVLink FTP (FILE_TRANSFER_PROTOCOL): payload = seq u16, session, opcode, size, req_opcode, burst_complete,
 # padding, offset u32, data. The emulator has no files: it answers like PX4 for a file it has not.
@@ -665,9 +665,9 @@ class Emulator:
         if name == "GPS_GLOBAL_ORIGIN":
             # LOCAL_POSITION_NED is in the world frame W: its origin is home, at W's z = 0, which lies
             # ground_z_m below the ground whose altitude home_alt_m is (GLOBAL_POSITION_INT's altitude).
+            lat, lon = _geodetic(e.home_lat_deg, e.home_lon_deg, 0.0, 0.0)
             alt_mm = round((e.home_alt_m - self.plant.params.ground_z_m) * 1000)
-            lat_e7, lon_e7 = round(e.home_lat_deg * 1e7), round(e.home_lon_deg * 1e7)
-            return m.gps_global_origin_encode(lat_e7, lon_e7, alt_mm, int(self.t_s * 1e6))
+            return m.gps_global_origin_encode(lat, lon, alt_mm, int(self.t_s * 1e6))
         if name == "ESTIMATOR_STATUS":
             flags = ESTIMATOR_OK_AT_REST if self.landed(slot.index) else ESTIMATOR_OK_MOVING
             return m.estimator_status_encode(int(self.t_s * 1e6), flags, 0.02, 0.02, 0.03, 0.0, 0.0, 0.0, 0.5, 0.8)
@@ -792,7 +792,7 @@ def _param_name(raw) -> str:
 
 
 def _geodetic(lat0_deg: float, lon0_deg: float, north_m: float, east_m: float) -> tuple[int, int]:
-    """Flat-earth offset from home, as degE7 integers."""
-    lat = lat0_deg + math.degrees(north_m / EARTH_RADIUS_M)
-    lon = lon0_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))))
-    return int(lat * 1e7), int(lon * 1e7)
+    """The point ``north_m``, ``east_m`` from home as degE7 integers, as PX4 maps GPS to its local
+    frame (gcs.core.geodesy): the GCS's origin offsets invert it."""
+    p = displaced(GeoPoint(lat0_deg, lon0_deg, 0.0), north_m, east_m, 0.0)
+    return round(p.lat_deg * 1e7), round(p.lon_deg * 1e7)
