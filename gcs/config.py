@@ -301,7 +301,7 @@ class Px4HilConfig(Strict):
     imu_rate_hz: Annotated[float, Field(ge=100, le=1000)] = 250.0  # PX4's IMU_INTEG_RATE in SITL
     mag_rate_hz: Annotated[float, Field(ge=10, le=250)] = 50.0
     baro_rate_hz: Annotated[float, Field(ge=10, le=250)] = 50.0
-    gps_rate_hz: Annotated[float, Field(ge=1, le=50)] = 10.0
+    gps_rate_hz: Annotated[float, Field(ge=1, le=50)] = 25.0  # an RTK receiver's top rate
     gps_eph_m: Annotated[float, Field(gt=0, le=10)] = 0.02  # the fix's stated accuracy (RTK fixed: about 2 cm)
     truth_rate_hz: Annotated[float, Field(ge=1, le=250)] = 50.0  # HIL_STATE_QUATERNION, logged by PX4
     # The field at the default home (PX4's world magnetic model near 47.4 N, 8.5 E); PX4 checks the reading

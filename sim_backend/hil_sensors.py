@@ -9,7 +9,7 @@ turns body FRD into NED; positions, velocities and accelerations come in NED abo
 - Magnetometer: the home's field (strength, inclination, declination: the world magnetic model's
   values there, which PX4 checks the reading against) in FRD, gauss.
 - Barometer: the ISA pressure at the vehicle's altitude above mean sea level, hPa; temperature ISA.
-- GPS: latitude and longitude of the NED offset from home (a local tangent plane: metres to degrees),
+- GPS: latitude and longitude of the NED offset from home (PX4's own projection, gcs.core.geodesy),
   altitude, NED velocity, a 3-D fix with 10 satellites, HDOP/VDOP as eph/epv.
 
 Noise. PX4 takes a sensor whose value repeats exactly for about 100 samples as stale and stops using
@@ -25,20 +25,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-EARTH_RADIUS_M = 6_378_137.0  # WGS-84 equatorial radius: the local tangent plane's scale
+from gcs.core.geodesy import GeoPoint, displaced
+
 # HIL_SENSOR.fields_updated bits (MAVLink HIL_SENSOR_UPDATED_FLAGS)
 ACCEL_GYRO_BITS = 0x3F
 MAG_BITS = 0x1C0
 BARO_BITS = 0x200 | 0x800 | 0x1000  # absolute pressure, pressure altitude, temperature
-
-
-@dataclass(frozen=True)
-class Home:
-    """The world origin on Earth: where the plant's W origin (and each vehicle's GPS) is."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_m: float  # above mean sea level
 
 
 @dataclass(frozen=True)
@@ -114,18 +106,17 @@ def isa_temperature_degc(alt_amsl_m: float) -> float:
     return 15.0 - 0.0065 * alt_amsl_m
 
 
-def ned_to_lla(home: Home, north_m: float, east_m: float, down_m: float) -> tuple[float, float, float]:
-    """Latitude, longitude (deg) and altitude (m) of an NED offset from home, on the local tangent plane."""
-    lat = home.lat_deg + math.degrees(north_m / EARTH_RADIUS_M)
-    lon = home.lon_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(home.lat_deg))))
-    return lat, lon, home.alt_m - down_m
-
-
 class VehicleSensors:
     """One vehicle's sensors; ``seed`` makes its noise repeatable."""
 
     def __init__(
-        self, home: Home, field: MagneticField, noise: SensorNoise, gravity_mps2: float, seed: int, eph_m: float = 0.3
+        self,
+        home: GeoPoint,
+        field: MagneticField,
+        noise: SensorNoise,
+        gravity_mps2: float,
+        seed: int,
+        eph_m: float = 0.3,
     ):
         self.home, self.noise, self.g, self.eph_m = home, noise, gravity_mps2, eph_m
         self.field_NED = np.array(field.ned_gauss())
@@ -160,5 +151,12 @@ class VehicleSensors:
     def gps(self, p_NED_m: tuple[float, float, float], v_NED_mps: tuple[float, float, float]) -> GpsReading:
         n = self.noise
         pn, pe, pd = self._noisy(p_NED_m, n.gps_m)
-        lat, lon, alt = ned_to_lla(self.home, pn, pe, pd)
-        return GpsReading(lat, lon, alt, self._noisy(v_NED_mps, n.gps_mps), eph_m=self.eph_m, epv_m=1.5 * self.eph_m)
+        fix = displaced(self.home, pn, pe, -pd)
+        return GpsReading(
+            fix.lat_deg,
+            fix.lon_deg,
+            fix.alt_m,
+            self._noisy(v_NED_mps, n.gps_mps),
+            eph_m=self.eph_m,
+            epv_m=1.5 * self.eph_m,
+        )

@@ -27,6 +27,7 @@ from pathlib import Path
 
 from gcs.config import EmulatorConfig, ExperimentConfig, Px4HilConfig
 from gcs.core.frames import w_to_ned
+from gcs.core.geodesy import GeoPoint, displaced
 from sim_backend import hil_sensors as hs
 from sim_backend.airframe import read_airframe
 from sim_backend.emulator import Link, LinkFaults, RateLimitedLog, send_box_pose
@@ -53,7 +54,7 @@ class HilWorld:
         self.team = QuadrotorTeam.of_plant(plant, read_airframe(airframe_path(sitl, self.hcfg.airframe)))
         h, e = self.hcfg, self.ecfg
         self.links = [HilLink(j, e.host, h.tcp_port_base + first_instance + j) for j in range(4)]
-        home = hs.Home(e.home_lat_deg, e.home_lon_deg, e.home_alt_m)
+        home = GeoPoint(e.home_lat_deg, e.home_lon_deg, e.home_alt_m)
         field = hs.MagneticField(h.mag_strength_gauss, h.mag_inclination_deg, h.mag_declination_deg)
         d = hs.SensorNoise()
         k = h.noise_scale
@@ -117,7 +118,8 @@ class HilWorld:
             if k % every["gps"] == 0 and not self.gps_lost[j]:
                 link.send_gps(t_us, self.sensors[j].gps(p, vel))
             if k % every["truth"] == 0:
-                link.send_truth(t_us, q, w, hs.ned_to_lla(self.home, *p), vel, acc)
+                fix = displaced(self.home, p[0], p[1], -p[2])
+                link.send_truth(t_us, q, w, (fix.lat_deg, fix.lon_deg, fix.alt_m), vel, acc)
 
     async def await_commands(self) -> None:
         """Each live PX4's answer to this period's sensors (or its time-out)."""

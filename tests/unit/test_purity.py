@@ -10,13 +10,15 @@ from tests.conftest import ROOT
 PURE = [
     # The whole core folder: whatever is added to it is covered.
     *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "gcs/core").rglob("*.py")),
-    # Every plant module but the emulator's adapters, which own sockets, processes and clocks, the
+    # Every plant module but the emulator's and the HIL world's adapters (hil_sensors.py is pure), which
+    # own sockets, processes and clocks, the
     # compiler adapter (numba), an accelerator like I/O: plant_kernel.py is its pure physics, and
     # experiments.py, which runs a validated config (gcs.config, gcs.build) on the plants.
     *sorted(
         str(p.relative_to(ROOT))
         for p in (ROOT / "sim_backend").glob("*.py")
-        if not p.name.startswith("emulator") and p.name not in ("plant_jit.py", "experiments.py")
+        if not p.name.startswith(("emulator", "hil_")) or p.name == "hil_sensors.py"
+        if p.name not in ("plant_jit.py", "experiments.py")
     ),
 ]
 ACCELERATORS = {"sim_backend.plant_jit"}  # adapters pure code may call: same results, pure fallback
