@@ -521,10 +521,11 @@ def cmd_px4_hil(args) -> int:
     h = cfg.px4_hil
     ports = f"{h.tcp_port_base + args.first}-{h.tcp_port_base + args.first + 3}"
 
-    def ready(elapsed_s: float) -> None:
+    def ready(elapsed_s: float, late: list[int]) -> None:
+        estimators = f"not ready: instance(s) {', '.join(map(str, late))}" if late else "ready"
         print(
             f"{READY}: 4 PX4 instances {args.first}-{args.first + 3} (sysid {args.first + 1}-{args.first + 4}) fly "
-            f"the catenary plant over HIL (TCP {ports}, lockstep, {h.speed:g}x real time); EKF2 ready in "
+            f"the catenary plant over HIL (TCP {ports}, lockstep, {h.speed:g}x real time); EKF2 {estimators} after "
             f"{elapsed_s:.1f} s; box mocap -> udp {world.ecfg.host}:{world.ecfg.mocap_send_port}; logs {out}. "
             "Ctrl-C stops.",
             flush=True,

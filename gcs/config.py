@@ -313,7 +313,7 @@ class Px4HilConfig(Strict):
     noise_scale: Annotated[float, Field(gt=0, le=100)] = 1.0  # times the defaults of sim_backend.hil_sensors
     seed: Annotated[int, Field(ge=0)] = 0
     connect_timeout_s: Annotated[float, Field(gt=0, le=300)] = 60.0  # for every PX4 to connect
-    ready_timeout_s: Annotated[float, Field(gt=0, le=600)] = 120.0  # for every EKF2 to converge ("Ready for takeoff!")
+    ready_timeout_s: Annotated[float, Field(gt=0, le=600)] = 30.0  # for every EKF2 to converge ("Ready for takeoff!")
     actuator_timeout_s: Annotated[float, Field(gt=0, le=10)] = 1.0  # wall time to wait for a PX4's rotor commands
     speed: Annotated[float, Field(gt=0, le=10)] = 1.0  # simulated seconds per wall second, at most
     params: dict[str, float] = {}  # more PX4 parameters, set after boot (after those derived from [vehicle])

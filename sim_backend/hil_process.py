@@ -74,11 +74,13 @@ async def set_params(group: Px4Group, params: dict[str, float]) -> None:
     log.info("PX4 parameters set on %d instance(s): %s", len(group.instances), params)
 
 
-async def wait_ready(group: Px4Group, world_task: asyncio.Task, timeout_s: float) -> float:
-    """Seconds until every instance logged "Ready for takeoff!"; SitlError naming the first that
-    exited or timed out, or the world's own error (e.g. a PX4 that never connected)."""
+async def wait_ready(group: Px4Group, world_task: asyncio.Task, timeout_s: float) -> tuple[float, list[int]]:
+    """Until every instance logged "Ready for takeoff!" (EKF2 converged, prearm checks passed) or
+    ``timeout_s``: (seconds waited, the instances still not ready). Not ready is not an error here:
+    the GCS's preflight judges each vehicle's estimator and names the one that fails. SitlError for an
+    instance that exited, or the world's own error (e.g. a PX4 that never connected)."""
     t0 = time.monotonic()
-    while not all(inst.ready() for inst in group.instances):
+    while not all(inst.ready() for inst in group.instances) and time.monotonic() - t0 < timeout_s:
         if world_task.done():
             world_task.result()  # raises the world's error
             raise SitlError("the world stopped before PX4 was ready")
@@ -87,14 +89,11 @@ async def wait_ready(group: Px4Group, world_task: asyncio.Task, timeout_s: float
                 f"PX4 instance {inst.index} exited ({inst.proc.returncode}) before ready; "
                 f"{inst.log_path}: {last_line(inst.log_path)}"
             )
-        if time.monotonic() - t0 > timeout_s:
-            late = next(inst for inst in group.instances if not inst.ready())
-            raise SitlError(
-                f"PX4 instance {late.index} not ready (EKF2 not converged?) after {timeout_s:g} s; "
-                f"{late.log_path}: {last_line(late.log_path)}"
-            )
         await asyncio.sleep(0.1)
-    return time.monotonic() - t0
+    late = [inst.index for inst in group.instances if not inst.ready()]
+    for i in late:
+        log.warning("PX4 instance %d not ready after %g s (its estimator?): the GCS's preflight will say", i, timeout_s)
+    return time.monotonic() - t0, late
 
 
 class HilSession:
@@ -110,9 +109,9 @@ class HilSession:
         group.start()
         world_task = asyncio.create_task(world.run())
         try:
-            elapsed = await wait_ready(group, world_task, self.cfg.px4_hil.ready_timeout_s)
+            elapsed, late = await wait_ready(group, world_task, self.cfg.px4_hil.ready_timeout_s)
             await set_params(group, px4_params(self.cfg, world.team.bodies[0].params.geometry))
-            on_ready(elapsed)
+            on_ready(elapsed, late)
             seen: set[int] = set()
             while not stop.is_set() and not world_task.done():
                 for inst in group.dead():
