@@ -375,6 +375,8 @@ def cmd_launch(args) -> int:
         raise CliError(
             "--vehicles px4 runs in real time: PX4 is in lockstep with the plant, not with the GCS (drop --lockstep)"
         )
+    if px4 and args.instance > 1:  # PX4 instance 10's API link sends to 14550, QGroundControl's port
+        raise CliError("--vehicles px4 takes --instance 0 or 1 (PX4 SITL instances 0-7): PX4's ports collide beyond")
     cfg = _load(args, path)
     out = Path(args.out or "runs/launch")
     from gcs.telemetry import mission_telemetry
