@@ -1,5 +1,7 @@
 """Rotor geometry from a PX4 airframe file: the iris that PX4 SITL flies, and files that are wrong."""
 
+import math
+
 import pytest
 
 from gcs.flight.px4_sitl import SitlError, resolve_sitl_dir
@@ -84,3 +86,18 @@ def test_an_unreadable_file_is_a_clear_error(tmp_path):
     binary.write_bytes(b"\xff\xfe\x00param set-default CA_ROTOR_COUNT\n")
     with pytest.raises(ValueError, match="CA_ROTOR_COUNT is not set"):
         read_airframe(binary)
+
+
+def test_a_unit_torque_setpoint_is_what_px4s_allocator_makes_of_it_on_a_symmetric_x():
+    # Arms a = 0.2 m on the diagonals, KM 0.05 alternating: PX4 normalizes roll and pitch so that a unit
+    # torque sets each rotor +-1/sqrt(2) around hover (2 sqrt(2) a T_max), yaw so that it sets +-1 (4 KM T_max).
+    from sim_backend.airframe import unit_torques_Nm
+
+    a, km, t_max = 0.2, 0.05, 3.0
+    lines = ["param set-default CA_ROTOR_COUNT 4"]
+    for i, (px, py, k) in enumerate(((a, a, km), (-a, -a, km), (a, -a, -km), (-a, a, -km))):
+        lines += [f"param set-default CA_ROTOR{i}_PX {px}", f"param set-default CA_ROTOR{i}_PY {py}"]
+        lines += [f"param set-default CA_ROTOR{i}_KM {k}"]
+    roll, pitch, yaw = unit_torques_Nm(parse_airframe("\n".join(lines)), t_max)
+    assert roll == pytest.approx(2 * math.sqrt(2) * a * t_max) and pitch == pytest.approx(roll)
+    assert yaw == pytest.approx(4 * km * t_max)
