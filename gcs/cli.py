@@ -501,7 +501,7 @@ def cmd_px4_hil(args) -> int:
     from sim_backend.emulator_process import watch_parent
     from sim_backend.emulator_truth import truth_publisher
     from sim_backend.experiments import ground_plant_state, plant_params_of
-    from sim_backend.hil_process import READY, HilSession, hil_group
+    from sim_backend.hil_process import READY, HilSession, hil_group, px4_params
     from sim_backend.hil_world import HilWorld
     from sim_backend.plant import Plant
 
@@ -519,7 +519,8 @@ def cmd_px4_hil(args) -> int:
     except (SitlError, OSError, ValueError) as exc:
         raise CliError(str(exc)) from None
     out = Path(args.out or "runs/px4").resolve()
-    session = HilSession(cfg, world, hil_group(sitl, out, args.first))
+    params = px4_params(cfg, world.team.bodies[0].params.geometry)
+    session = HilSession(cfg, world, hil_group(sitl, out, args.first, params))
     h = cfg.px4_hil
     ports = f"{h.tcp_port_base + args.first}-{h.tcp_port_base + args.first + 3}"
 

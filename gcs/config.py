@@ -297,6 +297,11 @@ class Px4HilConfig(Strict):
     the mocap ports are the [emulator] section's."""
 
     airframe: str = "10016_none_iris"  # PX4's airframe with an external simulator; rotor geometry from its file
+    # What EKF2 places each vehicle by: "mocap", a motion-capture pose (ODOMETRY, as a lab's mocap bridge
+    # sends it; EKF2 fuses it as external vision, no GPS) or "gps" (an RTK fix; GPS_GLOBAL_ORIGIN places
+    # each vehicle in the world). The IMU, magnetometer, barometer and GPS are sent either way.
+    position_source: Literal["mocap", "gps"] = "mocap"
+    mocap_rate_hz: Annotated[float, Field(ge=10, le=250)] = 125.0  # each vehicle's pose to its PX4
     tcp_port_base: Annotated[int, Field(ge=1, le=65000)] = 4560  # PX4 instance i connects to 4560 + i
     imu_rate_hz: Annotated[float, Field(ge=100, le=1000)] = 250.0  # PX4's IMU_INTEG_RATE in SITL
     mag_rate_hz: Annotated[float, Field(ge=10, le=250)] = 50.0

@@ -135,6 +135,34 @@ class HilLink:
             )
         )
 
+    def send_odometry(self, t_us: int, p_NED_m, q_NB, v_NED_mps, pos_sd_m: float, att_sd_rad: float, vel_sd_mps: float):
+        """ODOMETRY as a mocap bridge sends it: pose in LOCAL_NED, velocity in LOCAL_NED, estimator VISION
+        (PX4 publishes it as visual odometry, which EKF2 fuses with EKF2_EV_CTRL)."""
+        pose_cov = [math.nan] * 21
+        pose_cov[0] = pose_cov[6] = pose_cov[11] = pos_sd_m**2
+        pose_cov[15] = pose_cov[18] = pose_cov[20] = att_sd_rad**2
+        vel_cov = [math.nan] * 21
+        vel_cov[0] = vel_cov[6] = vel_cov[11] = vel_sd_mps**2
+        local = mavlink2.MAV_FRAME_LOCAL_NED
+        self._send(
+            self.mav.odometry_encode(
+                t_us,
+                local,
+                local,
+                *p_NED_m,
+                list(q_NB),
+                *v_NED_mps,
+                math.nan,
+                math.nan,
+                math.nan,
+                pose_cov,
+                vel_cov,
+                0,
+                mavlink2.MAV_ESTIMATOR_TYPE_VISION,
+                100,
+            )
+        )
+
     def send_truth(self, t_us: int, q_NB, omega_FRD, lla, v_NED_mps, a_NED_mps2) -> None:
         """HIL_STATE_QUATERNION: the plant's truth, which PX4 logs beside its estimate."""
         lat, lon, alt = lla

@@ -1,10 +1,10 @@
 """`catenary px4 --physics catenary`: four PX4 SITL instances flying the project's plant (HIL).
 
 Adapter (processes, sockets). Order matters: the world's TCP servers listen before PX4 starts (PX4
-connects once, as a client); PX4 becomes ready ("Ready for takeoff!", EKF2 converged) only while the
-world feeds it sensors; PX4's parameters that must match the plant are set through its own shell
-client (``px4-param --instance i set``) once it is ready; on stop PX4 is stopped first, while the
-world still feeds it (a PX4 waiting for sensors ignores SIGTERM).
+connects once, as a client); PX4's parameters that must match the plant are set at boot, before its
+estimator starts (its startup script sets every PX4_PARAM_<name> in its environment); PX4 becomes
+ready ("Ready for takeoff!", EKF2 converged) only while the world feeds it sensors; on stop PX4 is
+stopped first, while the world still feeds it (a PX4 waiting for sensors ignores SIGTERM).
 
 A PX4 instance that exits during the run does not stop the world: its vehicle's motors stop and the
 rest fly on, which is what a mission's failsafes are tested against. Its exit is logged and reported.
@@ -44,34 +44,14 @@ def px4_params(cfg: ExperimentConfig, geometry: RotorGeometry) -> dict[str, floa
             out[f"MC_{axis}RATE_P"] = v.rate_bandwidth_radps * v.inertia_kgm2 / unit_Nm
             out[f"MC_{axis}RATE_I"] = v.rate_integral_per_s2 * v.inertia_kgm2 / unit_Nm
             out[f"MC_{axis}RATE_D"] = 0.0
-    # EKF2 takes the GPS's stated accuracy, but not below these (defaults 0.5 m, 0.3 m/s: a consumer fix).
-    out.update(EKF2_GPS_P_NOISE=h.gps_eph_m, EKF2_GPS_V_NOISE=0.05)
+    if h.position_source == "gps":
+        # EKF2 takes the GPS's stated accuracy, but not below these (defaults 0.5 m, 0.3 m/s: a consumer fix).
+        out.update(EKF2_GPS_P_NOISE=h.gps_eph_m, EKF2_GPS_V_NOISE=0.05)
+    else:  # PX4's external-vision setup for a mocap lab: vision position, velocity and yaw; no GPS, no mag
+        out.update(EKF2_EV_CTRL=15, EKF2_HGT_REF=3, EKF2_GPS_CTRL=0, EKF2_MAG_TYPE=5, EKF2_EV_DELAY=0.0)
+        out.update(EKF2_EVP_NOISE=0.005, EKF2_EVV_NOISE=0.02, EKF2_EVA_NOISE=0.01)
     out.update(h.params)
     return out
-
-
-async def set_params(group: Px4Group, params: dict[str, float]) -> None:
-    """Each parameter on every instance through PX4's shell client; SitlError on the first refusal."""
-    client = group.binary.parent / "px4-param"
-    for inst in group.instances:
-        for name, value in params.items():
-            proc = await asyncio.create_subprocess_exec(
-                str(client),
-                "--instance",
-                str(inst.index),
-                "set",
-                name,
-                f"{value:g}",
-                cwd=inst.workdir,
-                stdout=asyncio.subprocess.PIPE,
-                stderr=asyncio.subprocess.STDOUT,
-            )
-            out, _ = await proc.communicate()
-            if proc.returncode != 0:
-                text = out.decode(errors="replace").strip().splitlines()
-                why = text[-1] if text else f"exit code {proc.returncode}"
-                raise SitlError(f"PX4 instance {inst.index}: param set {name} {value:g} failed: {why}")
-    log.info("PX4 parameters set on %d instance(s): %s", len(group.instances), params)
 
 
 async def wait_ready(group: Px4Group, world_task: asyncio.Task, timeout_s: float) -> tuple[float, list[int]]:
@@ -110,7 +90,6 @@ class HilSession:
         world_task = asyncio.create_task(world.run())
         try:
             elapsed, late = await wait_ready(group, world_task, self.cfg.px4_hil.ready_timeout_s)
-            await set_params(group, px4_params(self.cfg, world.team.bodies[0].params.geometry))
             on_ready(elapsed, late)
             seen: set[int] = set()
             while not stop.is_set() and not world_task.done():
@@ -148,5 +127,7 @@ class HilSession:
         return r
 
 
-def hil_group(sitl: Path, out: Path, first: int) -> Px4Group:
-    return Px4Group(sitl, out, 4, first, env=dict(HIL_ENV))
+def hil_group(sitl: Path, out: Path, first: int, params: dict[str, float]) -> Px4Group:
+    """The four PX4 instances, ``params`` set at boot (PX4's startup script sets PX4_PARAM_<name>)."""
+    env = dict(HIL_ENV) | {f"PX4_PARAM_{name}": f"{value:.9g}" for name, value in params.items()}
+    return Px4Group(sitl, out, 4, first, env=env)

@@ -55,6 +55,8 @@ class SensorNoise:
     baro_hpa: float = 0.002  # about 1.7 cm of altitude
     gps_m: float = 0.005
     gps_mps: float = 0.01
+    mocap_m: float = 0.0005  # a motion-capture system's pose: half a millimetre
+    mocap_rad: float = 0.001
     accel_bias_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gyro_bias_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
@@ -147,6 +149,22 @@ class VehicleSensors:
             alt,
             isa_temperature_degc(alt),
         )
+
+    def mocap(
+        self, p_NED_m: tuple[float, float, float], v_NED_mps: tuple[float, float, float], q_NB
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float, float]]:
+        """The vehicle's pose as a mocap system measures it (NED about home, FRD to NED), and its velocity."""
+        n = self.noise
+        dx, dy, dz = (0.5 * n.mocap_rad * g for g in self._rng.standard_normal(3))
+        w, x, y, z = q_NB  # q * (1, dx, dy, dz): a small rotation about body axes, renormalized
+        q = (
+            w - x * dx - y * dy - z * dz,
+            w * dx + x + y * dz - z * dy,
+            w * dy - x * dz + y + z * dx,
+            w * dz + x * dy - y * dx + z,
+        )
+        norm = sum(c * c for c in q) ** 0.5
+        return self._noisy(p_NED_m, n.mocap_m), self._noisy(v_NED_mps, n.gps_mps), tuple(c / norm for c in q)
 
     def gps(self, p_NED_m: tuple[float, float, float], v_NED_mps: tuple[float, float, float]) -> GpsReading:
         n = self.noise

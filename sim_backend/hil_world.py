@@ -59,7 +59,14 @@ class HilWorld:
         d = hs.SensorNoise()
         k = h.noise_scale
         noise = hs.SensorNoise(
-            d.accel_mps2 * k, d.gyro_radps * k, d.mag_gauss * k, d.baro_hpa * k, d.gps_m * k, d.gps_mps * k
+            d.accel_mps2 * k,
+            d.gyro_radps * k,
+            d.mag_gauss * k,
+            d.baro_hpa * k,
+            d.gps_m * k,
+            d.gps_mps * k,
+            mocap_m=d.mocap_m * k,
+            mocap_rad=d.mocap_rad * k,
         )
         g = plant.params.gravity_mps2
         self.home = home
@@ -79,6 +86,8 @@ class HilWorld:
             for name, rate in (("mag", h.mag_rate_hz), ("baro", h.baro_rate_hz), ("gps", h.gps_rate_hz))
         }
         self._every["truth"] = max(1, round(h.imu_rate_hz / h.truth_rate_hz))
+        self._every["mocap"] = max(1, round(h.imu_rate_hz / h.mocap_rate_hz))
+        self.noise = noise
         self._mocap_next = 0.0
         self._world_hb_next = 0.0
         self._pending = sorted(e.world_events, key=lambda ev: ev.t_s)
@@ -117,6 +126,10 @@ class HilWorld:
             link.send_sensor(t_us, self.sensors[j].imu(q, w, p, acc), fields)
             if k % every["gps"] == 0 and not self.gps_lost[j]:
                 link.send_gps(t_us, self.sensors[j].gps(p, vel))
+            if self.hcfg.position_source == "mocap" and k % every["mocap"] == 0:
+                mp, mv, mq = self.sensors[j].mocap(p, vel, q)
+                n = self.noise
+                link.send_odometry(t_us, mp, mq, mv, max(n.mocap_m, 1e-4), max(n.mocap_rad, 1e-4), max(n.gps_mps, 1e-3))
             if k % every["truth"] == 0:
                 fix = displaced(self.home, p[0], p[1], -p[2])
                 link.send_truth(t_us, q, w, (fix.lat_deg, fix.lon_deg, fix.alt_m), vel, acc)

@@ -127,14 +127,17 @@ ESTIMATOR_SENSORS = (
 )
 
 
-def estimator_problem(t: VehicleTelemetry) -> str | None:
+def estimator_problem(t: VehicleTelemetry, absolute: bool = True) -> str | None:
     """What is wrong with the vehicle's estimate ("XY_POSITION_CONTROL (SYS_STATUS); ESTIMATOR_STATUS
-    lacks POS_HORIZ_ABS"), None if nothing is known wrong (no ESTIMATOR_STATUS: SYS_STATUS alone)."""
+    lacks POS_HORIZ_ABS"), None if nothing is known wrong (no ESTIMATOR_STATUS: SYS_STATUS alone).
+    ``absolute`` False: a position relative to the estimator's own frame is enough (an EKF on motion
+    capture has no absolute horizontal position, and needs none: its frame is the mocap's)."""
     parts = []
+    needed = ESTIMATOR_NEEDED if absolute else ESTIMATOR_NEEDED & ~mavlink2.ESTIMATOR_POS_HORIZ_ABS
     if t.sensors_unhealthy & ESTIMATOR_SENSORS:
         parts.append(f"{sensor_names(t.sensors_unhealthy & ESTIMATOR_SENSORS)} (SYS_STATUS)")
     if t.estimator_flags is not None:
-        missing, faults = ESTIMATOR_NEEDED & ~t.estimator_flags, ESTIMATOR_FAULTS & t.estimator_flags
+        missing, faults = needed & ~t.estimator_flags, ESTIMATOR_FAULTS & t.estimator_flags
         if missing:
             parts.append(f"ESTIMATOR_STATUS lacks {_flag_names(missing)}")
         if faults:

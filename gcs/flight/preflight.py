@@ -215,8 +215,10 @@ async def run_preflight(
 
     # A vehicle just booted may still be settling (PX4 SITL: XY position control unhealthy for a
     # moment after "Ready for takeoff!"): give its health a few SYS_STATUS periods before judging.
+    absolute = world_origin_lla is not None  # GPS placement needs each EKF's absolute position
+
     def healthy(t) -> bool:
-        return t.sensors_healthy is not False and estimator_problem(t) is None
+        return t.sensors_healthy is not False and estimator_problem(t, absolute) is None
 
     await _wait(lambda: all(healthy(lk.telemetry()) for lk in links), HEALTH_SETTLE_S)
     offsets: list[tuple[float, float, float] | None] = [(0.0, 0.0, 0.0)] * len(links)
@@ -226,7 +228,7 @@ async def run_preflight(
         offsets = origin_offsets_neu_m(links, world_origin_lla)
     for link, offset in zip(links, offsets):
         t = link.telemetry()
-        if (estimator := estimator_problem(t)) is not None:
+        if (estimator := estimator_problem(t, absolute)) is not None:
             problems.append(f"sysid {link.sysid}: estimator not healthy: {estimator}")
         if other := t.sensors_unhealthy & ~ESTIMATOR_SENSORS:
             problems.append(f"sysid {link.sysid}: sensors unhealthy (SYS_STATUS: {sensor_names(other)})")

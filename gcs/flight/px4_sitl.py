@@ -40,8 +40,8 @@ REPO = Path(__file__).resolve().parents[2]
 
 def hil_mission(cfg, first: int):
     """``cfg`` as flown by PX4 instances ``first``..``first + 3`` on the plant (`--vehicles px4`): the
-    GCS listens where PX4's API links send (14540 + i), expects sysid i + 1, and places each vehicle
-    by its EKF origin relative to the plant's home ([emulator] home: where the world's GPS is)."""
+    GCS listens where PX4's API links send (14540 + i), expects sysid i + 1; with GPS positions it places
+    each vehicle by its EKF origin relative to the plant's home ([emulator] home: where the world's GPS is)."""
     from gcs.config import EmulatorConfig
 
     e = cfg.emulator or EmulatorConfig()
@@ -49,7 +49,10 @@ def hil_mission(cfg, first: int):
         update={
             "vehicle_urls": [f"udpin:{e.host}:{API_SEND_BASE + first + j}" for j in range(4)],
             "sysids": [first + j + 1 for j in range(4)],
-            "world_origin_lla": (e.home_lat_deg, e.home_lon_deg, e.home_alt_m),
+            # By mocap, EKF2's frame is the mocap's (the world's NED); by GPS, each EKF origin places its vehicle.
+            "world_origin_lla": (e.home_lat_deg, e.home_lon_deg, e.home_alt_m)
+            if cfg.px4_hil.position_source == "gps"
+            else None,
             "vehicle_ground_z_m": None,
             "signing_key_hex": None,  # PX4 v1.16 never signs
         }

@@ -168,10 +168,11 @@ def test_a_px4_killed_mid_track_is_noticed_and_the_rest_land(launch_px4, tmp_pat
 
 
 def test_a_vehicle_without_gps_fails_preflight_and_nothing_arms(launch_px4, tmp_path):
+    # EKF2 on GPS (an RTK fix; the others' origins place them): the one without a fix has no position.
     config = _config(
         tmp_path,
         extra_emulator='world_events = [{kind = "gps_loss", t_s = 0.0, vehicle = 3}]',
-        extra="\n[px4_hil]\nready_timeout_s = 12.0\n",
+        extra='\n[px4_hil]\nposition_source = "gps"\nready_timeout_s = 12.0\n',
     )
     proc, out = launch_px4(config)
     log = _finish(proc, 150)
