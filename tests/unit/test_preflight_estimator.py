@@ -70,8 +70,18 @@ def test_xy_position_not_yet_valid_is_an_unhealthy_estimator():
 )
 def test_estimator_status_flags_name_what_is_missing(flags, text):
     links = [GpsLink(2, flags=flags)] + [GpsLink(i) for i in (1, 3, 4)]
-    (problem,) = preflight(links)
+    (problem,) = preflight(links, world_origin_lla=(HOME.lat_deg, HOME.lon_deg, HOME.alt_m))
     assert problem.startswith("sysid 2: estimator not healthy: ") and text in problem, problem
+
+
+def test_on_motion_capture_a_relative_position_is_enough():
+    """EKF2 on external vision has no absolute horizontal position; with no world origin to place the
+    vehicles by GPS it is not asked for, but a missing relative one still fails."""
+    vision = 0x3FF & ~mavlink2.ESTIMATOR_POS_HORIZ_ABS
+    assert preflight([GpsLink(i, flags=vision) for i in (1, 2, 3, 4)]) == []
+    links = [GpsLink(1, flags=vision & ~mavlink2.ESTIMATOR_POS_HORIZ_REL)] + [GpsLink(i) for i in (2, 3, 4)]
+    (problem,) = preflight(links)
+    assert problem == "sysid 1: estimator not healthy: ESTIMATOR_STATUS lacks POS_HORIZ_REL"
 
 
 def test_no_ekf_origin_is_one_line_naming_the_sysid():
