@@ -244,6 +244,7 @@ def thresholds_of(cfg: ExperimentConfig) -> Thresholds:
         saturation_s=m.saturation_s,
         lift_clearance_m=m.lift_clearance_m,
         out_of_plane_m=m.out_of_plane_m,
+        estimator_loss_s=m.estimator_loss_s,
     )
 
 

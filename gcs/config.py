@@ -442,6 +442,9 @@ class MissionConfig(Strict):
     # a vehicle's thrust at [limits] thrust_max_norm this long: team descent
     saturation_s: Annotated[float, Field(gt=0, le=60)] = 0.5
     out_of_plane_m: Positive = 1.0  # a vehicle or the box this far north or south of its start: team descent
+    # a flying vehicle's estimator without a horizontal or vertical position this long (SYS_STATUS,
+    # ESTIMATOR_STATUS): it is lost, team descent without it
+    estimator_loss_s: Annotated[float, Field(gt=0, le=10)] = 0.5
     lift_clearance_m: Positive = 0.2  # the box this far above its rest height by the end of the lift, or set down
     # after the stream stopped: how long to watch PX4's own failsafe take over
     failsafe_wait_s: Annotated[float, Field(gt=0, le=600)] = 5.0

@@ -78,6 +78,17 @@ MSG_IDS["GPS_GLOBAL_ORIGIN"] = mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN
 # CONST_POS_MODE (set while the vehicle is at rest), 0x37f without it in flight.
 ESTIMATOR_OK_AT_REST = 0x3FF
 ESTIMATOR_OK_MOVING = ESTIMATOR_OK_AT_REST & ~mavlink2.ESTIMATOR_CONST_POS_MODE
+# GPS lost (world event gps_loss): EKF2 dead-reckons for EKF2_NOAID_TOUT (5 s), then its local and global
+# horizontal positions are invalid: ESTIMATOR_STATUS drops these flags (PX4 v1.16's EKF2 sets them from
+# that validity) and SYS_STATUS reports XY_POSITION_CONTROL unhealthy; OFFBOARD attitude flies on.
+NOAID_TIMEOUT_S = 5.0
+ESTIMATOR_HORIZONTAL = (
+    mavlink2.ESTIMATOR_VELOCITY_HORIZ
+    | mavlink2.ESTIMATOR_POS_HORIZ_REL
+    | mavlink2.ESTIMATOR_POS_HORIZ_ABS
+    | mavlink2.ESTIMATOR_PRED_POS_HORIZ_REL
+    | mavlink2.ESTIMATOR_PRED_POS_HORIZ_ABS
+)
 AUTOPILOT = mavlink2.MAV_COMP_ID_AUTOPILOT1  # each vehicle's, and the mocap source's, component
 SENSORS_OK = (
     mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO
@@ -89,6 +100,9 @@ SENSORS_OK = (
     | mavlink2.MAV_SYS_STATUS_GEOFENCE
     | mavlink2.MAV_SYS_STATUS_AHRS
     | mavlink2.MAV_SYS_STATUS_PREARM_CHECK
+    # PX4 reports its estimator's local position as these two (healthy once EKF2 has one)
+    | mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mavlink2.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
 )
 # PX4 v1.16 without RC: the RC receiver is enabled but neither present nor healthy.
 SENSORS_ENABLED = SENSORS_OK | mavlink2.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
@@ -255,6 +269,7 @@ class VehicleSlot:
     links: list[Link] = field(default_factory=list)
     x_north_m: float = 0.0
     setpoint_since_advance: bool = False
+    gps_lost_s: float | None = None  # when its GPS stopped (world event gps_loss)
 
 
 class Emulator:
@@ -555,6 +570,9 @@ class Emulator:
         elif e.kind == "mocap_cut":
             self.world.faults.cut_at_s = self.t_s
             self.plant.events.append((self.t_s, "mocap stopped"))
+        elif e.kind == "gps_loss":
+            self.vehicles[e.vehicle - 1].gps_lost_s = self.t_s
+            self.plant.events.append((self.t_s, f"vehicle {e.vehicle} lost GPS"))
         else:
             self.plant.lose_thrust(e.vehicle - 1)
 
@@ -597,6 +615,10 @@ class Emulator:
         link.current_mode_sent = (fields, self.t_s)
         return True
 
+    def _has_position(self, slot: VehicleSlot) -> bool:
+        """Whether its EKF still has a horizontal position (GPS not lost, or lost under NOAID_TIMEOUT_S ago)."""
+        return slot.gps_lost_s is None or self.t_s - slot.gps_lost_s < NOAID_TIMEOUT_S
+
     def _telemetry(self, slot: VehicleSlot, link: Link, name: str):
         m, model, e = link.mav, slot.px4, self.ecfg
         y, z, phi, vy, vz, om, _, _ = self.plant.state.vehicles[slot.index]
@@ -624,7 +646,12 @@ class Emulator:
         if name == "GLOBAL_POSITION_INT":
             return m.global_position_int_encode(boot_ms, lat, lon, alt_mm, rel_mm, 0, int(vy * 100), int(-vz * 100), 0)
         if name == "SYS_STATUS":
-            return m.sys_status_encode(SENSORS_OK, SENSORS_ENABLED, SENSORS_OK, 200, 16000, 500, 90, 0, 0, 0, 0, 0, 0)
+            health = (
+                SENSORS_OK
+                if self._has_position(slot)
+                else SENSORS_OK & ~mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+            )
+            return m.sys_status_encode(SENSORS_OK, SENSORS_ENABLED, health, 200, 16000, 500, 90, 0, 0, 0, 0, 0, 0)
         if name == "EXTENDED_SYS_STATE":
             landed_state = model.landed_state(self.landed(slot.index))
             return m.extended_sys_state_encode(mavlink2.MAV_VTOL_STATE_UNDEFINED, landed_state)
@@ -666,6 +693,8 @@ class Emulator:
             return m.gps_global_origin_encode(lat, lon, alt_mm, int(self.t_s * 1e6))
         if name == "ESTIMATOR_STATUS":
             flags = ESTIMATOR_OK_AT_REST if self.landed(slot.index) else ESTIMATOR_OK_MOVING
+            if not self._has_position(slot):
+                flags &= ~ESTIMATOR_HORIZONTAL
             return m.estimator_status_encode(int(self.t_s * 1e6), flags, 0.02, 0.02, 0.03, 0.0, 0.0, 0.0, 0.5, 0.8)
         if name == "AUTOPILOT_VERSION":
             return m.autopilot_version_encode(

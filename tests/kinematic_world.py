@@ -5,7 +5,8 @@ each flying vehicle sits on its reference, and the box follows its reference onc
 fully ramped, or stays on the ground (``box_lifts=False``: too heavy, or not held). Fast enough
 to fly a whole mission in well under a second at 50 Hz. Out of the plane, each vehicle sits at its
 ``north_m`` (NED north, m; set it mid-run to displace a vehicle out of the plane) with heading
-``yaw_rad``, and the box at ``box_north_m``.
+``yaw_rad``, and the box at ``box_north_m``. ``estimator`` is what each vehicle's estimator reports
+of its position (None: nothing).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import math
 from gcs.core.mission import Phase
 from gcs.core.mission_io import CommandKind, CommandOutcome, StepInput, StepOutput, VehicleInput
 from gcs.core.mission_step import MissionCore
-from gcs.core.types import BoxState, VehicleState
+from gcs.core.types import BoxState, EstimatorPosition, VehicleState
 
 
 class KinematicWorld:
@@ -36,6 +37,7 @@ class KinematicWorld:
         self.north_mps = [0.0] * n
         self.yaw_rad = [0.0] * n
         self.box_north_m = 0.0
+        self.estimator: list[EstimatorPosition | None] = [None] * n  # None: not reported
         self.outputs: list[StepOutput] = []
         y, z, th = core.ground_pose
         self.box = BoxState(0.0, (y, z), th, (0.0, 0.0), 0.0)
@@ -80,6 +82,7 @@ class KinematicWorld:
                     north_m=self.north_m[j],
                     north_mps=self.north_mps[j],
                     yaw_rad=self.yaw_rad[j],
+                    estimator=self.estimator[j],
                 )
             )
         return tuple(out)

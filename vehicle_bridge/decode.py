@@ -20,6 +20,7 @@ import dataclasses
 from pymavlink.dialects.v20 import common as mavlink2
 
 from gcs.core.geodesy import lla_problem
+from gcs.core.types import EstimatorPosition
 from vehicle_bridge.link import VehicleTelemetry
 
 TELEMETRY_KINDS = frozenset(
@@ -140,6 +141,31 @@ def estimator_problem(t: VehicleTelemetry) -> str | None:
         if faults:
             parts.append(f"ESTIMATOR_STATUS reports {_flag_names(faults)}")
     return "; ".join(parts) or None
+
+
+# In flight, the position the GCS flies on (LOCAL_POSITION_NED): PX4 v1.16's EKF2 sets POS_HORIZ_REL
+# from its local horizontal position's validity (xy_valid, which lapses EKF2_NOAID_TOUT after the last
+# aiding, e.g. GPS lost) and POS_VERT_ABS while height aiding (the barometer) is active; its commander
+# sets SYS_STATUS XY_POSITION_CONTROL and Z_ALTITUDE_CONTROL healthy from the same validity.
+HORIZONTAL_POSITION = (mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL, mavlink2.ESTIMATOR_POS_HORIZ_REL)
+VERTICAL_POSITION = (mavlink2.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL, mavlink2.ESTIMATOR_POS_VERT_ABS)
+
+
+def estimator_position(t: VehicleTelemetry) -> EstimatorPosition | None:
+    """Whether the estimator still has a horizontal and a vertical position, from SYS_STATUS's
+    present-and-enabled-but-unhealthy bits and ESTIMATOR_STATUS's flags (either one missing is judged
+    on the other); None before either arrived."""
+    if t.sensors_healthy is None and t.estimator_flags is None:
+        return None
+    ok, why = [True, True], []
+    for k, (sensor, flag) in enumerate((HORIZONTAL_POSITION, VERTICAL_POSITION)):
+        if t.sensors_unhealthy & sensor:
+            ok[k] = False
+            why.append(f"{sensor_names(sensor)} unhealthy")
+        if t.estimator_flags is not None and not t.estimator_flags & flag:
+            ok[k] = False
+            why.append(f"ESTIMATOR_STATUS lacks {_flag_names(flag)}")
+    return EstimatorPosition(ok[0], ok[1], ", ".join(why))
 
 
 def _flag_names(bits: int) -> str:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 from gcs.core.frames import attitude_q_ned_frd, q_ned_frd_to_attitude
-from gcs.core.types import AllocationStatus, Cone, VehicleSetpoint
+from gcs.core.types import AllocationStatus, Cone, EstimatorPosition, VehicleSetpoint
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,7 @@ class Thresholds:
     saturation_s: float  # a vehicle's thrust at the limit this long: the team cannot carry the box
     lift_clearance_m: float  # the box must be this far above its rest height at the end of the lift
     out_of_plane_m: float = 1.0  # a vehicle or the box this far north or south of its start: team descent
+    estimator_loss_s: float = 0.5  # a flying vehicle's estimator without a position this long: it is lost
 
 
 def outside_cone_rad(angle_rad: float, cone: Cone) -> float:
@@ -76,6 +77,7 @@ class FailsafeMonitor:
         self._outside = {"allocated": [0, 0], "measured": [0, 0]}
         self._deviating: list[int] = []
         self._saturated_since: list[float | None] = []
+        self._no_position_since: dict[int, float] = {}  # per vehicle index: since when (s, mission clock)
 
     def deviating(self, errors_m: Sequence[float | None]) -> tuple[int, str] | None:
         """The first vehicle (index, reason) that has been off its reference for too long (None: skip it)."""
@@ -101,6 +103,18 @@ class FailsafeMonitor:
             if since is not None and t_s - since >= self.th.saturation_s:
                 return f"thrust saturated: vehicle {j + 1} at the {limit:g} limit for {t_s - since:.1f} s"
         return None
+
+    def position_lost(self, t_s: float, j: int, estimator: EstimatorPosition | None) -> str | None:
+        """Vehicle j's estimator without a horizontal or vertical position for ``estimator_loss_s``
+        (None: not reported, never judged). PX4 flies OFFBOARD attitude on without a position and does
+        not failsafe: the GCS would steer the team on a dead-reckoned, drifting position."""
+        if estimator is None or (estimator.horizontal and estimator.vertical):
+            self._no_position_since.pop(j, None)
+            return None
+        since = self._no_position_since.setdefault(j, t_s)
+        if t_s - since < self.th.estimator_loss_s:
+            return None
+        return f"estimator lost its position ({estimator.why or 'no position'}) for {t_s - since:.1f} s"
 
     def saturating(self, j: int) -> bool:
         """Whether vehicle j's thrust is at its limit now (its deviation is then the saturation's doing)."""

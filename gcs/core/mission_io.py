@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from gcs.core.failsafes import Limits, Thresholds
 from gcs.core.mission import MissionTiming, Phase
 from gcs.core.records import MissionEvent, TickRecord
-from gcs.core.types import BoxState, VehicleSetpoint, VehicleState
+from gcs.core.types import BoxState, EstimatorPosition, VehicleSetpoint, VehicleState
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,7 @@ class VehicleInput:
     north_mps: float = 0.0
     pitch_rad: float = 0.0
     yaw_rad: float = 0.0
+    estimator: EstimatorPosition | None = None  # None where the vehicle reports nothing of it
 
 
 class CommandKind(str, enum.Enum):

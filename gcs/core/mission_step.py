@@ -10,10 +10,11 @@ land -> done. Failsafes:
 - stale box pose, or every vehicle stale: stop streaming; PX4's offboard-loss failsafe acts (we
   never stream a setpoint not recomputed from fresh state);
 - a lost vehicle (link silent, state stale, out of OFFBOARD or disarmed in flight, off its
-  reference), allocation infeasible, a cable's allocated or measured angle out of its cone, a
-  vehicle's thrust saturated, the geofence, the box not lifted by the end of the lift, the mission
-  timeout, a vehicle or the box farther out of the plane (north or south of where it was when the
-  plan began) than ``out_of_plane_m`` or the operator's first abort: the coordinated team descent
+  reference, its estimator without a position for ``estimator_loss_s``), allocation infeasible,
+  a cable's allocated or measured angle out of its cone, a vehicle's thrust saturated, the
+  geofence, the box not lifted by the end of the lift, the mission timeout, a vehicle or the box
+  farther out of the plane (north or south of where it was when the plan began) than
+  ``out_of_plane_m`` or the operator's first abort: the coordinated team descent
   (``DescentPlan``) without the lost vehicles; a second abort lands everyone at once.
 """
 
@@ -174,7 +175,7 @@ class MissionCore:
                 self._land_all(t)
         flying = self.plan is not None and self.phase not in (Phase.LAND, Phase.DONE)
         for i, v in enumerate(inp.vehicles):
-            if i not in self.lost and (why := self._vehicle_lost(i, v, flying)) is not None:
+            if i not in self.lost and (why := self._vehicle_lost(i, v, t, flying)) is not None:
                 self._lose(i, v, why, t, flying)
         if self.phase is Phase.DONE:
             return nothing, None
@@ -254,10 +255,14 @@ class MissionCore:
             return f"vehicle {v.sysid}: stale state ({v.telemetry_age_s:.2f} s old)"
         return None
 
-    def _vehicle_lost(self, i: int, v: VehicleInput, flying: bool) -> str | None:
+    def _vehicle_lost(self, i: int, v: VehicleInput, t_s: float, flying: bool) -> str | None:
         why = self._link_lost(v)
         if why is not None or not (flying and self.settings.send_setpoints):
             return why
+        # Judged from arming on (preflight refuses an unhealthy estimator before): its position is
+        # dead-reckoned and drifting, the team must not be steered on it.
+        if (lost := self.monitor.position_lost(t_s, i, v.estimator)) is not None:
+            return f"vehicle {v.sysid}: {lost}"
         # Judged on transitions only: a heartbeat (1 Hz) may still show the mode from before our commands.
         engaged = v.mode == "OFFBOARD" and v.armed
         was, self._engaged[i] = self._engaged[i], self._engaged[i] or engaged

@@ -253,3 +253,12 @@ class VehicleSetpoint:
 
     q_NED_FRD: tuple[float, float, float, float]  # [w, x, y, z]
     thrust_norm: float  # 0..1, PX4's normalized collective thrust
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorPosition:
+    """Whether the vehicle's own estimator still has a position (the one LOCAL_POSITION_NED reports)."""
+
+    horizontal: bool  # north and east (PX4: local position xy_valid)
+    vertical: bool  # down (PX4: z_valid)
+    why: str = ""  # the evidence of a loss, e.g. "XY_POSITION_CONTROL unhealthy"; "" while both hold

@@ -26,6 +26,7 @@ from gcs.core.types import VehicleState
 from gcs.flight.box_source import BoxSourceHealth, MocapBoxSource
 from gcs.flight.origins import origin_offsets_neu_m
 from gcs.flight.preflight import run_preflight
+from vehicle_bridge.decode import estimator_position
 from vehicle_bridge.link import VehicleLink
 
 log = logging.getLogger("catenary.runtime")
@@ -58,7 +59,8 @@ def status_age_s(tel, heartbeat_age_s: float) -> float:
 def vehicle_input(link: VehicleLink, t_s: float, offset_yz_m: tuple[float, float] = (0.0, 0.0)) -> VehicleInput:
     """The link's state (``vehicle_state``) with what lies out of the plane: NED north position and
     velocity (LOCAL_POSITION_NED x, vx; positive north: the mission holds it relative to each
-    vehicle's start, so no origin offset applies), the thrust axis's pitch and the heading."""
+    vehicle's start, so no origin offset applies), the thrust axis's pitch and the heading, and
+    whether its estimator still has a position (SYS_STATUS and ESTIMATOR_STATUS, as preflight)."""
     tel, h = link.telemetry(), link.health()
     landed = (
         None
@@ -83,6 +85,7 @@ def vehicle_input(link: VehicleLink, t_s: float, offset_yz_m: tuple[float, float
         north_mps=north_v,
         pitch_rad=pitch,
         yaw_rad=yaw,
+        estimator=estimator_position(tel),
     )
 
 
