@@ -74,6 +74,25 @@ def test_vehicle_leaving_offboard_is_landed_and_the_team_descends(tmp_path):
     assert_set_down_and_landed(summary)
 
 
+def test_a_vehicle_whose_gps_stops_is_landed_once_its_estimator_loses_its_position(tmp_path):
+    """As PX4 v1.16 reports it: OFFBOARD flies on, EKF2_NOAID_TOUT (5 s) later its local position lapses."""
+    extra = '\n[[emulator.world_events]]\nkind = "gps_loss"\nvehicle = 2\nt_s = 17.0\n'
+    code, summary, text = launch(tmp_path, extra)
+    assert code == 1 and not summary["completed"], text[-2000:]
+    (why,) = summary["failsafes"]
+    assert why.startswith("vehicle 2: estimator lost its position (") and "XY_POSITION_CONTROL unhealthy" in why, why
+    assert why.endswith("; team descent without it"), why
+    names = phase_names(summary)
+    assert names[names.index("track") + 1 :] == DESCENT
+    world = summary["emulator"]
+    assert any(e["text"] == "vehicle 2 lost GPS" for e in world["events"]), world["events"]
+    assert_set_down_and_landed(summary)
+    events = [json.loads(line) for line in (tmp_path / "run" / "events.jsonl").read_text().splitlines()]
+    (failsafe,) = [e for e in events if e.get("kind") == "failsafe"]
+    # (the emulator's clock) 5 s of dead reckoning, up to a SYS_STATUS period (0.5 s), estimator_loss_s (0.5 s)
+    assert failsafe["vehicle"] == 2 and 5.5 <= failsafe["t_s"] - 17.0 <= 6.1, failsafe
+
+
 def test_ctrl_c_descends_and_a_second_ctrl_c_lands_all_at_once(tmp_path):
     code, summary, text = launch(tmp_path / "one", interrupts=["track"])
     assert code == 1 and summary["failsafes"] == ["operator abort (Ctrl-C): team descent"], text[-2000:]
