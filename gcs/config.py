@@ -242,7 +242,7 @@ class WorldEventConfig(Strict):
     """A change to the simulated world at simulated time t_s."""
 
     # mocap_cut: the box pose stops; mode_switch: a vehicle leaves OFFBOARD (as by a pilot's switch)
-    # gps_loss: a vehicle's GPS stops (PX4 in the loop only: `--vehicles px4`)
+    # gps_loss: a vehicle's GPS stops (PX4 in the loop; the emulator reports its estimator's loss as PX4 does)
     kind: Literal["wind", "mass_step", "motor_loss", "mocap_cut", "mode_switch", "gps_loss"]
     t_s: NonNegative
     force_W_N: Vec2 = (0.0, 0.0)  # wind on the box, (y, z)
