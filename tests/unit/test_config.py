@@ -78,6 +78,11 @@ def test_every_shipped_config_loads():
             "[mission]\nheartbeat_timeout_s = 60.0\n[[runs]]",
             "mission.heartbeat_timeout_s: Input should be less than or equal to 30",
         ),
+        (
+            "[[runs]]",
+            "[mission]\nestimator_loss_s = 0\n[[runs]]",
+            "mission.estimator_loss_s: Input should be greater than 0",
+        ),
         # Values that validated and then crashed the plant: refused, saying why.
         (
             "delay_s = 0.010",
