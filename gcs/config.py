@@ -242,7 +242,7 @@ class WorldEventConfig(Strict):
     """A change to the simulated world at simulated time t_s."""
 
     # mocap_cut: the box pose stops; mode_switch: a vehicle leaves OFFBOARD (as by a pilot's switch)
-    # gps_loss: a vehicle's GPS stops (PX4 in the loop only: `--vehicles px4`)
+    # gps_loss: a vehicle's GPS stops (PX4 in the loop; the emulator reports its estimator's loss as PX4 does)
     kind: Literal["wind", "mass_step", "motor_loss", "mocap_cut", "mode_switch", "gps_loss"]
     t_s: NonNegative
     force_W_N: Vec2 = (0.0, 0.0)  # wind on the box, (y, z)
@@ -447,6 +447,9 @@ class MissionConfig(Strict):
     # a vehicle's thrust at [limits] thrust_max_norm this long: team descent
     saturation_s: Annotated[float, Field(gt=0, le=60)] = 0.5
     out_of_plane_m: Positive = 1.0  # a vehicle or the box this far north or south of its start: team descent
+    # a flying vehicle's estimator without a horizontal or vertical position this long (SYS_STATUS,
+    # ESTIMATOR_STATUS): it is lost, team descent without it
+    estimator_loss_s: Annotated[float, Field(gt=0, le=10)] = 0.5
     lift_clearance_m: Positive = 0.2  # the box this far above its rest height by the end of the lift, or set down
     # after the stream stopped: how long to watch PX4's own failsafe take over
     failsafe_wait_s: Annotated[float, Field(gt=0, le=600)] = 5.0
