@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from gcs.flight.px4_sitl import SitlError, resolve_sitl_dir
 from tests.conftest import ROOT
+from tests.integration.px4_fixtures import px4_pids_under, sitl_dir
 
 pytestmark = pytest.mark.slow
 INSTANCE = 1  # PX4 instances 4-7 (8-11 would include 10, whose API link sends to 14550)
@@ -27,10 +27,10 @@ DEFAULT = ROOT / "configs" / "emulator.toml"
 
 
 def _sitl() -> Path:
-    try:
-        return resolve_sitl_dir(None)
-    except SitlError as exc:
-        pytest.skip(f"no PX4 SITL tree: {exc}")
+    sitl = sitl_dir()
+    if sitl is None:
+        pytest.skip("no PX4 SITL tree (set PX4_SITL_DIR or provide ../shared/px4-sitl)")
+    return sitl
 
 
 def _ports_free() -> None:
@@ -43,18 +43,6 @@ def _ports_free() -> None:
                     s.bind(("127.0.0.1", port))
                 except OSError:
                     pytest.skip(f"port {port} is taken: PX4 instances {FIRST}-{FIRST + 3} are needed")
-
-
-def _px4_pids_under(folder: Path) -> list[int]:
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                if Path(os.readlink(entry / "cwd")).is_relative_to(folder):
-                    pids.append(int(entry.name))
-            except OSError:
-                continue
-    return pids
 
 
 @pytest.fixture
@@ -85,7 +73,7 @@ def launch_px4(tmp_path):
                 proc.wait(30)
             except subprocess.TimeoutExpired:
                 proc.kill()
-        for pid in _px4_pids_under(out):
+        for pid in px4_pids_under(out):
             os.kill(pid, signal.SIGKILL)
 
 
@@ -144,7 +132,7 @@ def test_a_px4_killed_mid_track_is_noticed_and_the_rest_land(launch_px4, tmp_pat
         csv = out / "mission.csv"
         if csv.exists() and ",track," in (csv.read_text().splitlines() or [""])[-1]:
             time.sleep(3.0)
-            for pid in _px4_pids_under(victim):
+            for pid in px4_pids_under(victim):
                 os.kill(pid, signal.SIGKILL)
             killed_at = time.monotonic()
             break

@@ -15,23 +15,15 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import pytest
 
-from gcs.flight.px4_sitl import SitlError, resolve_sitl_dir
 from tests.conftest import ROOT
+from tests.integration.px4_fixtures import px4_pids_under, sitl_dir
 
 pytestmark = pytest.mark.slow
 CONFIG = ROOT / "configs" / "px4_sitl.toml"
 BUDGET_S = 110.0  # the whole test, PX4 start to stop
-
-
-def _sitl_dir() -> Path | None:
-    try:
-        return resolve_sitl_dir(None)
-    except SitlError:
-        return None
 
 
 def _taken(port: int) -> bool:
@@ -43,23 +35,10 @@ def _taken(port: int) -> bool:
     return False
 
 
-def _px4_pids_under(folder: Path) -> list[int]:
-    """PX4 processes whose working directory is in ``folder`` (ours, whatever happened to the launcher)."""
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                if Path(os.readlink(entry / "cwd")).is_relative_to(folder):
-                    pids.append(int(entry.name))
-            except OSError:
-                continue
-    return pids
-
-
 @pytest.fixture
 def px4_team(tmp_path):
     """`catenary px4 --instances 4 --box-pose 0,0.75` until its ready line; stopped in any case."""
-    sitl = _sitl_dir()
+    sitl = sitl_dir()
     if sitl is None:
         pytest.skip("no PX4 SITL tree (set PX4_SITL_DIR or provide ../shared/px4-sitl)")
     busy = [p for p in (*range(14540, 14544), *range(14580, 14584), *range(18570, 18574), 14570) if _taken(p)]
@@ -98,12 +77,12 @@ def px4_team(tmp_path):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(5.0)
-        for pid in _px4_pids_under(out):  # only if the launcher could not stop them itself
+        for pid in px4_pids_under(out):  # only if the launcher could not stop them itself
             try:
                 os.kill(pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
-        assert not _px4_pids_under(out), "PX4 processes left running"
+        assert not px4_pids_under(out), "PX4 processes left running"
 
 
 def catenary(*args, timeout):
