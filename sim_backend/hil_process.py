@@ -31,8 +31,8 @@ def px4_params(cfg: ExperimentConfig, geometry: RotorGeometry) -> dict[str, floa
     """PX4 parameters that make PX4 fly the plant's vehicles as the built-in emulator's model of PX4
     does ([vehicle]: attitude P, rate limits, hover thrust, and the rate loop's P and I, converted to
     PX4's normalized torque through this airframe's allocation: sim_backend.airframe.unit_torques_Nm;
-    rate D off, as in the model); EKF2's GPS noise floors at the fix's stated accuracy; then
-    [px4_hil] params, which win."""
+    rate D off, as in the model); EKF2's external-vision setup on mocap, or its GPS noise floors at the
+    fix's stated accuracy; then [px4_hil] params, which win."""
     v, h = cfg.vehicle, cfg.px4_hil
     out: dict[str, float] = {}
     if v is not None:

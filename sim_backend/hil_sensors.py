@@ -20,6 +20,7 @@ a generator seeded per vehicle: the same seed, the same readings.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -59,6 +60,14 @@ class SensorNoise:
     mocap_rad: float = 0.001
     accel_bias_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gyro_bias_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def scaled(self, k: float) -> SensorNoise:
+        """Every standard deviation and bias times ``k``."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = tuple(k * x for x in v) if isinstance(v, tuple) else k * v
+        return SensorNoise(**out)
 
 
 @dataclass(frozen=True)

@@ -45,9 +45,7 @@ def airframe_path(sitl: Path, airframe: str) -> Path:
 class HilWorld:
     """The plant, four rigid bodies, four PX4 links, their sensors and the mocap link."""
 
-    def __init__(
-        self, cfg: ExperimentConfig, plant: Plant, sitl: Path, first_instance: int = 0, truth=None, port_shift: int = 0
-    ):
+    def __init__(self, cfg: ExperimentConfig, plant: Plant, sitl: Path, first_instance: int = 0, truth=None):
         self.cfg, self.plant, self.truth, self.first = cfg, plant, truth, first_instance
         self.hcfg: Px4HilConfig = cfg.px4_hil
         self.ecfg: EmulatorConfig = cfg.emulator or EmulatorConfig()
@@ -56,28 +54,14 @@ class HilWorld:
         self.links = [HilLink(j, e.host, h.tcp_port_base + first_instance + j) for j in range(4)]
         home = GeoPoint(e.home_lat_deg, e.home_lon_deg, e.home_alt_m)
         field = hs.MagneticField(h.mag_strength_gauss, h.mag_inclination_deg, h.mag_declination_deg)
-        d = hs.SensorNoise()
-        k = h.noise_scale
-        noise = hs.SensorNoise(
-            d.accel_mps2 * k,
-            d.gyro_radps * k,
-            d.mag_gauss * k,
-            d.baro_hpa * k,
-            d.gps_m * k,
-            d.gps_mps * k,
-            mocap_m=d.mocap_m * k,
-            mocap_rad=d.mocap_rad * k,
-        )
+        noise = hs.SensorNoise().scaled(h.noise_scale)
         g = plant.params.gravity_mps2
         self.home = home
         self.sensors = [hs.VehicleSensors(home, field, noise, g, h.seed * 4 + j, h.gps_eph_m) for j in range(4)]
         key = bytes.fromhex(e.signing_key_hex) if e.signing_key_hex else None
         self.rng = random.Random(h.seed)  # what the mocap Link's (unused) fault model draws from
         self.badlog = RateLimitedLog()
-        self.world = Link(
-            self, "mocap", e.mocap_sysid, 1, (e.host, e.mocap_send_port + port_shift), None, LinkFaults(), key
-        )
-        self._mocap_bind = e.mocap_bind_port + port_shift
+        self.world = Link(self, "mocap", e.mocap_sysid, 1, (e.host, e.mocap_send_port), None, LinkFaults(), key)
         self.imu_period_s = 1.0 / h.imu_rate_hz
         self.substeps = max(1, round(self.imu_period_s / plant.dt_s))
         self._k = 0  # IMU periods sent
@@ -194,7 +178,7 @@ class HilWorld:
         loop = asyncio.get_running_loop()
         for link in self.links:
             await link.open()
-        await loop.create_datagram_endpoint(lambda: self.world, local_addr=(self.ecfg.host, self._mocap_bind))
+        await loop.create_datagram_endpoint(lambda: self.world, local_addr=(self.ecfg.host, self.ecfg.mocap_bind_port))
 
     def close(self) -> None:
         for link in self.links:

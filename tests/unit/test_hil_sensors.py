@@ -74,3 +74,12 @@ def test_noise_repeats_with_its_seed_and_never_repeats_a_reading():
     assert ra != [c.imu(*state) for _ in range(200)]
     # PX4 drops a sensor whose value repeats exactly: none of ours does.
     assert len({r.mag_FRD_gauss for r in ra}) == 200 and len({r.accel_FRD_mps2 for r in ra}) == 200
+
+
+def test_noise_scales_as_one():
+    base, double = (
+        SensorNoise(accel_bias_mps2=(0.1, 0.0, -0.1)),
+        SensorNoise(accel_bias_mps2=(0.1, 0.0, -0.1)).scaled(2),
+    )
+    assert double.gps_m == 2 * base.gps_m and double.mocap_rad == 2 * base.mocap_rad
+    assert double.accel_bias_mps2 == (0.2, 0.0, -0.2)
