@@ -77,6 +77,7 @@ class HilWorld:
         self._pending = sorted(e.world_events, key=lambda ev: ev.t_s)
         self.gps_lost = [False] * 4
         self.motors_lost = [False] * 4
+        self._closed_seen = [False] * 4
         self.stopped = asyncio.Event()
         self.behind_s = 0.0
         self.events: list[tuple[float, str]] = []
@@ -136,6 +137,11 @@ class HilWorld:
     def step_period(self) -> None:
         """The plant through one IMU period with the commands that arrived, mocap and events on the way."""
         for j, link in enumerate(self.links):
+            if link.closed and not self._closed_seen[j]:
+                self._closed_seen[j] = True
+                self.events.append(
+                    (self.t_s, f"vehicle {j + 1}: PX4 instance {self.first + j} closed its link: motors stop")
+                )
             u = (0.0,) * 4 if (link.closed or self.motors_lost[j] or not link.armed) else link.controls
             self.team.set_commands(j, u)
         for _ in range(self.substeps):

@@ -19,6 +19,12 @@ RATES_IGNORED = (
     | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
 )
 
+# PX4 refuses ARM as TEMPORARILY_REJECTED while one of its health checks fails for a moment (seen with
+# PX4 in the loop: "Arming denied: Resolve system health failures first" from one vehicle of four, a
+# second after its "Ready for takeoff!"; EKF2's "horizontal position unstable" had come and gone). It
+# means: ask again. Four tries half a second apart, then the refusal stands.
+ARM_TRIES, ARM_RETRY_S = 4, 0.5
+
 
 class CommandVerbs:
     """Mixin over the link's ``command()`` (which returns the MAV_RESULT): arm, disarm, set_mode, land,
@@ -38,8 +44,16 @@ class CommandVerbs:
         if result != mavlink2.MAV_RESULT_ACCEPTED:
             raise CommandError(command, result)
 
-    async def arm(self) -> None:
-        await self._accepted(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    async def arm(self, tries: int = ARM_TRIES, wait_s: float = ARM_RETRY_S) -> None:
+        """Arm; a TEMPORARILY_REJECTED answer is asked again ``tries`` times in all, ``wait_s`` apart."""
+        for k in range(tries):
+            try:
+                await self._accepted(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+                return
+            except CommandError as exc:
+                if exc.result != mavlink2.MAV_RESULT_TEMPORARILY_REJECTED or k == tries - 1:
+                    raise
+            await asyncio.sleep(wait_s)
 
     async def disarm(self, force: bool = False) -> None:
         await self._accepted(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0, PX4_FORCE_DISARM_MAGIC if force else 0)

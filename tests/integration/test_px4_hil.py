@@ -137,7 +137,8 @@ def test_a_px4_killed_mid_track_is_noticed_and_the_rest_land(launch_px4, tmp_pat
             killed_at = time.monotonic()
             break
         time.sleep(0.5)
-    assert killed_at is not None, "the mission never reached its tracking phase"
+    if killed_at is None:
+        pytest.fail(f"the mission never reached its tracking phase: {_finish(proc, 60)[-3000:]}")
     log = _finish(proc, 150)
     assert proc.returncode == 1, log[-3000:]
     summary = json.loads((out / "summary.json").read_text())
@@ -146,9 +147,11 @@ def test_a_px4_killed_mid_track_is_noticed_and_the_rest_land(launch_px4, tmp_pat
     assert f"vehicle {FIRST + 2}" in first and "team descent" in first, summary["failsafes"]
     events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
     world = json.loads((out / "px4_world.json").read_text())
-    (exit_,) = world["px4"]["exits"]
+    assert [e["instance"] for e in world["px4"]["exits"]] == [FIRST + 1]
+    closed_t = min(e["t_s"] for e in world["events"] if "closed its link" in e["text"])
+    assert next(e for e in world["events"] if "closed its link" in e["text"])["text"].startswith("vehicle 2:")
     failsafe_t = next(e["t_s"] for e in events if e["kind"] == "failsafe")
-    assert 0.0 <= failsafe_t - exit_["t_s"] < 1.0  # noticed within a second of PX4's death
+    assert 0.0 <= failsafe_t - closed_t < 1.0  # noticed within a second of PX4's death
     # Its motors stopped with it (its robot's cable came free); the three others landed and disarmed.
     survivors = [v for v in world["vehicles"] if v["sysid"] != FIRST + 2]
     assert all(v["landed"] and not v["armed"] for v in survivors), world["vehicles"]
