@@ -6,6 +6,8 @@ are this process's monotonic clock when the message arrived; ``time_boot_ms`` is
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -60,6 +62,14 @@ class LinkHealth:
 
     def alive(self, heartbeat_timeout_s: float = 3.0) -> bool:
         return self.heartbeat_age_s <= heartbeat_timeout_s
+
+
+def status_age_s(tel, heartbeat_age_s: float) -> float:
+    """Age (s) of the autopilot's newest status message: HEARTBEAT or CURRENT_MODE. PX4 sends the
+    first at 1 Hz and the second at 2 Hz; on a lossy link (10 % loss) a lone lost heartbeat would
+    already exceed a 1.5 s timeout, three status messages a second do not (0.1 ** 4 per 1.5 s)."""
+    mode_age_s = time.monotonic() - tel.mode_mono_s if tel.mode_mono_s is not None else math.inf
+    return min(heartbeat_age_s, mode_age_s)
 
 
 class CommandError(RuntimeError):

@@ -27,7 +27,7 @@ from gcs.flight.box_source import BoxSourceHealth, MocapBoxSource
 from gcs.flight.origins import origin_offsets_neu_m
 from gcs.flight.preflight import run_preflight
 from vehicle_bridge.decode import estimator_position
-from vehicle_bridge.link import VehicleLink
+from vehicle_bridge.link import VehicleLink, status_age_s
 
 log = logging.getLogger("catenary.runtime")
 
@@ -46,14 +46,6 @@ def vehicle_state(link: VehicleLink, t_s: float, offset_yz_m: tuple[float, float
     _, ve, vd = tel.v_NED_mps
     phi, _, _ = q_ned_frd_to_attitude(tel.q_NED_FRD)
     return VehicleState(t_s, (east + offset_yz_m[0], -down + offset_yz_m[1]), (ve, -vd), phi, -tel.rates_FRD_radps[0])
-
-
-def status_age_s(tel, heartbeat_age_s: float) -> float:
-    """Age (s) of the autopilot's newest status message: HEARTBEAT or CURRENT_MODE. PX4 sends the
-    first at 1 Hz and the second at 2 Hz; on a lossy link (10 % loss) a lone lost heartbeat would
-    already exceed a 1.5 s timeout, three status messages a second do not (0.1 ** 4 per 1.5 s)."""
-    mode_age_s = time.monotonic() - tel.mode_mono_s if tel.mode_mono_s is not None else math.inf
-    return min(heartbeat_age_s, mode_age_s)
 
 
 def vehicle_input(link: VehicleLink, t_s: float, offset_yz_m: tuple[float, float] = (0.0, 0.0)) -> VehicleInput:

@@ -31,6 +31,7 @@ from gcs.telemetry.encoding import MIME, encode
 from gcs.telemetry.handoff import Handoff
 from gcs.telemetry.queries import RING, StatusServer
 from gcs.telemetry.session import new_threads_niced, zenoh_config
+from vehicle_bridge.link import status_age_s
 
 log = logging.getLogger("catenary.telemetry")
 
@@ -261,7 +262,13 @@ class TelemetryPublisher:
                 if g == "link_health":
                     self._links[body["n"]] = body
         for i, h in enumerate(r.health):
-            if self._link_alive(i + 1, h.alive(info.heartbeat_timeout_s)) and "link_health" not in due:
+            # Alive as the link-loss failsafe judges it: the newest HEARTBEAT or CURRENT_MODE.
+            alive = (
+                status_age_s(r.telemetry[i], h.heartbeat_age_s) <= info.heartbeat_timeout_s
+                if r.telemetry
+                else h.alive(info.heartbeat_timeout_s)
+            )
+            if self._link_alive(i + 1, alive) and "link_health" not in due:
                 # A link lost or back is news: its health goes out now, not at the next 2 Hz slot.
                 body = schema.link_health(r, i, info.heartbeat_timeout_s)
                 self._put(f"link/{i + 1}/health", body, r.t_s, wall_s)
