@@ -17,7 +17,10 @@ the first take_up_slack row, positions agree to 2.4e-7 m (the float32 resolution
 LOCAL_POSITION_NED near 2 m, fed back through the loop, from a plant that sat 20 ms longer on the
 ground), tracking errors to 8.6e-7 m, the tracking RMS to 3e-10 m (2e-7 m once on a busy machine),
 and a phase may end one tick apart; the landing (Land mode, no OFFBOARD: real-time pace again) took 941 and 943 ticks.
-``same_flight`` asserts that, with 10x margin on the values.
+``same_flight`` asserts that, with 10x margin on the values. Since preflight also waits for each
+vehicle's SYS_STATUS and requests its ESTIMATOR_STATUS (issue 14), full test runs on 2 cores have
+seen a clean and an attacked flight (the fuzz unanswered, the signed spoofs refused) two ticks
+apart in one phase and 3.6e-6 m apart in z: the bounds below allow two ticks and about 3x that.
 """
 
 from __future__ import annotations
@@ -50,7 +53,8 @@ HEARTBEAT_TIMEOUT_S = 3.0
 # arrives again, still trips it.
 LOADED = dict(heartbeat_timeout_s=HEARTBEAT_TIMEOUT_S, stale_s=1.0)
 TRACK_COLUMNS = ("y_m", "z_m", "theta_rad", "pos_err_m", "theta_err_deg")
-ROW_TOLERANCE = {"y_m": 3e-6, "z_m": 3e-6, "theta_rad": 1e-6, "pos_err_m": 1e-5, "theta_err_deg": 1e-4}
+ROW_TOLERANCE = {"y_m": 1e-5, "z_m": 1e-5, "theta_rad": 3e-6, "pos_err_m": 3e-5, "theta_err_deg": 3e-4}
+PHASE_TICKS = 2  # a phase's length may differ by this many ticks
 # The RMS within the rows' own tolerance: measured 3e-10 m between idle clean runs, 2e-7 m under a
 # spoof on a busy CI machine (a vehicle state that missed the lockstep catch-up wait by a tick).
 RMS_TOLERANCE_M = 1e-6
@@ -97,7 +101,7 @@ def same_flight(clean: Path, other: Path) -> list[str]:
     problems += [
         f"phase {x[0]}: {x[1]} vs {y[1]} ticks"
         for x, y in zip(pa, pb)
-        if abs(x[1] - y[1]) > 1 and x[0] not in ("land", "done")
+        if abs(x[1] - y[1]) > PHASE_TICKS and x[0] not in ("land", "done")
     ]
     ka = next(i for i, r in enumerate(a) if r[ph] == "take_up_slack")
     kb = next(i for i, r in enumerate(b) if r[ph] == "take_up_slack")
