@@ -377,7 +377,9 @@ BOUNDS = {
     "stream resumed: back to OFFBOARD within (s)": (0.0, 1.5),  # seen at the next 1 Hz heartbeat
     "CURRENT_MODE per s at 10 Hz requested, steady": (1.5, 2.5),  # PX4: vehicle_status's 2 Hz, not 10
     "failover: CURRENT_MODE after the STATUSTEXT (s)": (-0.15, 0.15),  # sent on the change, not at 2 Hz
-    "descent speed from 2.0 to 1.2 m (m/s)": (0.45, 0.8),
+    # PX4 SITL itself measured 0.42 in a CI run: with SIH's EKF ground 0.2-0.55 m below the true one,
+    # 1.2 m by the estimate can already lie in the slow last 0.7 m of the descent.
+    "descent speed from 2.0 to 1.2 m (m/s)": (0.35, 0.8),
     "descent speed 1.5-0.3 s before touchdown (m/s)": (0.15, 0.45),
     # PX4 SITL itself has measured 11 s (../shared/px4-sitl/README.md) and 14.4 s (a CI run) here.
     "Landing detected after the Land (s)": (7.0, 16.0),
