@@ -774,13 +774,8 @@ class Emulator:
         st = self.plant.state
         events = [{"t_s": t, "text": text} for t, text in self.plant.events]
         events += [{"t_s": t, "vehicle": s.index + 1, "text": text} for s in self.vehicles for t, text in s.px4.events]
-        events.sort(key=lambda e: e["t_s"])
         return {
-            "t_s": self.t_s,
-            "behind_real_time_s": self.behind_s,
-            "slips": sum("slipped" in e["text"] for e in events),
-            "cables_attached": list(st.attached),
-            "box": {"y_m": st.box[0], "z_m": st.box[1], "theta_rad": st.box[2]},
+            **plant_account(self.plant, self.behind_s, events),
             "vehicles": [
                 {
                     "sysid": s.index + 1,
@@ -792,7 +787,6 @@ class Emulator:
                 }
                 for s in self.vehicles
             ],
-            "events": events,
         }
 
     def stats(self) -> dict:
@@ -803,6 +797,21 @@ class Emulator:
                 link.stats, goodsig=sg.goodsig_count, badsig=sg.badsig_count, rejected=sg.reject_count
             )
         return out
+
+
+def plant_account(plant: Plant, behind_s: float, events: list[dict]) -> dict:
+    """What every world's report says of the plant (gcs.flight.launch.truth_from_report reads it): its
+    time, the real time lost, the slips, the cables, the box's final pose and the events in time order."""
+    st = plant.state
+    events = sorted(events, key=lambda e: e["t_s"])
+    return {
+        "t_s": st.t_s,
+        "behind_real_time_s": behind_s,
+        "slips": sum("slipped" in e["text"] for e in events),
+        "cables_attached": list(st.attached),
+        "box": {"y_m": st.box[0], "z_m": st.box[1], "theta_rad": st.box[2]},
+        "events": events,
+    }
 
 
 def send_box_pose(link: Link, t_s: float, box: list[float]) -> None:

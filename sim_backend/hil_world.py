@@ -30,7 +30,7 @@ from gcs.core.frames import w_to_ned
 from gcs.core.geodesy import GeoPoint, displaced
 from sim_backend import hil_sensors as hs
 from sim_backend.airframe import read_airframe
-from sim_backend.emulator import Link, LinkFaults, RateLimitedLog, send_box_pose
+from sim_backend.emulator import Link, LinkFaults, RateLimitedLog, plant_account, send_box_pose
 from sim_backend.hil_link import HilLink
 from sim_backend.plant import Plant
 from sim_backend.quadrotor_team import QuadrotorTeam
@@ -229,14 +229,9 @@ class HilWorld:
         """What really happened, for the run folder: the emulator's report's fields, and PX4's links."""
         st = self.plant.state
         events = [{"t_s": t, "text": text} for t, text in self.plant.events + self.events]
-        events.sort(key=lambda ev: ev["t_s"])
         c = self.plant.box_constraint()
         return {
-            "t_s": self.t_s,
-            "behind_real_time_s": self.behind_s,
-            "slips": sum("slipped" in ev["text"] for ev in events),
-            "cables_attached": list(st.attached),
-            "box": {"y_m": st.box[0], "z_m": st.box[1], "theta_rad": st.box[2]},
+            **plant_account(self.plant, self.behind_s, events),
             "box_constraint": {
                 "max_north_force_N": c.max_north_force_N,
                 "max_moment_y_Nm": c.max_moment_y_Nm,
@@ -255,5 +250,4 @@ class HilWorld:
                 }
                 for j, link in enumerate(self.links)
             ],
-            "events": events,
         }
