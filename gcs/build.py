@@ -29,6 +29,7 @@ from gcs.core.control.allocation_exact import ExactAllocator
 from gcs.core.control.allocation_osqp import OsqpAllocator
 from gcs.core.control.box_controller import BoxController
 from gcs.core.control.geometry import ADAPTIVE_MAP, wrench_matrix
+from gcs.core.control.lead import LoopTiming
 from gcs.core.control.vehicles import CatenaryLayer, LayerGains, LayerGeometry, planar_free_length_m
 from gcs.core.control.wrench import PDGains, WrenchPD
 from gcs.core.failsafes import Limits, Thresholds
@@ -154,6 +155,12 @@ def layer_geometry_of(cfg: ExperimentConfig) -> LayerGeometry:
     )
 
 
+def loop_timing_of(cfg: ExperimentConfig) -> LoopTiming:
+    """The GCS loop as the vehicles see it: [gcs] delay and rate, [vehicle] mc_roll_p."""
+    gc, vc = cfg.gcs or GcsConfig(), cfg.vehicle or VehicleConfig()
+    return LoopTiming(delay_s=gc.delay_s, period_s=1.0 / gc.control_rate_hz, attitude_p_per_s=vc.mc_roll_p)
+
+
 def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController) -> CatenaryLayer:
     """The quadrotor layer, with the controller's model (or its live estimates) for the nominal path.
 
@@ -185,9 +192,12 @@ def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController
     )
     # The GCS converts newtons with the vehicles' own mass and MPC_THR_HOVER (all four alike).
     thrust = [ThrustModel(mass_kg=vc.mass_kg, thr_hover=vc.thr_hover, gravity_mps2=g)] * 4
+    timing = loop_timing_of(cfg)
+    omega = timing.vehicle_loop_omega_radps()
     gains = LayerGains(
-        kp_per_s2=gc.kp_per_s2,
-        kv_per_s=gc.kv_per_s,
+        kp_per_s2=gc.kp_per_s2 if gc.kp_per_s2 is not None else omega * omega,
+        kv_per_s=gc.kv_per_s if gc.kv_per_s is not None else 2.0 * omega,
+        lead_s=gc.lead_s if gc.lead_s is not None else timing.lead_s(),
         tilt_max_rad=r(cfg.limits.tilt_max_deg),
         contact_gain_per_s=gc.contact_gain_per_s,
         north_kp_per_s2=gc.north_kp_per_s2,

@@ -220,8 +220,12 @@ class GcsConfig(Strict):
     # number of physics steps (1000 Hz: 100 Hz or 250 Hz, not 300 Hz; 0.010 s, not 0.0125 s).
     control_rate_hz: Annotated[float, Field(ge=1, le=1000)] = 100.0
     delay_s: Annotated[float, Field(ge=0, le=1)] = 0.010  # transport delay, each way
-    kp_per_s2: Positive = 36.0  # vehicle position gain as an acceleration per metre (NOTES' PX4-like retune)
-    kv_per_s: Positive = 12.0
+    # Vehicle position gains as an acceleration per metre; unset: designed from the delay, the control
+    # period and [vehicle] mc_roll_p (kp = w^2, kv = 2 w, w at most 6 rad/s: gcs.core.control.lead).
+    kp_per_s2: Positive | None = None
+    kv_per_s: Positive | None = None
+    # Feedforward lead, s; unset: 2 delay_s + period / 2 + 1 / mc_roll_p; 0 aims at the measurement's time.
+    lead_s: Annotated[float, Field(ge=0, le=1)] | None = None
     # Out of the plane: each vehicle's pitch from a PD on its north error (acceleration per metre).
     north_kp_per_s2: Positive = 9.0
     north_kv_per_s: Positive = 6.0

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from gcs.core.control.box_controller import BoxController
+from gcs.core.control.lead import aimed
 from gcs.core.control.vehicles import CatenaryLayer
 from gcs.core.trajectory import Trajectory
 from gcs.core.types import Cone, Reference
@@ -83,10 +84,10 @@ def run_full(
             while measurements and measurements[0][0] <= k:
                 latest = measurements.popleft()[1]
             box_m, veh_m = latest[0], latest[1:]
-            ref = trajectory.at(box_m.t_s)
-            cmd = controller.tick(box_m, ref, ctrl_dt)
+            box_lead, ref_lead = aimed(trajectory, box_m, box_m.t_s, layer.gains.lead_s)
+            cmd = controller.tick(box_lead, ref_lead, ctrl_dt)
             layer.update_contacts(box_m, veh_m, ctrl_dt)
-            sps, refs = layer.setpoints(trajectory, box_m.t_s, cmd.allocation.tensions, box_m, veh_m)
+            sps, refs = layer.setpoints(trajectory, box_m.t_s, cmd.allocation.tensions, box_lead, veh_m)
             setpoints.append((k + delay, sps))
             if k == 0:  # the pre-history: these setpoints were streamed before t = 0 too
                 for j, sp in enumerate(sps):

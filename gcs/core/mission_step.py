@@ -25,6 +25,7 @@ import math
 
 from gcs.core.checks import MassCapacity, box_mass_model_kg, plan_checks
 from gcs.core.control.box_controller import BoxController
+from gcs.core.control.lead import aimed
 from gcs.core.control.vehicles import CatenaryLayer, OutOfPlane
 from gcs.core.failsafes import FailsafeMonitor, limited
 from gcs.core.frames import planar_angle_to_q_ned_frd
@@ -407,7 +408,8 @@ class MissionCore:
             self.controller.law.adapt = step.adapt  # frozen while the box rests on the ground
         reference = self.descent.reference if self.descent is not None else plan.reference
         ref = reference.at(t)
-        cmd = self.controller.tick(box, ref, self.period_s)
+        box_lead, ref_lead = aimed(reference, box, t, self.layer.gains.lead_s)  # feedforward where it will act
+        cmd = self.controller.tick(box_lead, ref_lead, self.period_s)
         self._last_scale = step.tension_scale
         tensions = Tensions(cmd.allocation.tensions.T_B_N * step.tension_scale)
         if step.adapt:
@@ -418,7 +420,7 @@ class MissionCore:
             OutOfPlane(e, v.north_mps, v.pitch_rad, yaw)
             for e, v, yaw in zip(north_err, self._vehicles_in, self.yaw_ref_rad)
         ]
-        raw, refs = self.layer.setpoints(reference, t, tensions, box, vehicles, out_of_plane)
+        raw, refs = self.layer.setpoints(reference, t, tensions, box_lead, vehicles, out_of_plane)
         lim = s.limits
         clipped = [limited(sp, lim.tilt_max_rad, lim.thrust_max_norm) for sp in raw]
         broken = [self.sysids[i] for i, sp in enumerate(clipped) if sp is None and i not in self.lost]

@@ -105,7 +105,7 @@ CONFIGS = [
         "vehicle_urls",
     ),
     ("duplicate-sysids", LAUNCH, add("[links]\nsysids = [1, 1, 2, 3]"), "sysids"),
-    ("typo-key", LAUNCH, edit("kp_per_s2 = 36.0", "kp_per_s = 36.0"), "gcs.kp_per_s: unknown key"),
+    ("typo-key", LAUNCH, edit("delay_s = 0.010", "delay = 0.010"), "gcs.delay: unknown key"),
     ("not-toml", LAUNCH, "experiment = = 3", "not valid TOML"),
     (
         "inertia-step-full",

@@ -24,6 +24,7 @@ from gcs.core.control.allocation import PseudoInverseAllocator
 from gcs.core.control.allocation_exact import ExactAllocator
 from gcs.core.control.allocation_osqp import OsqpAllocator
 from gcs.core.control.geometry import ADAPTIVE_MAP, wrench_matrix
+from gcs.core.control.lead import aimed
 from gcs.core.frames import planar_angle_to_q_ned_frd
 from gcs.core.types import BoxState, Reference, VehicleSetpoint, VehicleState
 from sim_backend import plant_jit, plant_kernel
@@ -213,9 +214,10 @@ def run_step_by_step(name, plant, controller, layer, trajectory, cones, settings
             while measurements and measurements[0][0] <= k:
                 latest = measurements.popleft()[1:]
             box_m, veh_m = latest
-            cmd = controller.tick(box_m, trajectory.at(box_m.t_s), ctrl_dt)
+            box_lead, ref_lead = aimed(trajectory, box_m, box_m.t_s, layer.gains.lead_s)
+            cmd = controller.tick(box_lead, ref_lead, ctrl_dt)
             layer.update_contacts(box_m, veh_m, ctrl_dt)
-            sps, refs = layer.setpoints(trajectory, box_m.t_s, cmd.allocation.tensions, box_m, veh_m)
+            sps, refs = layer.setpoints(trajectory, box_m.t_s, cmd.allocation.tensions, box_lead, veh_m)
             setpoints.append((k + delay, sps))
             if k == 0:
                 for j, sp in enumerate(sps):

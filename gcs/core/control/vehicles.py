@@ -9,7 +9,8 @@ Corrected eqs. (15)-(18) with the recipe of NOTES ("Quadrotor layer", "Under PX4
 - Tension is realised by force feedforward: each vehicle carries half its robot's allocated pull,
   F_j = m (g e_z + rdd_j^d + Kp e_j + Kv edot_j) + 1/2 R(theta) T_i; the attitude setpoint is the
   direction of F_j, the thrust its projection on the current thrust axis b3.
-- The caller evaluates everything at the measured state's timestamp, not its own clock (delay).
+- The caller evaluates everything at the measured state's timestamp, not its own clock (delay); the
+  planned accelerations may be taken ``lead_s`` later, where the setpoint will act (gcs.core.control.lead).
 - Out of the plane (north, NED x): the caller may pass each vehicle's north error and velocity,
   measured pitch and the heading to hold (``OutOfPlane``); the setpoint then also tilts the thrust
   axis by a pitch from a PD on the north error (an acceleration per metre, like kp/kv) and holds the
@@ -51,6 +52,9 @@ class LayerGains:
     fd_step_s: float = 0.05
     north_kp_per_s2: float = 9.0  # out of the plane: north position gain as an acceleration per metre
     north_kv_per_s: float = 6.0
+    # Feedforward lead (gcs.core.control.lead): the planned accelerations are taken this far past the
+    # measurement's time, the position and velocity errors at it.
+    lead_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -200,6 +204,8 @@ class CatenaryLayer:
         the thrust axis south), phi the planar tilt of the thrust axis along (F_north, F_y, F_z)."""
         P, V, A = self._reference_lists(traj, t_s)
         k = self.gains
+        if k.lead_s > 0.0:
+            A = self._reference_lists(traj, t_s + k.lead_s)[2]
         kp, kv, tilt_max, g = k.kp_per_s2, k.kv_per_s, k.tilt_max_rad, self.g
         c, s = math.cos(box.theta_rad), math.sin(box.theta_rad)
         T = tensions.T_B_N.ravel().tolist()
