@@ -11,7 +11,8 @@ Every case is configs/full_exp3.toml's adaptive run (unknown mass, inertia and c
 - agility: the fastest circle (radius 1 m) and figure-eight (1 m x 0.5 m half sizes) tracked under
   1 cm RMS without slip, in steps of 0.1 rad/s.
 
-A case passes when no cable slips and the RMS position error over [10, 20] s is under 5 mm.
+A case passes when no cable slips and the RMS position error over [10, 20] s is under 5 mm; a case in
+which some vehicle's thrust setpoint reached full thrust is also counted as beyond the vehicles' thrust.
 ``--quick`` runs only the four corners where both edges move alike and their opposites.
 """
 
@@ -35,6 +36,7 @@ MASSES_KG = (0.05, 0.3, 1.25)
 SPEED_MPS = 1.5
 F8_HALF = (1.0, 0.5)  # half width, half height; peak speed omega * hypot of them
 PASS_RMS_M, AGILE_RMS_M = 0.005, 0.01
+SATURATED_NORM = 0.999  # a vehicle's normalized thrust setpoint at its top
 
 
 def run_case(spec: dict) -> dict:
@@ -175,6 +177,13 @@ def main() -> int:
             "runs": len(rows),
             "passed": sum(1 for r in rows if r["slips"] == 0 and r["rms_pos_m"] < PASS_RMS_M),
             "slipped": sum(1 for r in rows if r["slips"]),
+            # Beyond what the vehicles can lift: some motor command reached full thrust.
+            "thrust_saturated": sum(1 for r in rows if r["max_thrust_norm"] >= SATURATED_NORM),
+            "passed_within_thrust": sum(
+                1
+                for r in rows
+                if r["slips"] == 0 and r["rms_pos_m"] < PASS_RMS_M and r["max_thrust_norm"] < SATURATED_NORM
+            ),
             "rms_pos_mm_median": sorted(rms)[len(rms) // 2] * 1e3,
             "rms_pos_mm_max": max(rms) * 1e3,
             "worst": max(rows, key=lambda r: r["rms_pos_m"]),

@@ -1,6 +1,7 @@
 """The mission's verdict on the cases of the mission-core issue: in-process, and with --launch also over MAVLink.
 
     python bench/mission_cases.py [--launch] [--out bench/results/mission_cases.json]
+    python bench/mission_cases.py --set control --launch --out bench/results/mission_control.json
 
 Each case is configs/emulator.toml with a few keys changed: the shipped mission, heavy boxes (the GCS
 still believes 0.05 kg), a mission timeout, a fast circle and long transfers. For each: the
@@ -33,6 +34,28 @@ CASES = {
     "transfer 8 s": {"mission": {"transfer_s": 8.0}},
     "transfer 10 s": {"mission": {"transfer_s": 10.0}},
 }
+# Control beyond the paper's circle (the control issue's cases, as whole missions): --set control.
+F8_1P5 = {
+    "kind": "figure_eight",
+    "center_m": [0.0, 2.5],
+    "half_width_m": 1.0,
+    "half_height_m": 0.5,
+    "omega_radps": 1.3416,
+}
+CONTROL_CASES = {
+    "shipped": {},
+    "circle 1.5 m/s": {"trajectory": {"omega_radps": 1.5}},
+    "figure-eight 1.5 m/s": {"trajectory": F8_1P5},
+    "box 0.05 kg": {"box": {"mass_kg": 0.05}},
+    "box 1.25 kg": {"box": {"mass_kg": 1.25}},
+    "contacts +5/-5 cm, 0.3 kg": {"box": {"mass_kg": 0.3, "p1_B_m": [0.55, -0.70], "p2_B_m": [-0.45, -0.80]}},
+    "contacts -5/+5 cm, 0.3 kg, f8": {
+        "box": {"mass_kg": 0.3, "p1_B_m": [0.45, -0.85], "p2_B_m": [-0.55, -0.75]},
+        "trajectory": F8_1P5,
+    },
+    "MC_ROLL_P 6.5": {"vehicle": {"mc_roll_p": 6.5}},
+}
+SETS = {"verdict": CASES, "control": CONTROL_CASES}
 
 
 def toml_value(v) -> str:
@@ -44,7 +67,10 @@ def write_case(changes: dict, path: Path, port_base: int) -> Path:
     (clear of PX4 SITL's and of a `catenary emulate` on the defaults), as a new TOML file."""
     cfg = tomllib.loads((ROOT / "configs/emulator.toml").read_text())
     for section, keys in changes.items():
-        cfg.setdefault(section, {}).update(keys)
+        if "kind" in keys:  # another kind of trajectory: its own keys only
+            cfg[section] = dict(keys)
+        else:
+            cfg.setdefault(section, {}).update(keys)
     cfg["emulator"].update(
         api_bind_base=port_base,
         api_send_base=port_base + 10,
@@ -106,11 +132,12 @@ def main() -> int:
     ap.add_argument("--out", default=str(ROOT / "bench/results/mission_cases.json"))
     ap.add_argument("--port-base", type=int, default=24500, help="the emulator's ports (UDP base .. base + 32)")
     ap.add_argument("--only", help="run only the cases whose name contains this")
+    ap.add_argument("--set", choices=sorted(SETS), default="verdict", help="which cases (default: the verdict's)")
     args = ap.parse_args()
     modes = ["in-process"] + (["launch"] if args.launch else [])
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, changes in CASES.items():
+        for name, changes in SETS[args.set].items():
             if args.only and args.only not in name:
                 continue
             config = write_case(changes, Path(tmp) / f"{len(results)}.toml", args.port_base)

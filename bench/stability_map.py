@@ -72,7 +72,8 @@ def main() -> None:
         cells = list(pool.map(cell, grid))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(
-        json.dumps({"benchmark": "stability_map", "config": args.config, "cells": cells}, indent=2, allow_nan=True) + "\n"
+        json.dumps({"benchmark": "stability_map", "config": args.config, "cells": cells}, indent=2, allow_nan=True)
+        + "\n"
     )
     print(f"{'rate':>6} {'delay':>6} " + " ".join(f"{'P=' + format(p, 'g'):>16}" for p in ROLL_P))
     for rate, delay in itertools.product(RATES_HZ, DELAYS_S):
