@@ -7,9 +7,12 @@ control tick's fast path: the vehicle layer evaluates the reference three times 
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import Protocol, Sequence
+
+import numpy as np
 
 from gcs.core.types import Reference
 
@@ -387,3 +390,142 @@ class Brake(_Floats):
             out[v] = c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + s * 5 * c[5])))
             out[acc] = 2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + s * 20 * c[5]))
         return tuple(out)
+
+
+MAX_WAYPOINTS = 200  # the spline's dense solve is (6 n)^2: 200 points solve in milliseconds
+
+
+def _derivative_row(order: int, tau: float) -> list[float]:
+    """d^order/dtau^order of (1, tau, ..., tau^5) at tau (0 or 1): a row of the spline's system."""
+    row = [0.0] * 6
+    for j in range(order, 6):
+        row[j] = math.factorial(j) / math.factorial(j - order) * tau ** (j - order)
+    return row
+
+
+def _spline_coefficients(values: np.ndarray, durations_s: np.ndarray, loop: bool) -> np.ndarray:
+    """Minimum-jerk spline through ``values`` (points x axes): per segment i and axis, the quintic
+    c0..c5 in tau = (t - t_i) / T_i. Interpolates every point, continuous through the fourth
+    derivative at interior points (the optimum of the integral of jerk squared), and at rest (zero
+    velocity and acceleration) at both ends, or continuous through the wrap if ``loop``
+    (``values`` then ends with the first point again). Shape (segments, axes, 6)."""
+    n = len(durations_s)
+    A = np.zeros((6 * n, 6 * n))
+    b = np.zeros((6 * n, values.shape[1]))
+    row = 0
+    for i in range(n):  # each segment meets its two points
+        A[row, 6 * i : 6 * i + 6] = _derivative_row(0, 0.0)
+        b[row] = values[i]
+        A[row + 1, 6 * i : 6 * i + 6] = _derivative_row(0, 1.0)
+        b[row + 1] = values[i + 1]
+        row += 2
+    joints = [(i, i + 1) for i in range(n - 1)] + ([(n - 1, 0)] if loop else [])
+    for i, j in joints:  # d^k/dt^k equal on both sides; rows scaled by T_i^k for conditioning
+        for k in range(1, 5):
+            A[row, 6 * i : 6 * i + 6] = _derivative_row(k, 1.0)
+            A[row, 6 * j : 6 * j + 6] -= (durations_s[i] / durations_s[j]) ** k * np.array(_derivative_row(k, 0.0))
+            row += 1
+    if not loop:  # at rest at both ends
+        for k in (1, 2):
+            A[row, 0:6] = _derivative_row(k, 0.0)
+            A[row + 1, 6 * n - 6 :] = _derivative_row(k, 1.0)
+            row += 2
+    return np.linalg.solve(A, b).reshape(n, 6, values.shape[1]).transpose(0, 2, 1)
+
+
+@dataclass(frozen=True)
+class Waypoints(_Floats):
+    """A minimum-jerk path through ``points`` (y_m, z_m, theta_rad), at ``times_s`` (one per point,
+    strictly increasing; with ``loop`` one more, when it is back at the first point).
+
+    Per axis (y, z, theta) a quintic per segment, solved once here: through every point, continuous
+    through the fourth derivative at interior points. Not looped: at rest at the first and last
+    points, holding the first before ``times_s[0]`` and the last after the end. Looped: periodic,
+    continuous through the wrap, repeated before and after (so a ``Blend`` onto it follows its motion,
+    as onto a circle). Evaluated by Horner's rule per tick.
+    """
+
+    points: tuple[tuple[float, float, float], ...]
+    times_s: tuple[float, ...]
+    loop: bool = False
+    # Set in __post_init__ (not arguments; left out of repr and comparisons):
+    _coeffs: tuple[tuple[tuple[float, ...], ...], ...] = field(init=False, repr=False, compare=False)
+    _durations_s: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        n_points = len(self.points)
+        if not 2 <= n_points <= MAX_WAYPOINTS:
+            raise ValueError(f"a waypoint path needs 2 to {MAX_WAYPOINTS} points, got {n_points}")
+        if len(self.times_s) != n_points + (1 if self.loop else 0):
+            raise ValueError("a waypoint path needs one time per point (looped: one more, back at the first)")
+        if not all(math.isfinite(v) for p in self.points for v in p) or not all(map(math.isfinite, self.times_s)):
+            raise ValueError("waypoints and their times must be finite")
+        durations = np.diff(np.array(self.times_s, dtype=float))
+        if not (durations > 0).all():
+            raise ValueError("waypoint times must be strictly increasing")
+        values = np.array(self.points + ((self.points[0],) if self.loop else ()), dtype=float)
+        coeffs = _spline_coefficients(values, durations, self.loop)
+        object.__setattr__(self, "_coeffs", tuple(tuple(tuple(map(float, c)) for c in seg) for seg in coeffs))
+        object.__setattr__(self, "_durations_s", tuple(map(float, durations)))
+
+    @property
+    def duration_s(self) -> float:
+        """From the first point to the last (looped: one period)."""
+        return self.times_s[-1] - self.times_s[0]
+
+    def floats(self, t_s: float) -> tuple[float, ...]:
+        t0 = self.times_s[0]
+        if self.loop:
+            t_s = t0 + (t_s - t0) % self.duration_s
+        elif t_s <= t0:
+            y, z, th = self.points[0]
+            return (y, z, 0.0, 0.0, 0.0, 0.0, th, 0.0, 0.0)
+        elif t_s >= self.times_s[-1]:
+            y, z, th = self.points[-1]
+            return (y, z, 0.0, 0.0, 0.0, 0.0, th, 0.0, 0.0)
+        i = min(bisect.bisect_right(self.times_s, t_s) - 1, len(self._durations_s) - 1)
+        T = self._durations_s[i]
+        tau = (t_s - self.times_s[i]) / T
+        out = []
+        for c in self._coeffs[i]:
+            x = dx = ddx = 0.0
+            for k in range(5, -1, -1):  # Horner for the quintic and its two derivatives in tau
+                ddx, dx, x = ddx * tau + 2 * dx, dx * tau + x, x * tau + c[k]
+            out.append((x, dx / T, ddx / (T * T)))
+        (y, vy, ay), (z, vz, az), (th, om, al) = out
+        return (y, z, vy, vz, ay, az, th, om, al)
+
+
+def waypoint_times(
+    points: Sequence[tuple[float, float, float]],
+    speed_mps: float,
+    angular_speed_radps: float,
+    loop: bool = False,
+    t0_s: float = 0.0,
+    samples_per_segment: int = 400,
+) -> tuple[float, ...]:
+    """Times for ``Waypoints`` through ``points`` whose peak speed is ``speed_mps`` and peak angular
+    rate at most ``angular_speed_radps`` (or the other way round, whichever binds).
+
+    Each segment first gets a duration in proportion to its length at that speed (or its turn at
+    that rate, whichever is longer); then all are scaled by one factor. Scaling every time by k
+    turns the minimum-jerk spline p(t) into p(t / k) (the conditions and the optimum are invariant),
+    so its peak speed divides by k exactly: k is the sampled peak over the limit.
+    """
+    if not (speed_mps > 0 and angular_speed_radps > 0):
+        raise ValueError("waypoint speed limits must be positive")
+    pts = list(points) + ([points[0]] if loop else [])
+    durations = []
+    for (y0, z0, th0), (y1, z1, th1) in zip(pts, pts[1:]):
+        d = max(math.hypot(y1 - y0, z1 - z0) / speed_mps, abs(th1 - th0) / angular_speed_radps)
+        if not d > 0:
+            raise ValueError("consecutive waypoints must differ (in position or angle) to be timed by speed")
+        durations.append(d)
+    times = tuple(float(t) for t in np.concatenate([[0.0], np.cumsum(durations)]))
+    path = Waypoints(tuple(points), times, loop)
+    peak_v = peak_w = 0.0
+    for t in np.linspace(0.0, times[-1], samples_per_segment * len(durations) + 1):
+        f = path.floats(float(t))
+        peak_v, peak_w = max(peak_v, math.hypot(f[2], f[3])), max(peak_w, abs(f[7]))
+    k = max(peak_v / speed_mps, peak_w / angular_speed_radps)
+    return tuple(t0_s + k * t for t in times)
