@@ -72,6 +72,14 @@ def trajectory_of(cfg: ExperimentConfig) -> traj.Trajectory:
             omega_radps=t.omega_radps,
             theta_rad=r(t.theta_deg),
         )
+    if t.kind == "waypoints":
+        points = tuple((y, z, r(th)) for y, z, th in t.points)
+        times = (
+            tuple(t.times_s)
+            if t.times_s is not None
+            else traj.waypoint_times(points, t.speed_mps, r(t.angular_speed_degps), t.loop)
+        )
+        return traj.Waypoints(points=points, times_s=times, loop=t.loop)
     return traj.MinimumJerk(
         start=(t.start[0], t.start[1], r(t.start[2])),
         end=(t.end[0], t.end[1], r(t.end[2])),

@@ -140,8 +140,58 @@ class MinimumJerkConfig(Strict):
     duration_s: Positive
 
 
+MAX_WAYPOINTS = 200  # gcs.core.trajectory.MAX_WAYPOINTS (the spline's dense solve)
+
+
+class WaypointsConfig(Strict):
+    """A minimum-jerk path through ``points`` (gcs.core.trajectory.Waypoints): at rest at the first and
+    last points, or ``loop``ed back to the first. Timed by ``times_s`` (one per point; looped, one more:
+    back at the first) or, without it, by the limits: the times that bring the peak speed to
+    ``speed_mps`` (or the peak angular rate to ``angular_speed_degps``, whichever binds)."""
+
+    kind: Literal["waypoints"]
+    points: list[tuple[float, float, float]] = Field(
+        min_length=2, max_length=MAX_WAYPOINTS, description="[[y_m, z_m, theta_deg], ...]"
+    )
+    loop: bool = False
+    times_s: list[NonNegative] | None = None
+    speed_mps: Positive | None = None
+    angular_speed_degps: Positive = 30.0
+
+    @field_validator("times_s")
+    @classmethod
+    def _times(cls, v: list[float] | None, info) -> list[float] | None:
+        if v is None or "points" not in info.data:
+            return v
+        n, loop = len(info.data["points"]), info.data.get("loop", False)
+        if len(v) != n + loop:
+            raise ValueError(
+                f"{len(v)} times for {n} points: want {n + loop}"
+                + (" (looped: the last is back at the first point)" if loop else "")
+            )
+        for k, (a, b) in enumerate(zip(v, v[1:])):
+            if not a < b:
+                raise ValueError(f"must be strictly increasing ({a:g} s at point {k}, then {b:g} s)")
+        return v
+
+    @model_validator(mode="after")
+    def _timing(self):
+        if (self.times_s is None) == (self.speed_mps is None):
+            raise ValueError("give times_s (one per point) or speed_mps (the peak speed), one of the two")
+        if self.times_s is None:
+            pts = self.points + ([self.points[0]] if self.loop else [])
+            for k, (a, b) in enumerate(zip(pts, pts[1:])):
+                if a == b:
+                    raise ValueError(
+                        f"points {k} and {(k + 1) % len(self.points)} are the same: timed by speed_mps, "
+                        "consecutive points must differ"
+                    )
+        return self
+
+
 TrajectoryConfig = Annotated[
-    Union[CircleConfig, SetPointConfig, FigureEightConfig, MinimumJerkConfig], Field(discriminator="kind")
+    Union[CircleConfig, SetPointConfig, FigureEightConfig, MinimumJerkConfig, WaypointsConfig],
+    Field(discriminator="kind"),
 ]
 
 
@@ -246,9 +296,16 @@ class WorldEventConfig(Strict):
     kind: Literal["wind", "mass_step", "motor_loss", "mocap_cut", "mode_switch", "gps_loss"]
     t_s: NonNegative
     force_W_N: Vec2 = (0.0, 0.0)  # wind on the box, (y, z)
+    duration_s: Positive | None = None  # wind: a gust, after which the wind in force before it returns
     mass_kg: Positive = 0.1  # mass_step
     vehicle: Annotated[int, Field(ge=1, le=4)] = 1  # motor_loss, mode_switch, gps_loss
     mode: Literal["HOLD", "LAND"] = "HOLD"  # mode_switch
+
+    @model_validator(mode="after")
+    def _duration_of_wind_only(self):
+        if self.duration_s is not None and self.kind != "wind":
+            raise ValueError(f"duration_s: only a wind has a duration, not {self.kind}")
+        return self
 
 
 class EmulatorConfig(Strict):
@@ -272,6 +329,13 @@ class EmulatorConfig(Strict):
     signing_key_hex: str | None = None  # 64 hex digits: every link then requires signed messages
     link_faults: list[LinkFaultConfig] = []
     world_events: list[WorldEventConfig] = []
+
+    @field_validator("world_events")
+    @classmethod
+    def _gusts(cls, v: list[WorldEventConfig]) -> list[WorldEventConfig]:
+        if problem := _gust_problem(v, "emulator.world_events"):
+            raise ValueError(problem)
+        return v
 
     @field_validator("signing_key_hex")
     @classmethod
@@ -560,7 +624,40 @@ class InertiaStepConfig(Strict):
     inertia_kgm2: Positive
 
 
-EventConfig = Annotated[Union[MassStepConfig, InertiaStepConfig], Field(discriminator="kind")]
+class WindConfig(Strict):
+    """A force on the box from t_s on; with duration_s a gust: the wind in force before it returns then."""
+
+    kind: Literal["wind"]
+    t_s: NonNegative
+    force_W_N: Vec2 = Field(description="(y, z) in {W}, N")
+    duration_s: Positive | None = None
+
+
+EventConfig = Annotated[Union[MassStepConfig, InertiaStepConfig, WindConfig], Field(discriminator="kind")]
+
+
+def _gust_problem(events: list, key: str) -> str | None:
+    """A wind event that starts while a gust is blowing (what would blow after it is ambiguous)."""
+    winds = sorted((e for e in events if e.kind == "wind"), key=lambda e: e.t_s)
+    for a, b in zip(winds, winds[1:]):
+        if a.duration_s is not None and b.t_s < a.t_s + a.duration_s:
+            return f"{key}: a wind at {b.t_s:g} s starts during the gust of {a.t_s:g}-{a.t_s + a.duration_s:g} s"
+    return None
+
+
+def with_gust_ends(events: list) -> list:
+    """``events`` in time order with each gust's end as a wind event of its own (no duration), back to
+    the wind in force before the gust (zero if none): what a simulation applies."""
+    out, steady = [], (0.0, 0.0)
+    for e in sorted(events, key=lambda e: e.t_s):
+        out.append(e)
+        if e.kind != "wind":
+            continue
+        if e.duration_s is None:
+            steady = tuple(e.force_W_N)
+        else:
+            out.append(e.model_copy(update={"t_s": e.t_s + e.duration_s, "force_W_N": steady, "duration_s": None}))
+    return sorted(out, key=lambda e: e.t_s)
 
 
 class ExperimentConfig(Strict):
@@ -586,6 +683,13 @@ class ExperimentConfig(Strict):
     telemetry: TelemetryConfig = TelemetryConfig()
     runs: list[RunConfig] = Field(min_length=1)
     events: list[EventConfig] = []
+
+    @field_validator("events")
+    @classmethod
+    def _gusts(cls, v: list) -> list:
+        if problem := _gust_problem(v, "events"):
+            raise ValueError(problem)
+        return v
 
     @model_validator(mode="after")
     def _unique_run_names(self):
@@ -680,11 +784,14 @@ def _all_finite(v: Any) -> bool:
     return True
 
 
+EVENT_KINDS = ("mass_step", "inertia_step", "wind")
+
+
 def _location(err: dict) -> str:
     parts = [str(p) for p in err.get("loc", ()) if not (isinstance(p, str) and p.endswith("Config"))]
     # Drop the discriminator tags pydantic inserts for tagged unions.
     parts = [
-        p for p in parts if p not in ("circle", "setpoint", "figure_eight", "minimum_jerk", "mass_step", "inertia_step")
+        p for p in parts if p not in ("circle", "setpoint", "figure_eight", "minimum_jerk", "waypoints") + EVENT_KINDS
     ]
     return ".".join(parts) or "(top level)"
 
