@@ -116,6 +116,9 @@ def summary_table(runs: list[dict]) -> str:
         if "recovery_time_5mm_s" in m:
             rec = m["recovery_time_5mm_s"]
             notes.append("no recovery <5 mm" if rec is None else f"recovers <5 mm in {rec:.2f} s")
+        if "recovery_time_theta_0p5deg_s" in m:
+            rec = m["recovery_time_theta_0p5deg_s"]
+            notes.append("no recovery <0.5 deg" if rec is None else f"<0.5 deg in {rec:.2f} s")
         if "mass_estimate_final_kg" in m:
             notes.append(f"m_hat {m['mass_estimate_final_kg']:.4f} kg (true {m['mass_true_final_kg']:g})")
         tension = f"{m['min_tension_N']:.2f}..{m['max_tension_N']:.2f}"
@@ -138,9 +141,15 @@ def cmd_simulate(args) -> int:
     cfg = _load(args, path)
     if args.experiment is not None and cfg.experiment != args.experiment:
         raise CliError(f"{path} describes experiment {cfg.experiment}, not {args.experiment}")
-    for n, event in enumerate(cfg.events):
-        if args.plant == "full" and event.kind != "mass_step":
-            raise CliError(f"{path}: events.{n}.kind: {event.kind} is not supported by --plant full (only mass_step)")
+    if args.plant == "full":
+        from sim_backend.experiments import FULL_EVENTS
+
+        for n, event in enumerate(cfg.events):
+            if event.kind not in FULL_EVENTS:
+                raise CliError(
+                    f"{path}: events.{n}.kind: {event.kind} is not supported by --plant full "
+                    f"(only {', '.join(FULL_EVENTS)})"
+                )
     out = Path(args.out or f"runs/exp{cfg.experiment}-{args.plant}")
     out.mkdir(parents=True, exist_ok=True)
     from sim_backend.experiments import run_experiment, run_full_experiment  # heavy imports once input is valid
@@ -221,10 +230,8 @@ def write_outputs(out: Path, cfg: ExperimentConfig, plant: str, config_path: str
             out / f"tensions_{run_log.name}.png", run_log, (cfg.cones.cable1_deg, cfg.cones.cable2_deg)
         )
     logs = [r[0] for r in results]
-    steps = [e.t_s for e in cfg.events if e.kind == "mass_step"]
-    plots.tracking_figure(
-        out / "tracking.png", logs, cfg.title or f"Experiment {cfg.experiment}", steps[0] if steps else None
-    )
+    first = min((e.t_s for e in cfg.events), default=None)  # the first disturbance, marked on the plot
+    plots.tracking_figure(out / "tracking.png", logs, cfg.title or f"Experiment {cfg.experiment}", first)
     adaptive = [
         log for log in logs if log.columns["mass_hat_kg"].size and not all(map(_isnan, log.columns["mass_hat_kg"]))
     ]

@@ -1,6 +1,6 @@
 """Rigid planar box driven by ideal cable tensions (NOTES, "Frames and dynamics").
 
-    m rdd = R(theta) (T_1 + T_2) - m g e_z,   J thdd = sum_i p_i^y T_i^z - p_i^z T_i^y
+    m rdd = R(theta) (T_1 + T_2) + f_wind - m g e_z,   J thdd = sum_i p_i^y T_i^z - p_i^z T_i^y
 
 State x = (y, z, theta, vy, vz, omega) in m, rad, m/s, rad/s, as a tuple of floats; tensions
 T = [T1y, T1z, T2y, T2z] in {B}, held constant over a step. Integrated with classical RK4.
@@ -24,6 +24,7 @@ class BoxTruth:
     p1_B_m: tuple[float, float]
     p2_B_m: tuple[float, float]
     gravity_mps2: float = 9.81
+    wind_W_N: tuple[float, float] = (0.0, 0.0)  # a force on the box at its centre of mass, (y, z) in {W}
 
 
 def derivative(x: State, T, box: BoxTruth) -> State:
@@ -37,8 +38,8 @@ def derivative(x: State, T, box: BoxTruth) -> State:
         vy,
         vz,
         om,
-        (c * fy - s * fz) / box.mass_kg,
-        (s * fy + c * fz) / box.mass_kg - box.gravity_mps2,
+        (c * fy - s * fz + box.wind_W_N[0]) / box.mass_kg,
+        (s * fy + c * fz + box.wind_W_N[1]) / box.mass_kg - box.gravity_mps2,
         tau / box.inertia_kgm2,
     )
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 # The development dialect: common plus CURRENT_MODE (436), which PX4 v1.16 streams (identical common messages).
 from pymavlink.dialects.v20 import development as mavlink2
 
-from gcs.config import EmulatorConfig, ExperimentConfig
+from gcs.config import EmulatorConfig, ExperimentConfig, with_gust_ends
 from gcs.core.frames import planar_angle_to_q_ned_frd
 from gcs.core.geodesy import GeoPoint, displaced
 from gcs.core.px4_modes import Px4Mode
@@ -285,7 +285,7 @@ class Emulator:
         self.rng = random.Random(seed)
         self.badlog = RateLimitedLog()
         self._wake: asyncio.Future | None = None  # lockstep: resolved by the next setpoint
-        self._pending_world = sorted(self.ecfg.world_events, key=lambda e: e.t_s)
+        self._pending_world = with_gust_ends(self.ecfg.world_events)  # in time order, each gust ending
         key = bytes.fromhex(self.ecfg.signing_key_hex) if self.ecfg.signing_key_hex else None
         depth = plant.params.box_depth_m
         self.vehicles: list[VehicleSlot] = []

@@ -32,4 +32,18 @@ class InertiaStep:
         return f"inertia -> {self.inertia_kgm2:g} kg m^2"
 
 
-Event = MassStep | InertiaStep
+@dataclass(frozen=True)
+class Wind:
+    """The wind's force on the box from ``t_s`` on (a gust's end is a ``Wind`` back to the earlier one)."""
+
+    t_s: float
+    force_W_N: tuple[float, float]
+
+    def apply(self, box: BoxTruth) -> BoxTruth:
+        return dataclasses.replace(box, wind_W_N=self.force_W_N)
+
+    def describe(self) -> str:
+        return f"wind on box {self.force_W_N[0]:+.2f}, {self.force_W_N[1]:+.2f} N"
+
+
+Event = MassStep | InertiaStep | Wind

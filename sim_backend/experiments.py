@@ -9,14 +9,14 @@ from collections.abc import Callable
 import numpy as np
 
 from gcs.build import build_controller, build_layer, cones_of, mission_core, trajectory_of
-from gcs.config import CablesConfig, ExperimentConfig, GcsConfig, PlantConfig, VehicleConfig
+from gcs.config import CablesConfig, ExperimentConfig, GcsConfig, PlantConfig, VehicleConfig, with_gust_ends
 from gcs.core.control.vehicles import CatenaryLayer
 from gcs.core.metrics import full_metrics, run_metrics
 from gcs.core.mission_step import MissionCore
 from gcs.core.px4_modes import Px4Mode
 from sim_backend.box_plant import BoxTruth
 from sim_backend.box_sim import RunLog, SimSettings, run_box
-from sim_backend.events import Event, InertiaStep, MassStep
+from sim_backend.events import Event, InertiaStep, MassStep, Wind
 from sim_backend.flight_stacks import FlightStacks
 from sim_backend.full_sim import FullSimSettings, PlantEvent, run_full
 from sim_backend.mission_sim import MissionSimResult, MissionSimSettings, WorldEvent, run_mission
@@ -30,14 +30,24 @@ LANDING_S = 8.0  # about how long PX4 takes to land and disarm after the release
 
 
 def events_of(cfg: ExperimentConfig) -> tuple[Event, ...]:
-    out = []
-    for e in cfg.events:
-        out.append(
-            MassStep(t_s=e.t_s, mass_kg=e.mass_kg)
-            if e.kind == "mass_step"
-            else InertiaStep(t_s=e.t_s, inertia_kgm2=e.inertia_kgm2)
-        )
+    """[[events]] for the box-level plant, in time order, each gust's end an event of its own."""
+    out: list[Event] = []
+    for e in with_gust_ends(cfg.events):
+        if e.kind == "mass_step":
+            out.append(MassStep(t_s=e.t_s, mass_kg=e.mass_kg))
+        elif e.kind == "inertia_step":
+            out.append(InertiaStep(t_s=e.t_s, inertia_kgm2=e.inertia_kgm2))
+        else:
+            out.append(Wind(t_s=e.t_s, force_W_N=tuple(e.force_W_N)))
     return tuple(out)
+
+
+def disturbance_s(cfg: ExperimentConfig) -> tuple[float, float] | None:
+    """(start, end) of the first [[events]] disturbance (a step ends as it starts), for run_metrics."""
+    if not cfg.events:
+        return None
+    e = min(cfg.events, key=lambda e: e.t_s)
+    return e.t_s, e.t_s + (getattr(e, "duration_s", None) or 0.0)
 
 
 def run_experiment(
@@ -58,7 +68,6 @@ def run_experiment(
         duration_s=cfg.sim.duration_s, physics_rate_hz=cfg.sim.physics_rate_hz, control_rate_hz=cfg.sim.control_rate_hz
     )
     events = events_of(cfg)
-    mass_steps = [e.t_s for e in events if isinstance(e, MassStep)]
     results = []
     for run in cfg.runs:
         progress = (lambda f, n=run.name: on_progress(n, f)) if on_progress else None
@@ -74,9 +83,7 @@ def run_experiment(
             progress,
         )
         slips = sum(1 for _, text in log.events if "left its cone" in text)
-        metrics = run_metrics(
-            log.columns, tuple(cfg.sim.metrics_window_s), slips, mass_steps[0] if mass_steps else None
-        )
+        metrics = run_metrics(log.columns, tuple(cfg.sim.metrics_window_s), slips, disturbance_s(cfg))
         results.append((log, metrics))
     return results
 
@@ -149,11 +156,17 @@ def initial_plant_state(cfg: ExperimentConfig, params: PlantParams, layer: Caten
     return PlantState(0.0, box, vehicles)
 
 
+FULL_EVENTS = ("mass_step", "wind")  # the [[events]] the full plant applies
+
+
 def full_events(cfg: ExperimentConfig) -> tuple[PlantEvent, ...]:
+    """[[events]] for the full plant, in time order, each gust's end an event of its own."""
     out = []
-    for e in cfg.events:
+    for e in with_gust_ends(cfg.events):
         if e.kind == "mass_step":
             out.append(PlantEvent(e.t_s, lambda p, m=e.mass_kg: p.set_mass(m)))
+        elif e.kind == "wind":
+            out.append(PlantEvent(e.t_s, lambda p, f=tuple(e.force_W_N): p.set_wind(f)))
         else:
             raise ValueError(f"event {e.kind} is not supported by the full plant")
     return tuple(out)
@@ -180,7 +193,6 @@ def run_full_experiment(
         control_rate_hz=gc.control_rate_hz,
         delay_s=gc.delay_s,
     )
-    mass_steps = [e.t_s for e in cfg.events if e.kind == "mass_step"]
     results = []
     for run in cfg.runs:
         controller = build_controller(cfg, run)
@@ -190,9 +202,7 @@ def run_full_experiment(
         progress = (lambda f, n=run.name: on_progress(n, f)) if on_progress else None
         log = run_full(run.name, plant, controller, layer, traj, cones_of(cfg), settings, full_events(cfg), progress)
         slips = sum(1 for _, text in log.events if "slipped" in text)
-        metrics = run_metrics(
-            log.columns, tuple(cfg.sim.metrics_window_s), slips, mass_steps[0] if mass_steps else None
-        )
+        metrics = run_metrics(log.columns, tuple(cfg.sim.metrics_window_s), slips, disturbance_s(cfg))
         metrics.update(full_metrics(log.columns))
         results.append((log, metrics))
     return results
@@ -216,7 +226,7 @@ def ground_plant_state(params: PlantParams) -> PlantState:
 def mission_world_events(cfg: ExperimentConfig) -> tuple[WorldEvent, ...]:
     """[[emulator.world_events]] as in-process events (the ones that need no MAVLink link)."""
     out = []
-    for e in cfg.emulator.world_events if cfg.emulator else []:
+    for e in with_gust_ends(cfg.emulator.world_events) if cfg.emulator else []:
         if e.kind == "wind":
             apply = lambda s, f=tuple(e.force_W_N): s.plant.set_wind(f)  # noqa: E731
         elif e.kind == "mass_step":

@@ -25,7 +25,7 @@ import logging
 import random
 from pathlib import Path
 
-from gcs.config import EmulatorConfig, ExperimentConfig, Px4HilConfig
+from gcs.config import EmulatorConfig, ExperimentConfig, Px4HilConfig, with_gust_ends
 from gcs.core.frames import w_to_ned
 from gcs.core.geodesy import GeoPoint, displaced
 from sim_backend import hil_sensors as hs
@@ -74,7 +74,7 @@ class HilWorld:
         self.noise = noise
         self._mocap_next = 0.0
         self._world_hb_next = 0.0
-        self._pending = sorted(e.world_events, key=lambda ev: ev.t_s)
+        self._pending = with_gust_ends(e.world_events)  # in time order, each gust ending
         self.gps_lost = [False] * 4
         self.motors_lost = [False] * 4
         self._closed_seen = [False] * 4

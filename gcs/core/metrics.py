@@ -35,14 +35,36 @@ def window_metrics(columns: dict[str, np.ndarray], window_s: tuple[float, float]
     }
 
 
+def disturbance_metrics(
+    columns: dict[str, np.ndarray],
+    disturbance_s: tuple[float, float],
+    recovery_tol_m: float = 0.005,
+    recovery_tol_deg: float = 0.5,
+) -> dict:
+    """Peaks from the disturbance's start, recovery times from its end (None: never back for good)."""
+    t, start, end = columns["t_s"], float(disturbance_s[0]), float(disturbance_s[1])
+    pos, theta = columns["pos_err_m"], np.abs(columns["theta_err_deg"])
+    after = t >= start
+    return {
+        "disturbance_s": [start, end],
+        "recovery_time_5mm_s": settle_time_s(t, pos < recovery_tol_m, end),
+        "recovery_time_2cm_s": settle_time_s(t, pos < 0.02, end),
+        "recovery_time_theta_0p5deg_s": settle_time_s(t, theta < recovery_tol_deg, end),
+        "peak_pos_err_after_disturbance_m": float(np.max(pos[after])) if after.any() else math.nan,
+        "peak_theta_err_after_disturbance_deg": float(np.max(theta[after])) if after.any() else math.nan,
+    }
+
+
 def run_metrics(
     columns: dict[str, np.ndarray],
     window_s: tuple[float, float],
     slip_events: int,
-    step_time_s: float | None = None,
+    disturbance_s: tuple[float, float] | None = None,
     recovery_tol_m: float = 0.005,
+    recovery_tol_deg: float = 0.5,
 ) -> dict:
-    """The summary.json metrics of one run."""
+    """The summary.json metrics of one run; ``disturbance_s``: (start, end) of the first disturbance
+    (a mass or inertia step ends as it starts, a gust after its duration)."""
     t = columns["t_s"]
     win = (t >= window_s[0]) & (t <= window_s[1])
     tensions = np.concatenate([columns["tension1_N"], columns["tension2_N"]])
@@ -63,12 +85,8 @@ def run_metrics(
         "alloc_best_effort_ticks": int(np.sum(status == "infeasible-best-effort")),
         "completed_s": float(t[-1]),
     }
-    if step_time_s is not None:
-        after = t >= step_time_s
-        m["step_time_s"] = step_time_s
-        m["recovery_time_5mm_s"] = settle_time_s(t, columns["pos_err_m"] < recovery_tol_m, step_time_s)
-        m["recovery_time_2cm_s"] = settle_time_s(t, columns["pos_err_m"] < 0.02, step_time_s)
-        m["peak_pos_err_after_step_m"] = float(np.max(columns["pos_err_m"][after]))
+    if disturbance_s is not None:
+        m.update(disturbance_metrics(columns, disturbance_s, recovery_tol_m, recovery_tol_deg))
     mass_hat = columns["mass_hat_kg"]
     if np.isfinite(mass_hat).any():
         truth = columns["mass_true_kg"]
