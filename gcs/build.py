@@ -77,9 +77,9 @@ def trajectory_of(cfg: ExperimentConfig) -> traj.Trajectory:
         times = (
             tuple(t.times_s)
             if t.times_s is not None
-            else traj.waypoint_times(points, t.speed_mps, r(t.angular_speed_degps), t.loop)
+            else traj.waypoint_times(points, t.speed_mps, r(t.angular_speed_degps), t.loop, t.minimize)
         )
-        return traj.Waypoints(points=points, times_s=times, loop=t.loop)
+        return traj.Waypoints(points=points, times_s=times, loop=t.loop, minimize=t.minimize)
     return traj.MinimumJerk(
         start=(t.start[0], t.start[1], r(t.start[2])),
         end=(t.end[0], t.end[1], r(t.end[2])),

@@ -144,16 +144,18 @@ MAX_WAYPOINTS = 200  # gcs.core.trajectory.MAX_WAYPOINTS (the spline's dense sol
 
 
 class WaypointsConfig(Strict):
-    """A minimum-jerk path through ``points`` (gcs.core.trajectory.Waypoints): at rest at the first and
-    last points, or ``loop``ed back to the first. Timed by ``times_s`` (one per point; looped, one more:
-    back at the first) or, without it, by the limits: the times that bring the peak speed to
-    ``speed_mps`` (or the peak angular rate to ``angular_speed_degps``, whichever binds)."""
+    """A minimum-snap (or minimum-jerk) path through ``points`` (gcs.core.trajectory.Waypoints): at
+    rest at the first and last points, or ``loop``ed back to the first. Timed by ``times_s`` (one per
+    point; looped, one more: back at the first) or, without it, by the limits: the times that bring
+    the peak speed to ``speed_mps`` (or the peak angular rate to ``angular_speed_degps``, whichever
+    binds)."""
 
     kind: Literal["waypoints"]
     points: list[tuple[float, float, float]] = Field(
         min_length=2, max_length=MAX_WAYPOINTS, description="[[y_m, z_m, theta_deg], ...]"
     )
     loop: bool = False
+    minimize: Literal["snap", "jerk"] = "snap"  # the spline's cost (snap: also zero jerk at rest, see Waypoints)
     times_s: list[NonNegative] | None = None
     speed_mps: Positive | None = None
     angular_speed_degps: Positive = 30.0

@@ -392,62 +392,70 @@ class Brake(_Floats):
         return tuple(out)
 
 
-MAX_WAYPOINTS = 200  # the spline's dense solve is (6 n)^2: 200 points solve in milliseconds
+MAX_WAYPOINTS = 200  # the spline's dense solve is (8 n)^2: 200 points solve in milliseconds
+SPLINE_ORDER = {"jerk": 3, "snap": 4}  # the derivative whose integral squared the spline minimizes
 
 
-def _derivative_row(order: int, tau: float) -> list[float]:
-    """d^order/dtau^order of (1, tau, ..., tau^5) at tau (0 or 1): a row of the spline's system."""
-    row = [0.0] * 6
-    for j in range(order, 6):
+def _derivative_row(order: int, tau: float, degree: int) -> np.ndarray:
+    """d^order/dtau^order of (1, tau, ..., tau^degree) at tau (0 or 1): a row of the spline's system."""
+    row = np.zeros(degree + 1)
+    for j in range(order, degree + 1):
         row[j] = math.factorial(j) / math.factorial(j - order) * tau ** (j - order)
     return row
 
 
-def _spline_coefficients(values: np.ndarray, durations_s: np.ndarray, loop: bool) -> np.ndarray:
-    """Minimum-jerk spline through ``values`` (points x axes): per segment i and axis, the quintic
-    c0..c5 in tau = (t - t_i) / T_i. Interpolates every point, continuous through the fourth
-    derivative at interior points (the optimum of the integral of jerk squared), and at rest (zero
-    velocity and acceleration) at both ends, or continuous through the wrap if ``loop``
-    (``values`` then ends with the first point again). Shape (segments, axes, 6)."""
-    n = len(durations_s)
-    A = np.zeros((6 * n, 6 * n))
-    b = np.zeros((6 * n, values.shape[1]))
+def _spline_coefficients(values: np.ndarray, durations_s: np.ndarray, loop: bool, m: int) -> np.ndarray:
+    """The spline through ``values`` (points x axes) minimizing the integral of the squared m-th
+    derivative: per segment i and axis, the polynomial of degree 2m - 1 in tau = (t - t_i) / T_i
+    (c0 first). It meets every point, is continuous through derivative 2m - 2 at interior points
+    (the optimum's own condition there), and is at rest at both ends (derivatives 1 to m - 1 zero),
+    or, if ``loop`` (``values`` then ends with the first point again), continuous through the wrap
+    as at an interior point. Shape (segments, axes, 2m)."""
+    n, k = len(durations_s), 2 * m  # segments, coefficients per segment
+    A = np.zeros((k * n, k * n))
+    b = np.zeros((k * n, values.shape[1]))
     row = 0
     for i in range(n):  # each segment meets its two points
-        A[row, 6 * i : 6 * i + 6] = _derivative_row(0, 0.0)
-        b[row] = values[i]
-        A[row + 1, 6 * i : 6 * i + 6] = _derivative_row(0, 1.0)
-        b[row + 1] = values[i + 1]
+        A[row, k * i : k * i + k] = _derivative_row(0, 0.0, k - 1)
+        A[row + 1, k * i : k * i + k] = _derivative_row(0, 1.0, k - 1)
+        b[row], b[row + 1] = values[i], values[i + 1]
         row += 2
     joints = [(i, i + 1) for i in range(n - 1)] + ([(n - 1, 0)] if loop else [])
-    for i, j in joints:  # d^k/dt^k equal on both sides; rows scaled by T_i^k for conditioning
-        for k in range(1, 5):
-            A[row, 6 * i : 6 * i + 6] = _derivative_row(k, 1.0)
-            A[row, 6 * j : 6 * j + 6] -= (durations_s[i] / durations_s[j]) ** k * np.array(_derivative_row(k, 0.0))
+    for i, j in joints:  # d^d/dt^d equal on both sides; each row scaled by T_i^d for conditioning
+        for d in range(1, k - 1):
+            A[row, k * i : k * i + k] = _derivative_row(d, 1.0, k - 1)
+            A[row, k * j : k * j + k] -= (durations_s[i] / durations_s[j]) ** d * _derivative_row(d, 0.0, k - 1)
             row += 1
     if not loop:  # at rest at both ends
-        for k in (1, 2):
-            A[row, 0:6] = _derivative_row(k, 0.0)
-            A[row + 1, 6 * n - 6 :] = _derivative_row(k, 1.0)
+        for d in range(1, m):
+            A[row, 0:k] = _derivative_row(d, 0.0, k - 1)
+            A[row + 1, k * n - k :] = _derivative_row(d, 1.0, k - 1)
             row += 2
-    return np.linalg.solve(A, b).reshape(n, 6, values.shape[1]).transpose(0, 2, 1)
+    return np.linalg.solve(A, b).reshape(n, k, values.shape[1]).transpose(0, 2, 1)
 
 
 @dataclass(frozen=True)
 class Waypoints(_Floats):
-    """A minimum-jerk path through ``points`` (y_m, z_m, theta_rad), at ``times_s`` (one per point,
-    strictly increasing; with ``loop`` one more, when it is back at the first point).
+    """A smooth path through ``points`` (y_m, z_m, theta_rad) at ``times_s`` (one per point, strictly
+    increasing; with ``loop`` one more, when it is back at the first point).
 
-    Per axis (y, z, theta) a quintic per segment, solved once here: through every point, continuous
-    through the fourth derivative at interior points. Not looped: at rest at the first and last
-    points, holding the first before ``times_s[0]`` and the last after the end. Looped: periodic,
-    continuous through the wrap, repeated before and after (so a ``Blend`` onto it follows its motion,
-    as onto a circle). Evaluated by Horner's rule per tick.
+    Per axis (y, z, theta) the spline of least squared snap (``minimize = "snap"``: degree 7 per
+    segment, continuous through the sixth derivative at interior points) or jerk (degree 5, through
+    the fourth), solved once here. Not looped: at rest at the first and last points (velocity,
+    acceleration and, minimizing snap, jerk zero), holding the first before ``times_s[0]`` and the
+    last after the end. Looped: periodic, continuous through the wrap, repeated before and after (so
+    a ``Blend`` onto it follows its motion, as onto a circle). Evaluated by Horner's rule per tick.
+
+    Why snap by default: the vehicle layer's references depend on the box acceleration, so a jerk
+    step where a minimum-jerk path leaves or reaches rest is a step in the vehicles' commands (0.005
+    of thrust in one tick at the start of configs/full_waypoints.toml's track); with zero jerk at rest
+    the path joins the hover hold through jerk, as the mission's blends do.
     """
 
     points: tuple[tuple[float, float, float], ...]
     times_s: tuple[float, ...]
     loop: bool = False
+    minimize: str = "snap"  # "snap" or "jerk"
     # Set in __post_init__ (not arguments; left out of repr and comparisons):
     _coeffs: tuple[tuple[tuple[float, ...], ...], ...] = field(init=False, repr=False, compare=False)
     _durations_s: tuple[float, ...] = field(init=False, repr=False, compare=False)
@@ -458,13 +466,15 @@ class Waypoints(_Floats):
             raise ValueError(f"a waypoint path needs 2 to {MAX_WAYPOINTS} points, got {n_points}")
         if len(self.times_s) != n_points + (1 if self.loop else 0):
             raise ValueError("a waypoint path needs one time per point (looped: one more, back at the first)")
+        if self.minimize not in SPLINE_ORDER:
+            raise ValueError(f"a waypoint path minimizes snap or jerk, not {self.minimize!r}")
         if not all(math.isfinite(v) for p in self.points for v in p) or not all(map(math.isfinite, self.times_s)):
             raise ValueError("waypoints and their times must be finite")
         durations = np.diff(np.array(self.times_s, dtype=float))
         if not (durations > 0).all():
             raise ValueError("waypoint times must be strictly increasing")
         values = np.array(self.points + ((self.points[0],) if self.loop else ()), dtype=float)
-        coeffs = _spline_coefficients(values, durations, self.loop)
+        coeffs = _spline_coefficients(values, durations, self.loop, SPLINE_ORDER[self.minimize])
         object.__setattr__(self, "_coeffs", tuple(tuple(tuple(map(float, c)) for c in seg) for seg in coeffs))
         object.__setattr__(self, "_durations_s", tuple(map(float, durations)))
 
@@ -489,8 +499,8 @@ class Waypoints(_Floats):
         out = []
         for c in self._coeffs[i]:
             x = dx = ddx = 0.0
-            for k in range(5, -1, -1):  # Horner for the quintic and its two derivatives in tau
-                ddx, dx, x = ddx * tau + 2 * dx, dx * tau + x, x * tau + c[k]
+            for ck in reversed(c):  # Horner for the polynomial and its two derivatives in tau
+                ddx, dx, x = ddx * tau + 2 * dx, dx * tau + x, x * tau + ck
             out.append((x, dx / T, ddx / (T * T)))
         (y, vy, ay), (z, vz, az), (th, om, al) = out
         return (y, z, vy, vz, ay, az, th, om, al)
@@ -501,6 +511,7 @@ def waypoint_times(
     speed_mps: float,
     angular_speed_radps: float,
     loop: bool = False,
+    minimize: str = "snap",
     t0_s: float = 0.0,
     samples_per_segment: int = 400,
 ) -> tuple[float, ...]:
@@ -509,8 +520,8 @@ def waypoint_times(
 
     Each segment first gets a duration in proportion to its length at that speed (or its turn at
     that rate, whichever is longer); then all are scaled by one factor. Scaling every time by k
-    turns the minimum-jerk spline p(t) into p(t / k) (the conditions and the optimum are invariant),
-    so its peak speed divides by k exactly: k is the sampled peak over the limit.
+    turns the optimal spline p(t) into p(t / k) (the conditions and the optimum are invariant), so
+    its peak speed divides by k exactly: k is the sampled peak over the limit.
     """
     if not (speed_mps > 0 and angular_speed_radps > 0):
         raise ValueError("waypoint speed limits must be positive")
@@ -522,7 +533,7 @@ def waypoint_times(
             raise ValueError("consecutive waypoints must differ (in position or angle) to be timed by speed")
         durations.append(d)
     times = tuple(float(t) for t in np.concatenate([[0.0], np.cumsum(durations)]))
-    path = Waypoints(tuple(points), times, loop)
+    path = Waypoints(tuple(points), times, loop, minimize)
     peak_v = peak_w = 0.0
     for t in np.linspace(0.0, times[-1], samples_per_segment * len(durations) + 1):
         f = path.floats(float(t))

@@ -15,6 +15,7 @@ from gcs.core.trajectory import (
     MinimumJerk,
     SetPoint,
     VerticalLine,
+    Waypoints,
 )
 from tests.conftest import circle
 
@@ -27,6 +28,9 @@ TRAJECTORIES = [
     # Both move during the blend (t in [1, 3]): the product-rule terms are checked too.
     Blend(Circle(0.2, 1.5, 0.7, 0.8, 0.3, 0.1, 0.2, 1.3), FigureEight(0.0, 2.0, 1.0, 0.6, 0.7, 0.1), 1.0, 2.0),
     Handover(Circle(0.2, 1.5, 0.7, 0.8, 0.3, 0.1, 0.2, 1.3), VerticalLine(0.5, 1.0, -0.7, 3.0, 0.2), 1.0, 2.0),
+    # Segments of unequal length (t = 1.9 and 2.5 in one, 3.3 in the next); looped, t = 0.37 is just after the wrap.
+    Waypoints(((0.0, 1.5, 0.0), (1.2, 2.5, 0.1), (0.2, 3.1, -0.1), (-1.0, 2.0, 0.05)), (0.2, 1.5, 3.0, 4.5)),
+    Waypoints(((0.0, 1.5, 0.0), (1.2, 2.5, 0.1), (-1.0, 2.0, 0.05)), (0.3, 1.5, 3.0, 4.0), loop=True),
 ]
 
 
