@@ -31,17 +31,36 @@ def config(points=DIAMOND, speed_mps=1.0, **limits):
     )
 
 
+def smooth_through_the_transfer(plan: MissionPlan) -> np.ndarray:
+    """The reference's floats every control tick (10 ms) from before the transfer into the track,
+    checked free of steps: a step of d in a float, or of an acceleration's slope (a jerk step of
+    d / 0.01 s), is a second difference of d; the smooth paths here stay under 4e-4."""
+    ts = np.arange(plan.starts[Phase.TRANSFER] - 1.0, plan.starts[Phase.TRACK] + 5.0, 0.01)
+    rows = np.array([plan.reference.floats(t) for t in ts])
+    assert np.abs(np.diff(rows, 2, axis=0)).max() < 2e-3
+    return rows
+
+
 def test_the_transfer_brings_the_box_onto_the_first_point_at_rest_and_the_path_follows():
     core = mission_core(config(), GROUND)
     plan = MissionPlan(GROUND, core.track, 0.0, core.settings.timing)  # as the mission and its checks plan
     start = plan.starts[Phase.TRACK]
     f = np.array(plan.reference.floats(start))
     assert np.allclose(f[[0, 1, 6]], DIAMOND[0][:2] + (0.0,)) and np.allclose(f[[2, 3, 4, 5, 7, 8]], 0.0)
-    # Smooth through the transfer's start and end: no step in any float at the control rate.
-    ts = np.arange(plan.starts[Phase.TRANSFER] - 1.0, start + 5.0, 0.01)
-    rows = np.array([plan.reference.floats(t) for t in ts])
-    assert np.abs(np.diff(rows, axis=0)).max() < 0.02
+    rows = smooth_through_the_transfer(plan)
     assert rows[:, 1].min() >= GROUND[1] - 1e-9  # never below the rest height on the way
+
+
+def test_a_looped_path_is_joined_moving_as_a_circle_is():
+    cfg = config(DIAMOND[:4])
+    cfg = cfg.model_copy(update={"trajectory": cfg.trajectory.model_copy(update={"loop": True})})
+    core = mission_core(cfg, GROUND)
+    plan = MissionPlan(GROUND, core.track, 0.0, core.settings.timing)
+    start = plan.starts[Phase.TRACK]
+    f = np.array(plan.reference.floats(start))
+    assert np.allclose(f, core.track.floats(0.0)) and np.hypot(f[2], f[3]) > 0.3  # on the loop, moving
+    smooth_through_the_transfer(plan)
+    assert core.preflight_problems() == []
 
 
 def test_the_shipped_path_passes_the_plan_checks():
