@@ -24,15 +24,17 @@ from gcs.config import (
 )
 from gcs.core import trajectory as traj
 from gcs.core.control.adaptive import AdaptiveGains, EstimateBounds, SlotineLiAdaptive, estimates_from_model
+from gcs.core.control.adaptive_contacts import ContactBounds, ContactGains, IndependentContactsAdaptive
 from gcs.core.control.allocation import AllocationSettings, PseudoInverseAllocator
 from gcs.core.control.allocation_exact import ExactAllocator
 from gcs.core.control.allocation_osqp import OsqpAllocator
 from gcs.core.control.box_controller import BoxController
-from gcs.core.control.geometry import ADAPTIVE_MAP, wrench_matrix
+from gcs.core.control.geometry import wrench_matrix
 from gcs.core.control.vehicles import CatenaryLayer, LayerGains, LayerGeometry, planar_free_length_m
 from gcs.core.control.wrench import PDGains, WrenchPD
 from gcs.core.failsafes import Limits, Thresholds
 from gcs.core.frames import world_to_body_yz
+from gcs.core.types import Estimates
 from gcs.core.mission import MissionTiming
 from gcs.core.mission_io import MissionSettings
 from gcs.core.mission_step import MissionCore
@@ -113,9 +115,28 @@ def estimate_bounds_of(a: AdaptiveConfig) -> EstimateBounds:
     return EstimateBounds(mass_kg=a.mass_bounds_kg, beta1_kgm=a.beta1_bounds_kgm, beta2=a.beta2_bounds)
 
 
+def contact_gains_of(a: AdaptiveConfig) -> ContactGains:
+    return ContactGains(
+        lam_radps=a.lam_radps,
+        k_d_Nspm=a.k_d_Nspm,
+        lam_theta_radps=a.lam_theta_radps,
+        k3=a.k3,
+        gamma_mass=a.gamma[0],
+        gamma_inertia=a.gamma_inertia,
+        gamma_contacts=a.gamma_contacts,
+    )
+
+
+def contact_bounds_of(a: AdaptiveConfig, model: Estimates) -> ContactBounds:
+    return ContactBounds.around(
+        model, mass_kg=a.mass_bounds_kg, inertia_kgm2=a.inertia_bounds_kgm2, half_width_m=a.contact_bounds_m
+    )
+
+
 def build_controller(cfg: ExperimentConfig, run: RunConfig) -> BoxController:
     """The controller for one run, built only from what the controller may know (cfg.model)."""
-    model, g = cfg.model, cfg.box.gravity_mps2
+    model, g, a = cfg.model, cfg.box.gravity_mps2, cfg.adaptive
+    law: WrenchPD | SlotineLiAdaptive | IndependentContactsAdaptive
     if run.law == "pd":
         law = WrenchPD(
             mass_kg=model.mass_kg,
@@ -125,19 +146,30 @@ def build_controller(cfg: ExperimentConfig, run: RunConfig) -> BoxController:
             gravity_mps2=g,
         )
         A = wrench_matrix(np.array(model.p1_B_m), np.array(model.p2_B_m))
-    else:
+    elif a.contacts == "symmetric":
         law = SlotineLiAdaptive(
-            initial=estimates_from_model(model.mass_kg, model.inertia_kgm2, model.p1_B_m),
-            gains=adaptive_gains_of(cfg.adaptive),
-            bounds=estimate_bounds_of(cfg.adaptive),
+            initial=estimates_from_model(model.mass_kg, model.inertia_kgm2, model.p1_B_m, model.p2_B_m),
+            gains=adaptive_gains_of(a),
+            bounds=estimate_bounds_of(a),
             gravity_mps2=g,
             adapt=run.adapt,
         )
-        A = ADAPTIVE_MAP
+        A = law.matrix
+    else:
+        initial = estimates_from_model(model.mass_kg, model.inertia_kgm2, model.p1_B_m, model.p2_B_m)
+        law = IndependentContactsAdaptive(
+            initial=initial,
+            gains=contact_gains_of(a),
+            bounds=contact_bounds_of(a, initial),
+            gravity_mps2=g,
+            adapt=run.adapt,
+        )
+        A = law.matrix
+    varying = getattr(law, "varying_matrix", False)
     cones, settings = cones_of(cfg), allocation_settings(cfg)
     allocator = {
         "pinv": lambda: PseudoInverseAllocator(A),
-        "qp": lambda: OsqpAllocator(A, cones, settings),
+        "qp": lambda: OsqpAllocator(A, cones, settings, varying=varying),
         "exact": lambda: ExactAllocator(A, cones, settings),
     }[run.allocator]()
     return BoxController(law, allocator)
@@ -154,6 +186,10 @@ def layer_geometry_of(cfg: ExperimentConfig) -> LayerGeometry:
     )
 
 
+def _nominal_allocator(A, run: RunConfig, cfg: ExperimentConfig, settings: AllocationSettings):
+    return PseudoInverseAllocator(A) if run.allocator == "pinv" else ExactAllocator(A, cones_of(cfg), settings)
+
+
 def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController) -> CatenaryLayer:
     """The quadrotor layer, with the controller's model (or its live estimates) for the nominal path.
 
@@ -163,26 +199,26 @@ def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController
     model, g = cfg.model, cfg.box.gravity_mps2
     gc, vc = cfg.gcs or GcsConfig(), cfg.vehicle or VehicleConfig()
     law = controller.law
-    if isinstance(law, SlotineLiAdaptive):
-        A = ADAPTIVE_MAP
+    nominal_settings = dataclasses.replace(allocation_settings(cfg), mu=0.0)
+    if isinstance(law, (SlotineLiAdaptive, IndependentContactsAdaptive)):
+        nominal_allocator = _nominal_allocator(law.matrix, run, cfg, nominal_settings)
+        law_nominal, varying = law.nominal_request, law.varying_matrix
+        set_matrix = nominal_allocator.set_matrix
 
         def nominal(ref):  # ref: the reference's floats (gcs.core.trajectory.REFERENCE_FLOATS)
-            est = law.estimates
-            _, _, _, _, ay, az, theta, _, alpha = ref
-            v1, v2 = world_to_body_yz(theta, est.mass_kg * ay, est.mass_kg * (az + g))
-            return v1, v2, est.beta1_kgm * alpha + est.beta2 * v1
+            if varying:
+                set_matrix(law.matrix)  # D of the law's current contact estimates (no-op if unchanged)
+            return law_nominal(ref[4], ref[5], ref[6], ref[8])
     else:
-        A = wrench_matrix(np.array(model.p1_B_m), np.array(model.p2_B_m))
+        nominal_allocator = _nominal_allocator(
+            wrench_matrix(np.array(model.p1_B_m), np.array(model.p2_B_m)), run, cfg, nominal_settings
+        )
 
         def nominal(ref):
             _, _, _, _, ay, az, theta, _, alpha = ref
             f_B = world_to_body_yz(theta, model.mass_kg * ay, model.mass_kg * (az + g))
             return (*f_B, model.inertia_kgm2 * alpha)
 
-    nominal_settings = dataclasses.replace(allocation_settings(cfg), mu=0.0)
-    nominal_allocator = (
-        PseudoInverseAllocator(A) if run.allocator == "pinv" else ExactAllocator(A, cones_of(cfg), nominal_settings)
-    )
     # The GCS converts newtons with the vehicles' own mass and MPC_THR_HOVER (all four alike).
     thrust = [ThrustModel(mass_kg=vc.mass_kg, thr_hover=vc.thr_hover, gravity_mps2=g)] * 4
     gains = LayerGains(
@@ -193,6 +229,13 @@ def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController
         north_kp_per_s2=gc.north_kp_per_s2,
         north_kv_per_s=gc.north_kv_per_s,
     )
+    contacts_from = None
+    if isinstance(law, IndependentContactsAdaptive) and gc.layer_contacts == "adaptive":
+
+        def contacts_from():  # the law's estimates place the cables where its D says they pull
+            est = law.estimates
+            return est.p1_B_m, est.p2_B_m
+
     return CatenaryLayer(
         thrust=thrust,
         geometry=layer_geometry_of(cfg),
@@ -200,6 +243,7 @@ def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController
         nominal_allocator=nominal_allocator,
         gains=gains,
         gravity_mps2=g,
+        contacts_from=contacts_from,
     )
 
 

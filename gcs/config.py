@@ -153,16 +153,24 @@ class PDConfig(Strict):
 
 
 class AdaptiveConfig(Strict):
+    # "symmetric": the paper's law with p2 the mirror of p1, adapting m, beta1 = J / p_y and
+    # beta2 = p_z / p_y; "independent": m, J and both contacts adapted (docs/control.md), which holds on
+    # the box plant but not yet through the full plant's vehicle layer (measured there), hence not the default.
+    contacts: Literal["independent", "symmetric"] = "symmetric"
     lam_radps: Positive = 2.0
     k_d_Nspm: Positive = 2.0
     lam_theta_radps: Positive = 10.0
     k3: Positive = 0.2
-    gamma: tuple[Positive, Positive, Positive] = (0.2, 2.0, 200.0)
+    gamma: tuple[Positive, Positive, Positive] = (0.2, 2.0, 200.0)  # [mass, beta1, beta2]; independent: mass only
     mass_bounds_kg: Vec2 = (0.02, 2.0)
-    beta1_bounds_kgm: Vec2 = (0.01, 5.0)
-    beta2_bounds: Vec2 = (0.0, 5.0)
+    beta1_bounds_kgm: Vec2 = (0.01, 5.0)  # symmetric only
+    beta2_bounds: Vec2 = (0.0, 5.0)  # symmetric only
+    gamma_inertia: Positive = 0.1  # independent: Jhat_dot = -gamma_inertia s_th alpha_r
+    gamma_contacts: Positive = 1.0  # independent: contact rate, m/s per unit s_th (rad/s) times tension (N)
+    inertia_bounds_kgm2: Vec2 = (0.005, 5.0)  # independent
+    contact_bounds_m: Annotated[float, Field(gt=0, le=0.5)] = 0.1  # independent: +- per coordinate around [model]
 
-    @field_validator("mass_bounds_kg", "beta1_bounds_kgm", "beta2_bounds")
+    @field_validator("mass_bounds_kg", "beta1_bounds_kgm", "beta2_bounds", "inertia_bounds_kgm2")
     @classmethod
     def _bounds(cls, v: Vec2, info) -> Vec2:
         return _ordered(info.field_name, v)
@@ -226,6 +234,9 @@ class GcsConfig(Strict):
     north_kp_per_s2: Positive = 9.0
     north_kv_per_s: Positive = 6.0
     contact_gain_per_s: NonNegative = 0.0  # contact estimator (0: contacts known)
+    # Where the layer places the vehicles' cables with [adaptive] contacts = "independent": at the
+    # law's contact estimates ("adaptive"; contact_gain_per_s unused), or at its own geometric estimate.
+    layer_contacts: Literal["adaptive", "geometric"] = "adaptive"
 
 
 class LinkFaultConfig(Strict):
@@ -586,6 +597,19 @@ class ExperimentConfig(Strict):
     telemetry: TelemetryConfig = TelemetryConfig()
     runs: list[RunConfig] = Field(min_length=1)
     events: list[EventConfig] = []
+
+    @model_validator(mode="after")
+    def _contact_boxes(self):
+        """The independent law's contact boxes must keep p1_y > p2_y (D stays full rank)."""
+        a = self.adaptive
+        if a is not None and a.contacts == "independent" and any(r.law == "adaptive" for r in self.runs):
+            gap = self.model.p1_B_m[0] - self.model.p2_B_m[0]
+            if not gap > 2 * a.contact_bounds_m:
+                raise ValueError(
+                    f"adaptive.contact_bounds_m {a.contact_bounds_m:g} m must be under half the model's "
+                    f"contact spacing p1_y - p2_y = {gap:g} m (the boxes must keep p1_y > p2_y)"
+                )
+        return self
 
     @model_validator(mode="after")
     def _unique_run_names(self):

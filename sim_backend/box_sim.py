@@ -15,6 +15,7 @@ import numpy as np
 from gcs.core.control.box_controller import BoxController
 from gcs.core.control.geometry import cone_violation_rad, signed_tension_N
 from gcs.core.frames import direction_angle_rad
+from gcs.core.records import ESTIMATE_COLUMNS, estimate_values, truth_values
 from gcs.core.trajectory import Trajectory
 from gcs.core.types import BoxState, Cone
 from sim_backend.box_plant import BoxTruth, State, rk4_step
@@ -51,9 +52,19 @@ LOG_COLUMNS: dict[str, str] = {
     "alloc_solve_us": "allocation wall time, microseconds (diagnostic only)",
     "alloc_active": "constraints at their bound, separated by '+'",
     "mass_hat_kg": "adaptive mass estimate, kg (empty without adaptation)",
-    "beta1_hat_kgm": "adaptive estimate of J/p_y, kg m (empty without adaptation)",
-    "beta2_hat": "adaptive estimate of p_z/p_y (empty without adaptation)",
+    "inertia_hat_kgm2": "adaptive inertia estimate, kg m^2 (symmetric law: beta1 times the model's p_y)",
+    "p1y_hat_m": "adaptive estimate of contact 1 in {B}, y, m (symmetric law: the model's p_y)",
+    "p1z_hat_m": "adaptive estimate of contact 1 in {B}, z, m (symmetric law: beta2 times the model's p_y)",
+    "p2y_hat_m": "adaptive estimate of contact 2 in {B}, y, m (symmetric law: -p1y_hat_m)",
+    "p2z_hat_m": "adaptive estimate of contact 2 in {B}, z, m (symmetric law: p1z_hat_m)",
+    "beta1_hat_kgm": "inertia_hat_kgm2 / p1y_hat_m, kg m (the symmetric law's beta1)",
+    "beta2_hat": "p1z_hat_m / p1y_hat_m (the symmetric law's beta2)",
     "mass_true_kg": "true box mass, kg",
+    "inertia_true_kgm2": "true box inertia, kg m^2",
+    "p1y_true_m": "true contact 1 in {B}, y, m",
+    "p1z_true_m": "true contact 1 in {B}, z, m",
+    "p2y_true_m": "true contact 2 in {B}, y, m",
+    "p2z_true_m": "true contact 2 in {B}, z, m",
     "beta1_true_kgm": "true J/p1_y, kg m",
     "beta2_true": "true p1_z/p1_y",
 }
@@ -168,18 +179,13 @@ def _record(log, state: BoxState, ref, cmd, T, cones, box: BoxTruth) -> None:
         "alloc_residual": cmd.allocation.residual_N,
         "alloc_solve_us": cmd.allocation.solve_time_s * 1e6,
         "alloc_active": "+".join(cmd.allocation.active),
-        "mass_true_kg": box.mass_kg,
-        "beta1_true_kgm": box.inertia_kgm2 / box.p1_B_m[0],
-        "beta2_true": box.p1_B_m[1] / box.p1_B_m[0],
+        **truth_values(box.mass_kg, box.inertia_kgm2, box.p1_B_m, box.p2_B_m),
     }
     for i in range(2):
         T_i = np.array(T[2 * i : 2 * i + 2])
         row[f"tension{i + 1}_N"] = signed_tension_N(T_i, cones[i])
         row[f"angle{i + 1}_deg"] = math.degrees(direction_angle_rad(T_i))
         row[f"cone_violation{i + 1}_deg"] = math.degrees(cone_violation_rad(T_i, cones[i]))
-    est = cmd.estimates
-    row["mass_hat_kg"] = est.mass_kg if est else math.nan
-    row["beta1_hat_kgm"] = est.beta1_kgm if est else math.nan
-    row["beta2_hat"] = est.beta2 if est else math.nan
+    row.update(zip(ESTIMATE_COLUMNS, estimate_values(cmd.estimates)))
     for key in LOG_COLUMNS:
         log[key].append(row[key])

@@ -12,6 +12,7 @@ import numpy as np
 from gcs.core.control.box_controller import BoxCommand
 from gcs.core.control.geometry import cone_axis, cone_violation_rad
 from gcs.core.control.vehicles import CatenaryLayer, VehicleRefs
+from gcs.core.records import ESTIMATE_COLUMNS, estimate_values, truth_values
 from gcs.core.types import Cone, Reference
 from sim_backend.box_sim import LOG_COLUMNS
 from sim_backend.plant import Plant, snapshot_fields
@@ -27,8 +28,8 @@ FULL_LOG_COLUMNS: dict[str, str] = {
             ("cone_violation{n}_deg", "how far robot {n}'s actual pull is outside its allocation cone, deg"),
             ("cable{n}_N", "tension in cable {n} (one value along the whole cable), N"),
             ("attached{n}", "1 while cable {n} holds on its edge, 0 after it came free"),
-            ("contact{n}_y_B_m", "GCS estimate of contact {n} in {{B}}, y, m"),
-            ("contact{n}_z_B_m", "GCS estimate of contact {n} in {{B}}, z, m"),
+            ("contact{n}_y_B_m", "the vehicle layer's (geometric) estimate of contact {n} in {{B}}, y, m"),
+            ("contact{n}_z_B_m", "the vehicle layer's (geometric) estimate of contact {n} in {{B}}, z, m"),
         )
     },
     **{
@@ -81,7 +82,7 @@ class FullLog:
         ref_th = np.array([r.theta_rad for r in refs])
         allocations = [c.allocation for c in cmds]
         estimates = [c.estimates for c in cmds]
-        p1 = self._plant.params.contacts[0].p_B_m
+        p1, p2 = self._plant.params.contacts[0].p_B_m, self._plant.params.contacts[1].p_B_m
         out = {
             "t_s": s["t_s"],
             "y_m": y,
@@ -104,11 +105,10 @@ class FullLog:
         out["alloc_residual"] = np.array([a.residual_N for a in allocations])
         out["alloc_solve_us"] = np.array([a.solve_time_s for a in allocations]) * 1e6
         out["alloc_active"] = np.array(["+".join(a.active) for a in allocations], dtype=object)
-        for key, field in (("mass_hat_kg", "mass_kg"), ("beta1_hat_kgm", "beta1_kgm"), ("beta2_hat", "beta2")):
-            out[key] = np.array([getattr(e, field) if e else math.nan for e in estimates])
+        out.update(zip(ESTIMATE_COLUMNS, np.array([estimate_values(e) for e in estimates]).reshape(n, -1).T))
+        truth = truth_values(self._plant.params.box_mass_kg, self._plant.params.box_inertia_kgm2, p1, p2)
+        out.update({key: np.full(n, value) for key, value in truth.items()})
         out["mass_true_kg"] = s["box_mass_kg"]
-        out["beta1_true_kgm"] = np.full(n, self._plant.params.box_inertia_kgm2 / p1[0])
-        out["beta2_true"] = np.full(n, p1[1] / p1[0])
         cos_th, sin_th = np.cos(th), np.sin(th)
         contact_estimates = np.array(contacts)  # (n, 2, 2)
         for i in (0, 1):

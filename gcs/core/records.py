@@ -67,6 +67,34 @@ class Observer(Protocol):
     def on_event(self, event: MissionEvent) -> None: ...
 
 
+# The adaptive estimates in every run log: physical for both laws (the symmetric law's J = beta1 p_y,
+# p_z = beta2 p_y with the model's p_y), then the symmetric law's own beta1 = J / p1_y, beta2 = p1_z / p1_y.
+ESTIMATE_COLUMNS = (
+    "mass_hat_kg",
+    "inertia_hat_kgm2",
+    "p1y_hat_m",
+    "p1z_hat_m",
+    "p2y_hat_m",
+    "p2z_hat_m",
+    "beta1_hat_kgm",
+    "beta2_hat",
+)
+TRUTH_COLUMNS = tuple(c.replace("_hat", "_true") for c in ESTIMATE_COLUMNS)
+
+
+def estimate_values(est: Estimates | None) -> tuple[float, ...]:
+    """The ``ESTIMATE_COLUMNS`` of one estimate (NaN without adaptation)."""
+    if est is None:
+        return (math.nan,) * len(ESTIMATE_COLUMNS)
+    (p1y, p1z), (p2y, p2z) = est.p1_B_m, est.p2_B_m
+    return (est.mass_kg, est.inertia_kgm2, p1y, p1z, p2y, p2z, est.beta1_kgm, est.beta2)
+
+
+def truth_values(mass_kg: float, inertia_kgm2: float, p1_B_m, p2_B_m) -> dict[str, float]:
+    """The ``TRUTH_COLUMNS`` of a true box."""
+    return dict(zip(TRUTH_COLUMNS, estimate_values(Estimates(mass_kg, inertia_kgm2, tuple(p1_B_m), tuple(p2_B_m)))))
+
+
 RUN_COLUMNS = (
     "t_s",
     "phase",
@@ -84,9 +112,7 @@ RUN_COLUMNS = (
     "T2z_B_N",
     "tension_scale",
     "alloc_status",
-    "mass_hat_kg",
-    "beta1_hat_kgm",
-    "beta2_hat",
+    *ESTIMATE_COLUMNS,
     "cable1_angle_B_deg",
     "cable2_angle_B_deg",
 ) + tuple(f"v{j}_{q}" for j in range(1, 5) for q in ("y_m", "z_m", "phi_deg", "thrust_norm"))
@@ -112,9 +138,7 @@ def run_row(r: TickRecord) -> tuple:
         *r.tensions.T_B_N.ravel().tolist(),
         r.tension_scale,
         r.allocation.status.value,
-        est.mass_kg if est else math.nan,
-        est.beta1_kgm if est else math.nan,
-        est.beta2 if est else math.nan,
+        *estimate_values(est),
         math.degrees(r.cable_angles_B_rad[0]),
         math.degrees(r.cable_angles_B_rad[1]),
     ]

@@ -204,11 +204,36 @@ class Cone:
 
 @dataclass(frozen=True, eq=False, slots=True)
 class Estimates:
-    """Adaptive parameter estimates: mass, beta1 = J/p_y, beta2 = p_z/p_y."""
+    """Adaptive parameter estimates, physical for every law: mass, inertia about +x and both contacts
+    in {B} as (y, z) pairs. The symmetric law's own parameters are the properties beta1 = J / p1_y and
+    beta2 = p1_z / p1_y."""
 
     mass_kg: float
-    beta1_kgm: float
-    beta2: float
+    inertia_kgm2: float
+    p1_B_m: tuple[float, float]
+    p2_B_m: tuple[float, float]
+
+    @property
+    def beta1_kgm(self) -> float:
+        """J / p1_y, kg m (the symmetric law's first rotational parameter)."""
+        return self.inertia_kgm2 / self.p1_B_m[0]
+
+    @property
+    def beta2(self) -> float:
+        """p1_z / p1_y (the symmetric law's second rotational parameter)."""
+        return self.p1_B_m[1] / self.p1_B_m[0]
+
+    def values(self) -> dict[str, float]:
+        """Every estimate as a float keyed by its log name (mass_kg, inertia_kgm2, p1y_B_m, ...)."""
+        (p1y, p1z), (p2y, p2z) = self.p1_B_m, self.p2_B_m
+        return {
+            "mass_kg": self.mass_kg,
+            "inertia_kgm2": self.inertia_kgm2,
+            "p1y_B_m": p1y,
+            "p1z_B_m": p1z,
+            "p2y_B_m": p2y,
+            "p2z_B_m": p2z,
+        }
 
 
 @dataclass(frozen=True, eq=False, slots=True)

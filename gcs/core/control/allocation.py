@@ -1,7 +1,8 @@
 """Tension allocation: from a requested wrench-like vector to cable tensions, behind one interface.
 
-Every allocator maps a request ``w`` (3,) through a fixed 3 x 4 matrix ``A`` (the wrench map D for
-known contacts, or the adaptive map A_v) to tensions T = [T1y, T1z, T2y, T2z] in {B}, and returns an
+Every allocator maps a request ``w`` (3,) through a 3 x 4 matrix ``A`` (the wrench map D for
+known contacts, the adaptive map A_v, or D of the contact estimates, given anew each tick through
+``set_matrix``) to tensions T = [T1y, T1z, T2y, T2z] in {B}, and returns an
 ``AllocationResult``. None raises or returns NaN for a bad request: a non-finite request gives the
 previous tensions flagged ``INFEASIBLE_BEST_EFFORT``.
 
@@ -47,6 +48,10 @@ class Allocator(Protocol):
         ...
 
     def reset(self) -> None: ...
+
+    def set_matrix(self, A) -> None:
+        """Allocate through ``A`` (3 x 4, full rank) from now on; cheap when it is unchanged."""
+        ...
 
 
 class Constraints:
@@ -113,10 +118,16 @@ class PseudoInverseAllocator:
     """T = A^+ w: exact wrench, no cone constraints (the paper's Experiment 1)."""
 
     def __init__(self, A: np.ndarray):
-        self.A = np.array(A, dtype=float)
-        self._pinv_rows = [tuple(map(float, r)) for r in np.linalg.pinv(self.A)]
-        self._A_rows = [tuple(map(float, r)) for r in self.A]
+        self._key: tuple[float, ...] = ()
+        self.set_matrix(A)
         self._T_prev = [0.0] * 4
+
+    def set_matrix(self, A) -> None:
+        rows = [tuple(map(float, r)) for r in A]
+        key = tuple(x for r in rows for x in r)
+        if key != self._key:
+            self._key, self._A_rows, self.A = key, rows, np.array(rows)
+            self._pinv_rows = [tuple(map(float, r)) for r in np.linalg.pinv(self.A)]
 
     def reset(self) -> None:
         self._T_prev = [0.0] * 4

@@ -29,32 +29,51 @@ class ExactAllocator:
     """Exact solution of the cone-constrained allocation; the fast default."""
 
     def __init__(self, A: np.ndarray, cones: tuple[Cone, Cone], settings: AllocationSettings):
-        self.A = np.array(A, dtype=float)
         self.settings = settings
         self.constraints = Constraints(cones, settings.tension_max_N)
-        self._A_rows = [tuple(map(float, r)) for r in self.A]
-        self._pinv_rows = [tuple(map(float, r)) for r in np.linalg.pinv(self.A)]
-        self._n = [float(x) for x in null_direction(self.A)]
-        self._rows_n = [
-            (j, gy, gz, hk, gy * self._n[j] + gz * self._n[j + 1]) for j, gy, gz, hk in self.constraints._rows
-        ]
         # Edge rays: columns u(min_1), u(max_1) for cable 1 and u(min_2), u(max_2) for cable 2.
         U = np.zeros((4, 4))
         for i, cone in enumerate(cones):
             U[2 * i : 2 * i + 2, 2 * i] = unit(cone.min_rad)
             U[2 * i : 2 * i + 2, 2 * i + 1] = unit(cone.max_rad)
         self._U = U
-        rho, mu = settings.rho, settings.mu
-        # Soft objective in x: x^T H x - 2 c^T x + const, H = U^T((1+mu) I + rho A^T A) U,
-        # c = U^T(rho A^T w + mu T_prev) = C_w w + C_p T_prev.
-        H = U.T @ ((1.0 + mu) * np.eye(4) + rho * self.A.T @ self.A) @ U
-        self._C_w = rho * U.T @ self.A.T
-        self._C_p = mu * U.T
-        self._H = [tuple(map(float, row)) for row in H]
+        self._C_p = settings.mu * U.T
         # Cap per cable in ray coordinates: (a_i + b_i) cos(half width_i) <= tension_max_N.
         self._cap_sum = [settings.tension_max_N / float(np.cos(0.5 * (c.max_rad - c.min_rad))) for c in cones]
-        self._candidates = self._active_sets(H, self._cap_sum)
         self._T_prev = [0.0] * 4
+        self._key: tuple[float, ...] = ()
+        self.set_matrix(A)
+        self._soft()  # a fixed matrix pays for the relaxed path's tables once, here
+
+    def set_matrix(self, A) -> None:
+        """Allocate through ``A`` (3 x 4, full rank) from now on; a no-op when it is the current one.
+
+        The line's data (A^+, the null direction) are rebuilt at once; the relaxed path's tables
+        only when a relaxed solve needs them (rarely: the request left the feasible set)."""
+        rows = [tuple(map(float, r)) for r in A]
+        key = tuple(x for r in rows for x in r)
+        if key == self._key:
+            return
+        self._key, self._A_rows = key, rows
+        self.A = np.array(rows)
+        self._pinv_rows = [tuple(map(float, r)) for r in np.linalg.pinv(self.A)]
+        self._n = [float(x) for x in null_direction(self.A)]
+        self._rows_n = [
+            (j, gy, gz, hk, gy * self._n[j] + gz * self._n[j + 1]) for j, gy, gz, hk in self.constraints._rows
+        ]
+        self._candidates: list | None = None
+
+    def _soft(self) -> list:
+        """The relaxed path's tables for the current matrix (built on first use after a change)."""
+        if self._candidates is None:
+            U, rho, mu = self._U, self.settings.rho, self.settings.mu
+            # Soft objective in x: x^T H x - 2 c^T x + const, H = U^T((1+mu) I + rho A^T A) U,
+            # c = U^T(rho A^T w + mu T_prev) = C_w w + C_p T_prev.
+            H = U.T @ ((1.0 + mu) * np.eye(4) + rho * self.A.T @ self.A) @ U
+            self._C_w = rho * U.T @ self.A.T
+            self._H = [tuple(map(float, row)) for row in H]
+            self._candidates = self._active_sets(H, self._cap_sum)
+        return self._candidates
 
     def reset(self) -> None:
         self._T_prev = [0.0] * 4
@@ -141,10 +160,11 @@ class ExactAllocator:
 
     def _relaxed(self, w: np.ndarray) -> list[float]:
         """The soft problem over the edge rays, exactly: the best feasible active-set solution."""
+        candidates = self._soft()
         c = [float(v) for v in self._C_w @ w + self._C_p @ np.asarray(self._T_prev)]
         cap0, cap1 = self._cap_sum
         best_x, best_cost, capped = [0.0] * 4, 0.0, False
-        for F, C, X, x0 in self._candidates:
+        for F, C, X, x0 in candidates:
             if C and not capped:
                 break  # the best cap-free solution respects the caps, so it is the optimum
             x_F = [sum(row[k] * c[j] for k, j in enumerate(F)) + b for row, b in zip(X, x0)]

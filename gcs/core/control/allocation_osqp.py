@@ -1,7 +1,9 @@
 """Cone-constrained allocation as a QP in OSQP, set up once and updated each tick.
 
-Only the linear term q changes between ticks (the matrix A and the weights are fixed), so each
-call is ``update(q=...)`` followed by a warm-started ``solve``. OSQP's status is checked against
+Only the linear term q changes between ticks when the matrix A is fixed, so each call is
+``update(q=...)`` followed by a warm-started ``solve``. A matrix that moves (``set_matrix``: the
+independent adaptive law's D of its contact estimates) enters the objective, not the constraints:
+P's values are updated (``update(Px=...)``, the same sparsity, set up dense for it) and q with them. OSQP's status is checked against
 its enum; anything but SOLVED falls back to the exact solver's answer, flagged best-effort. Every
 call into osqp goes through ``OsqpProblem``, the one place that knows osqp's private attributes.
 """
@@ -21,6 +23,9 @@ from gcs.core.control.allocation_exact import ExactAllocator
 from gcs.core.types import AllocationResult, AllocationStatus, Cone, Tensions
 
 _SOLVED = osqp.SolverStatus.OSQP_SOLVED
+# Dense upper triangle of the 4 x 4 tension block, then the z entry: CSC row indices and column starts.
+_TRIU_ROWS = np.array([i for j in range(4) for i in range(j + 1)] + [4])
+_TRIU_INDPTR = np.array([0, 1, 3, 6, 10, 11])
 
 
 class OsqpProblem:
@@ -58,6 +63,13 @@ class OsqpProblem:
             usable = False
         return ext if usable else None
 
+    def update_P(self, P_x: np.ndarray) -> None:
+        """New values of P's stored entries (same sparsity, CSC order of its upper triangle)."""
+        if self._ext is not None:
+            self._ext.update_data_mat(P_x=P_x, P_i=None, A_x=None, A_i=None)
+        else:
+            self.solver.update(Px=P_x)
+
     def solve(self, q: np.ndarray, cold: bool = False) -> tuple[list[float], bool]:
         """(x, whether OSQP reports SOLVED) with the linear term set to ``q``, warm-started from the
         previous solution unless ``cold``."""
@@ -82,25 +94,37 @@ class OsqpAllocator:
     ``fast=False`` keeps to osqp's public API (see ``OsqpProblem``).
     """
 
-    def __init__(self, A: np.ndarray, cones: tuple[Cone, Cone], settings: AllocationSettings, fast: bool = True):
-        self.A = np.array(A, dtype=float)
+    def __init__(
+        self,
+        A: np.ndarray,
+        cones: tuple[Cone, Cone],
+        settings: AllocationSettings,
+        fast: bool = True,
+        varying: bool = False,
+    ):
+        """``varying=True`` sets P up with every entry of its upper triangle stored, so that
+        ``set_matrix`` can change it (a fixed matrix keeps the sparse P it always had)."""
         self.settings = settings
         self.constraints = Constraints(cones, settings.tension_max_N)
-        self._fallback = ExactAllocator(self.A, cones, settings)
-        rho, mu = settings.rho, settings.mu
+        self._fallback = ExactAllocator(A, cones, settings)
+        self._varying, self._fallback_stale = varying, False
+        mu = settings.mu
         G, h = self.constraints.G, self.constraints.h
+        self._load(A)
         # Variables [T (4), z]. z is pinned to 0 by an equality row: OSQP counts equality rows as
         # active, so polishing always runs (with no active row its C code prints to stdout on
         # every solve). z costs nothing: its optimum is 0.
-        P = np.zeros((5, 5))
-        P[:4, :4] = 2.0 * ((1.0 + mu) * np.eye(4) + rho * self.A.T @ self.A)
-        P[4, 4] = 2.0
+        P = self._P(self.A)
+        if varying:
+            P_csc = sp.csc_matrix((self._P_values(P), _TRIU_ROWS, _TRIU_INDPTR), shape=(5, 5))
+        else:
+            P_csc = sp.triu(sp.csc_matrix(P), format="csc")
         A_c = np.zeros((len(h) + 1, 5))
         A_c[: len(h), :4] = G
         A_c[len(h), 4] = 1.0
         infinity = 1e30  # OSQP_INFTY
         self._qp = OsqpProblem(
-            sp.triu(sp.csc_matrix(P), format="csc"),
+            P_csc,
             np.zeros(5),
             sp.csc_matrix(A_c),
             np.append(-h, 0.0),
@@ -114,10 +138,36 @@ class OsqpAllocator:
             fast=fast,
         )
         self._q = np.zeros(5)
-        self._A_rows = [tuple(map(float, r)) for r in self.A]
-        self._q_w = -2.0 * rho * self.A.T  # q = q_w w + q_p T_prev
         self._q_p = -2.0 * mu * np.eye(4)
         self._T_prev = [0.0] * 4
+
+    def _load(self, A) -> None:
+        self.A = np.array(A, dtype=float)
+        self._A_rows = [tuple(map(float, r)) for r in self.A]
+        self._key = tuple(x for r in self._A_rows for x in r)
+        self._q_w = -2.0 * self.settings.rho * self.A.T  # q = q_w w + q_p T_prev
+
+    def _P(self, A: np.ndarray) -> np.ndarray:
+        P = np.zeros((5, 5))
+        P[:4, :4] = 2.0 * ((1.0 + self.settings.mu) * np.eye(4) + self.settings.rho * A.T @ A)
+        P[4, 4] = 2.0
+        return P
+
+    @staticmethod
+    def _P_values(P: np.ndarray) -> np.ndarray:
+        """P's upper triangle in the dense pattern's CSC order (``_TRIU_ROWS``)."""
+        return np.array([P[i, j] for j in range(4) for i in range(j + 1)] + [P[4, 4]])
+
+    def set_matrix(self, A) -> None:
+        """Allocate through ``A`` from now on (needs ``varying=True``; a no-op when unchanged)."""
+        key = tuple(float(x) for r in A for x in r)
+        if key == self._key:
+            return
+        if not self._varying:
+            raise ValueError("this OsqpAllocator was set up for a fixed matrix (varying=False)")
+        self._load(A)
+        self._qp.update_P(self._P_values(self._P(self.A)))
+        self._fallback_stale = True  # the fallback takes the matrix only when it is needed
 
     def reset(self) -> None:
         self._T_prev = [0.0] * 4
@@ -140,6 +190,9 @@ class OsqpAllocator:
         x, solved = self._qp.solve(self._q, cold=not warm)
         T = x[:4]
         if not solved or not all(math.isfinite(v) for v in T):
+            if self._fallback_stale:
+                self._fallback.set_matrix(self.A)
+                self._fallback_stale = False
             self._fallback.set_previous(self._T_prev)
             fb = self._fallback.allocate(w)
             self._T_prev = fb.tensions.as_vector().tolist()

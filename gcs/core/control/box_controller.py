@@ -25,11 +25,23 @@ class BoxCommand:
 
 
 class BoxController:
-    """A box law and an allocator whose matrix matches it (D for ``WrenchPD``, A_v for adaptive)."""
+    """A box law and an allocator whose matrix matches it (D for ``WrenchPD``, A_v for the symmetric
+    adaptive law, D of the contact estimates for the independent one).
+
+    A law with ``varying_matrix`` true gives its allocation matrix as ``matrix`` after each request
+    and takes the allocated tensions back through ``learn`` (its contact estimates move with them).
+    """
 
     def __init__(self, law: BoxLaw, allocator: Allocator):
         self.law, self.allocator = law, allocator
+        self._varying = bool(getattr(law, "varying_matrix", False))
 
     def tick(self, state: BoxState, ref: Reference, dt_s: float) -> BoxCommand:
-        request, estimates = self.law.request(state, ref, dt_s)
-        return BoxCommand(request, self.allocator.allocate(request), estimates)
+        law = self.law
+        request, estimates = law.request(state, ref, dt_s)
+        if not self._varying:
+            return BoxCommand(request, self.allocator.allocate(request), estimates)
+        self.allocator.set_matrix(law.matrix)  # type: ignore[attr-defined]
+        allocation = self.allocator.allocate(request)
+        law.learn(allocation.tensions)  # type: ignore[attr-defined]
+        return BoxCommand(request, allocation, estimates)

@@ -114,9 +114,13 @@ class CatenaryLayer:
         nominal_allocator: Allocator,
         gains: LayerGains,
         gravity_mps2: float,
+        contacts_from: Callable[[], Sequence[tuple[float, float]]] | None = None,
     ):
+        """``contacts_from`` (the adaptive law's contact estimates, in {B}, m) replaces the geometric
+        contact estimator of ``update_contacts`` when given."""
         self.thrust, self.geometry, self.gains, self.g = list(thrust), geometry, gains, gravity_mps2
         self.nominal_request, self.nominal_allocator = nominal_request, nominal_allocator
+        self.contacts_from = contacts_from
         # Contact estimates in {B}, m: (y, z) float pairs, the nominal ones until the estimator moves them.
         self.contacts_B_m = [(float(y), float(z)) for y, z in geometry.contacts_B_m]
         # Per robot: unstretched segment length (m), stiffness (N/m), x offset squared (m^2).
@@ -163,7 +167,11 @@ class CatenaryLayer:
         return now + now, v + v, a + a  # vehicles 3 and 4 share robot 1's and robot 2's references
 
     def update_contacts(self, box: BoxState, vehicles: Sequence[VehicleState], dt_s: float) -> None:
-        """One step of the contact estimator from measured positions (no-op when its gain is 0)."""
+        """One step of the contact estimator from measured positions (no-op when its gain is 0), or
+        the adaptive law's contact estimates when the layer takes them (``contacts_from``)."""
+        if self.contacts_from is not None:
+            self.contacts_B_m = [(float(y), float(z)) for y, z in self.contacts_from()]
+            return
         gain = self.gains.contact_gain_per_s
         if gain <= 0.0:
             return
