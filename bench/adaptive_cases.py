@@ -1,12 +1,14 @@
 """Adaptive tracking on boxes the GCS does not know: asymmetric contacts, several masses, two paths.
 
-    python bench/adaptive_cases.py [--workers 2] [--quick] [--out bench/results/adaptive_cases.json]
+    python bench/adaptive_cases.py [--plant full|box] [--contacts symmetric|independent] [--workers 2]
+                                   [--quick] [--out bench/results/adaptive_cases.json]
 
 Each case is configs/full_exp3.toml (full plant, 100 Hz, 10 ms each way; the GCS believes 0.05 kg,
 0.05 kg m^2 and contacts [+-0.5, -0.75]) with the true box changed: contacts offset independently at
 each edge by 5 cm in y and z, masses 0.05, 0.3 and 1.25 kg (inertia max(0.1, 0.27 m) kg m^2, a
 uniform 1 x 1.5 m plate), on the 1 rad/s circle and a figure-eight at 0.75 rad/s. Only the
-"adaptive" run. Prints RMS position error and theta over [10, 20] s, the mean theta error (a steady
+"adaptive" run, with [adaptive] contacts as given; ``--plant box`` flies the same cases on the box
+plant (ideal tensions, the config's control rate). Prints RMS position error and theta over [10, 20] s, the mean theta error (a steady
 tilt), slips and the final estimates against the truth.
 """
 
@@ -39,7 +41,7 @@ PATHS = {
 }
 
 
-def case_config(contacts: str, mass_kg: float, path: str):
+def case_config(contacts: str, mass_kg: float, path: str, law_contacts: str = "symmetric"):
     from gcs.config import load_config
 
     cfg = load_config(ROOT / "configs/full_exp3.toml")
@@ -53,16 +55,17 @@ def case_config(contacts: str, mass_kg: float, path: str):
     data["box"] = box.model_dump()
     data["trajectory"] = dict(PATHS[path])
     data["runs"] = [r for r in data["runs"] if r["name"] == "adaptive"]
+    data["adaptive"]["contacts"] = law_contacts
     return ExperimentConfig.model_validate(data)
 
 
-def run_case(key: tuple[str, float, str]) -> dict:
-    from sim_backend.experiments import run_full_experiment
+def run_case(key: tuple[str, float, str, str, str]) -> dict:
+    from sim_backend.experiments import run_experiment, run_full_experiment
 
-    contacts, mass_kg, path = key
-    cfg = case_config(contacts, mass_kg, path)
+    contacts, mass_kg, path, law_contacts, plant = key
+    cfg = case_config(contacts, mass_kg, path, law_contacts)
     t0 = time.perf_counter()
-    ((log, m),) = run_full_experiment(cfg)
+    ((log, m),) = (run_full_experiment if plant == "full" else run_experiment)(cfg)
     cols = log.columns
     t = np.asarray(cols["t_s"])
     w0, w1 = cfg.sim.metrics_window_s
@@ -75,6 +78,8 @@ def run_case(key: tuple[str, float, str]) -> dict:
         "p2_B_m": CONTACTS[contacts][1],
         "mass_kg": mass_kg,
         "path": path,
+        "plant": plant,
+        "law_contacts": law_contacts,
         "rms_pos_m": m["rms_pos_m"],
         "rms_theta_deg": m["rms_theta_deg"],
         "mean_theta_deg": math.degrees(float(np.mean(e_th[sel]))) if sel.any() else math.nan,
@@ -87,16 +92,19 @@ def run_case(key: tuple[str, float, str]) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--plant", choices=("full", "box"), default="full")
+    ap.add_argument("--contacts", choices=("symmetric", "independent"), default="independent")
     ap.add_argument("--quick", action="store_true", help="contacts a only")
     ap.add_argument("--out", default=str(ROOT / "bench/results/adaptive_cases.json"))
     args = ap.parse_args()
     contacts = ["a"] if args.quick else list(CONTACTS)
-    grid = list(itertools.product(contacts, MASSES_KG, PATHS))
+    grid = list(itertools.product(contacts, MASSES_KG, PATHS, [args.contacts], [args.plant]))
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         cases = list(pool.map(run_case, grid))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps({"benchmark": "adaptive_cases", "cases": cases}, indent=2) + "\n")
+    doc = {"benchmark": "adaptive_cases", "plant": args.plant, "contacts": args.contacts, "cases": cases}
+    Path(args.out).write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
     print(f"{'contacts':>24} {'kg':>5} {'path':>17} {'rms mm':>7} {'th rms':>7} {'th mean':>8} {'slips':>5}  final")
     for c in cases:
         f = c["final"]

@@ -52,6 +52,8 @@ def truth_bodies(snapshot) -> list[tuple[str, dict]]:
                 "beta1_kgm": schema.num(inertia / p1y),
                 "beta2": schema.num(p1z / p1y),
                 "inertia_kgm2": schema.num(inertia),
+                "p1_B_m": schema.vec(contacts[0]),
+                "p2_B_m": schema.vec(contacts[1]),
                 "contacts_B_m": [schema.vec(c) for c in contacts],
             },
         ),

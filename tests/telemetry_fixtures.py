@@ -70,7 +70,7 @@ def sample_record(t_s: float = 12.5, healthy: bool = True, phase: str = "track")
         alloc.tensions,
         (math.radians(140), math.radians(40)),
         CONES,
-        Estimates(0.098, 0.2, -1.6),
+        Estimates(0.098, 0.1, (0.5, -0.8), (-0.5, -0.8)),
         vehicles,
         setpoints,
         setpoints,

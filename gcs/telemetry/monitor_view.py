@@ -196,21 +196,20 @@ def render(view: MissionView, source: str, color: bool = False) -> list[str]:
     if e and e["mass_kg"] is not None:
 
         def est(name, label, fmt):
-            tv = f" (truth {truth[name]:{fmt}})" if truth else ""
-            return f"{label} {e[name]:{fmt}}{tv}"
+            value, true = e.get(name), (truth or {}).get(name)
+            if isinstance(value, list):  # a contact (y, z)
+                text = "[" + ", ".join(f"{x:{fmt}}" for x in value) + "]"
+                tv = " (truth [" + ", ".join(f"{x:{fmt}}" for x in true) + "])" if true else ""
+                return f"{label} {text}{tv}"
+            tv = f" (truth {true:{fmt}})" if true is not None else ""
+            return f"{label} {value:{fmt}}{tv}"
 
         at = f"  AT BOUND: {', '.join(e['at_bound'])}" if e["at_bound"] else ""
-        lines.append(
-            "estim  "
-            + "   ".join(
-                (
-                    est("mass_kg", "m [kg]", ".4f"),
-                    est("beta1_kgm", "J/p_y [kg m]", ".3f"),
-                    est("beta2", "p_z/p_y", "+.3f"),
-                )
-            )
-            + at
-        )
+        shown = [est("mass_kg", "m [kg]", ".4f")]
+        if e.get("inertia_kgm2") is not None:
+            shown += [est("inertia_kgm2", "J [kg m2]", ".3f"), est("p1_B_m", "p1 [m]", "+.3f")]
+            shown += [est("p2_B_m", "p2 [m]", "+.3f")]
+        lines.append("estim  " + "   ".join(shown) + at)
     elif e:
         lines.append(f"estim  none ({e['law']} law)")
     lines.append("veh  mode       armed  battery        link  loss   hb age  thrust  tilt [deg]")

@@ -51,19 +51,26 @@ class MissionInfo:
 
     mission_id: str
     law: str
-    bounds: dict | None  # {"mass_kg": [lo, hi], "beta1_kgm": [...], "beta2": [...]} for the adaptive law
+    bounds: dict | None  # the adaptive law's projection bounds (gcs.telemetry.schema.estimates)
     heartbeat_timeout_s: float
     config: dict  # {"path", "title", "digest"}: sha256 of the validated config
 
 
 def mission_info(cfg: ExperimentConfig, config_path, mission_id: str) -> MissionInfo:
     law = cfg.runs[0].law
-    a = cfg.adaptive
-    bounds = (
-        {"mass_kg": list(a.mass_bounds_kg), "beta1_kgm": list(a.beta1_bounds_kgm), "beta2": list(a.beta2_bounds)}
-        if law == "adaptive"
-        else None
-    )
+    a, model = cfg.adaptive, cfg.model
+    bounds: dict | None = None
+    if law == "adaptive" and a.contacts == "symmetric":
+        bounds = {"mass_kg": list(a.mass_bounds_kg), "beta1_kgm": list(a.beta1_bounds_kgm), "beta2": list(a.beta2_bounds)}
+    elif law == "adaptive":
+        h = a.contact_bounds_m
+        box = lambda p: [[p[0] - h, p[0] + h], [p[1] - h, p[1] + h]]  # noqa: E731 (gcs.build.contact_bounds_of)
+        bounds = {
+            "mass_kg": list(a.mass_bounds_kg),
+            "inertia_kgm2": list(a.inertia_bounds_kgm2),
+            "p1_B_m": box(model.p1_B_m),
+            "p2_B_m": box(model.p2_B_m),
+        }
     digest = "sha256:" + hashlib.sha256(cfg.model_dump_json().encode()).hexdigest()
     return MissionInfo(
         mission_id,

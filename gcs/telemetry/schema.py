@@ -60,6 +60,9 @@ SCHEMA: dict[str, dict[str, str]] = {
     "estimates": {
         "law": "str",
         "mass_kg": "num?",
+        "inertia_kgm2": "num?",
+        "p1_B_m": "vec?",
+        "p2_B_m": "vec?",
         "beta1_kgm": "num?",
         "beta2": "num?",
         "bounds": "dict?",
@@ -108,6 +111,8 @@ SCHEMA: dict[str, dict[str, str]] = {
         "beta1_kgm": "num",
         "beta2": "num",
         "inertia_kgm2": "num",
+        "p1_B_m": "vec",
+        "p2_B_m": "vec",
         "contacts_B_m": "list",
     },
     "truth/cables": {"attached": "list", "tension_N": "vec", "pull_angle_B_rad": "list", "edge_cones_B_rad": "list"},
@@ -231,12 +236,29 @@ def tensions(r: TickRecord) -> dict:
 
 
 def estimates(r: TickRecord, law: str, bounds: dict | None) -> dict:
+    """Physical estimates for both laws (and the symmetric law's beta1, beta2). ``bounds`` maps an
+    estimate to [lo, hi], or a contact ("p1_B_m") to [[y_lo, y_hi], [z_lo, z_hi]]; ``at_bound`` names
+    each estimate on its bound ("p1_B_m.y" for a contact coordinate)."""
     e = r.estimates
     if e is None:
-        return {"law": law, "mass_kg": None, "beta1_kgm": None, "beta2": None, "bounds": None, "at_bound": []}
-    values = {"mass_kg": e.mass_kg, "beta1_kgm": e.beta1_kgm, "beta2": e.beta2}
-    at = [k for k, v in values.items() if bounds and (v <= bounds[k][0] or v >= bounds[k][1])]
-    return {"law": law, **{k: num(v) for k, v in values.items()}, "bounds": bounds, "at_bound": at}
+        empty = ("mass_kg", "inertia_kgm2", "p1_B_m", "p2_B_m", "beta1_kgm", "beta2")
+        return {"law": law, **dict.fromkeys(empty), "bounds": None, "at_bound": []}
+    values = {"mass_kg": e.mass_kg, "inertia_kgm2": e.inertia_kgm2, "beta1_kgm": e.beta1_kgm, "beta2": e.beta2}
+    at = []
+    for k, b in (bounds or {}).items():
+        if k in values:
+            at += [k] if values[k] <= b[0] or values[k] >= b[1] else []
+        elif k in ("p1_B_m", "p2_B_m"):
+            p = getattr(e, k)
+            at += [f"{k}.{axis}" for axis, v, (lo, hi) in zip("yz", p, b) if v <= lo or v >= hi]
+    return {
+        "law": law,
+        **{k: num(v) for k, v in values.items()},
+        "p1_B_m": vec(e.p1_B_m),
+        "p2_B_m": vec(e.p2_B_m),
+        "bounds": bounds,
+        "at_bound": at,
+    }
 
 
 def vehicle_state(r: TickRecord, i: int) -> dict:

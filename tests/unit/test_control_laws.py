@@ -12,6 +12,11 @@ from gcs.core.types import BoxState, Estimates
 from tests.conftest import adaptive_gains, circle, estimate_bounds, paper_pd_gains
 
 
+def sym(mass_kg, beta1_kgm, beta2, p_y_m=1.0) -> Estimates:
+    """Physical estimates of the symmetric law's (m, beta1, beta2) with contacts at +-p_y."""
+    return Estimates(mass_kg, beta1_kgm * p_y_m, (p_y_m, beta2 * p_y_m), (-p_y_m, beta2 * p_y_m))
+
+
 def at_rest(y=0.0, z=0.0, theta=0.0, t=0.0):
     return BoxState(t, [y, z], theta, [0.0, 0.0], 0.0)
 
@@ -40,14 +45,22 @@ def test_pd_pushes_towards_the_reference():
 
 
 def test_estimates_from_model():
-    e = estimates_from_model(0.1, 0.1, (0.5, 0.9))
-    assert (e.mass_kg, e.beta1_kgm, e.beta2) == pytest.approx((0.1, 0.2, 1.8))
+    e = estimates_from_model(0.1, 0.1, (0.5, 0.9), (-0.5, 0.8))
+    assert (e.mass_kg, e.inertia_kgm2, e.p1_B_m, e.p2_B_m) == (0.1, 0.1, (0.5, 0.9), (-0.5, 0.8))
+    assert (e.beta1_kgm, e.beta2) == pytest.approx((0.2, 1.8))
     with pytest.raises(ValueError):
-        estimates_from_model(0.1, 0.1, (-0.5, 0.9))
+        estimates_from_model(0.1, 0.1, (-0.5, 0.9), (0.5, 0.9))
+
+
+def test_the_symmetric_law_reports_physical_estimates_from_its_betas():
+    law = SlotineLiAdaptive(sym(0.05, 0.2, 1.5, p_y_m=0.5), adaptive_gains(), estimate_bounds(), 9.8, adapt=False)
+    e = law.estimates
+    assert e.inertia_kgm2 == pytest.approx(0.1) and e.p1_B_m == pytest.approx((0.5, 0.75))
+    assert e.p2_B_m == pytest.approx((-0.5, 0.75)) and law.parameters == pytest.approx((0.05, 0.2, 1.5))
 
 
 def test_mass_estimate_rises_when_the_box_sags():
-    law = SlotineLiAdaptive(Estimates(0.05, 0.1, 1.5), adaptive_gains(), estimate_bounds(), 9.8, adapt=True)
+    law = SlotineLiAdaptive(sym(0.05, 0.1, 1.5), adaptive_gains(), estimate_bounds(), 9.8, adapt=True)
     ref = SetPoint(0.0, 1.0, 0.0).at(0.0)
     for _ in range(10):
         law.request(at_rest(z=0.9), ref, 0.01)
@@ -55,7 +68,7 @@ def test_mass_estimate_rises_when_the_box_sags():
 
 
 def test_frozen_adaptation_keeps_the_estimates():
-    law = SlotineLiAdaptive(Estimates(0.05, 0.1, 1.5), adaptive_gains(), estimate_bounds(), 9.81, adapt=False)
+    law = SlotineLiAdaptive(sym(0.05, 0.1, 1.5), adaptive_gains(), estimate_bounds(), 9.81, adapt=False)
     ref = SetPoint(0.0, 1.0, 0.2).at(0.0)
     for _ in range(10):
         law.request(at_rest(z=0.5), ref, 0.01)
@@ -64,7 +77,7 @@ def test_frozen_adaptation_keeps_the_estimates():
 
 def test_projection_holds_the_bounds():
     bounds = EstimateBounds((0.02, 2.0), (0.01, 5.0), (0.0, 5.0))
-    law = SlotineLiAdaptive(Estimates(0.05, 0.1, 0.1), adaptive_gains(), bounds, 9.81, adapt=True)
+    law = SlotineLiAdaptive(sym(0.05, 0.1, 0.1), adaptive_gains(), bounds, 9.81, adapt=True)
     ref = SetPoint(0.0, 0.0, 0.0).at(0.0)
     for _ in range(2000):  # box far above the reference: the mass estimate is driven down hard
         v, est = law.request(at_rest(z=5.0, theta=0.5), ref, 0.01)
@@ -76,5 +89,5 @@ def test_projection_holds_the_bounds():
 
 
 def test_initial_estimates_outside_bounds_are_clamped():
-    law = SlotineLiAdaptive(Estimates(10.0, 0.1, -1.0), adaptive_gains(), estimate_bounds(), 9.81, adapt=True)
+    law = SlotineLiAdaptive(sym(10.0, 0.1, -1.0), adaptive_gains(), estimate_bounds(), 9.81, adapt=True)
     assert law.estimates.mass_kg == 2.0 and law.estimates.beta2 == 0.0
