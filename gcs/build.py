@@ -133,6 +133,23 @@ def contact_bounds_of(a: AdaptiveConfig, model: Estimates) -> ContactBounds:
     )
 
 
+def estimate_bounds_columns(cfg: ExperimentConfig) -> dict[str, tuple[float, float]]:
+    """The projection bounds of the configured adaptive law by run-log column (for the plots); the
+    symmetric law's in physical terms (J = beta1 p_y, p_z = beta2 p_y with the model's p_y)."""
+    a, model = cfg.adaptive, cfg.model
+    out = {"mass_hat_kg": tuple(a.mass_bounds_kg)}
+    if a.contacts == "symmetric":
+        p_y = model.p1_B_m[0]
+        out["inertia_hat_kgm2"] = (a.beta1_bounds_kgm[0] * p_y, a.beta1_bounds_kgm[1] * p_y)
+        out["p1z_hat_m"] = out["p2z_hat_m"] = (a.beta2_bounds[0] * p_y, a.beta2_bounds[1] * p_y)
+        return out
+    h = a.contact_bounds_m
+    out["inertia_hat_kgm2"] = tuple(a.inertia_bounds_kgm2)
+    for n, p in (("1", model.p1_B_m), ("2", model.p2_B_m)):
+        out[f"p{n}y_hat_m"], out[f"p{n}z_hat_m"] = (p[0] - h, p[0] + h), (p[1] - h, p[1] + h)
+    return out
+
+
 def build_controller(cfg: ExperimentConfig, run: RunConfig) -> BoxController:
     """The controller for one run, built only from what the controller may know (cfg.model)."""
     model, g, a = cfg.model, cfg.box.gravity_mps2, cfg.adaptive

@@ -229,7 +229,9 @@ def write_outputs(out: Path, cfg: ExperimentConfig, plant: str, config_path: str
         log for log in logs if log.columns["mass_hat_kg"].size and not all(map(_isnan, log.columns["mass_hat_kg"]))
     ]
     if adaptive:
-        plots.estimates_figure(out / "estimates.png", adaptive)
+        from gcs.build import estimate_bounds_columns
+
+        plots.estimates_figure(out / "estimates.png", adaptive, estimate_bounds_columns(cfg))
     if plant == "full":
         pl = cfg.plant
         height = pl.box_height_m if pl else cfg.box.height_m

@@ -89,14 +89,15 @@ def write_mission_folder(
             (cfg.cones.cable1_deg, cfg.cones.cable2_deg),
         )
         if np.isfinite(c["mass_hat_kg"].astype(float)).any():
+            from gcs.build import estimate_bounds_columns
+            from gcs.core.records import truth_values
+
             b, n = cfg.box, len(c["t_s"])
-            c_est = dict(
-                c,
-                mass_true_kg=np.full(n, b.mass_kg),
-                beta1_true_kgm=np.full(n, b.inertia_kgm2 / b.p1_B_m[0]),
-                beta2_true=np.full(n, b.p1_B_m[1] / b.p1_B_m[0]),
+            truth = truth_values(b.mass_kg, b.inertia_kgm2, b.p1_B_m, b.p2_B_m)
+            c_est = dict(c, **{k: np.full(n, v) for k, v in truth.items()})
+            plots.estimates_figure(
+                out / "estimates.png", [MissionLog("mission", c_est)], estimate_bounds_columns(cfg)
             )
-            plots.estimates_figure(out / "estimates.png", [MissionLog("mission", c_est)])
         tracking = tracking_metrics(c, phases)
     summary = {
         "completed": verdict.completed,

@@ -79,24 +79,57 @@ def tensions_figure(path: Path, log, cones_deg: tuple[tuple[float, float], tuple
     plt.close(fig)
 
 
-def estimates_figure(path: Path, logs) -> None:
-    """Adaptive estimates (solid) against the true values (dashed) for every adaptive run."""
-    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    pairs = (
-        ("mass_hat_kg", "mass_true_kg", "m [kg]"),
-        ("beta1_hat_kgm", "beta1_true_kgm", "J/p_y [kg m]"),
-        ("beta2_hat", "beta2_true", "p_z/p_y"),
-    )
+ESTIMATE_PANELS = (  # (estimate column, truth column, axis label)
+    ("mass_hat_kg", "mass_true_kg", "m [kg]"),
+    ("inertia_hat_kgm2", "inertia_true_kgm2", "J [kg m^2]"),
+    ("p1y_hat_m", "p1y_true_m", "contact 1 y [m]"),
+    ("p1z_hat_m", "p1z_true_m", "contact 1 z [m]"),
+    ("p2y_hat_m", "p2y_true_m", "contact 2 y [m]"),
+    ("p2z_hat_m", "p2z_true_m", "contact 2 z [m]"),
+)
+
+
+def estimates_figure(path: Path, logs, bounds: dict | None = None) -> None:
+    """Adaptive estimates (solid) against the true values (dashed) for every adaptive run: mass,
+    inertia and each contact's y and z in {B}; ``bounds`` (estimate column -> (lo, hi), e.g. from
+    ``gcs.build.estimate_bounds_columns``) shades the projection box of each."""
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    flat = list(axes.ravel())  # row by row: mass, inertia; contact 1 y, z; contact 2 y, z
     for i, log in enumerate(logs):
         c = log.columns
-        for ax, (est, true, label) in zip(axes, pairs):
+        for ax, (est, true, label) in zip(flat, ESTIMATE_PANELS):
+            if est not in c:
+                continue
             ax.plot(c["t_s"], c[est], color=COLORS[i % 4], label=f"{log.name} estimate")
-            ax.plot(c["t_s"], c[true], "k--", lw=1.0, label="truth" if i == 0 else None)
+            if true in c:
+                ax.plot(c["t_s"], c[true], "k--", lw=1.0, label="truth" if i == 0 else None)
             ax.set_ylabel(label)
-            ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    axes[-1].set_xlabel("t [s]")
-    fig.suptitle("adaptive estimates against truth")
+    for ax, (est, _, _) in zip(flat, ESTIMATE_PANELS):
+        if bounds and est in bounds:
+            lo, hi = bounds[est]
+            y0, y1 = ax.get_ylim()
+            span = max(y1 - y0, 1e-9)
+            # A bound far from the data would flatten it: drawn when within two spans, else written.
+            ax.axhline(lo, color="tab:gray", ls=":", lw=1.0, label="projection bounds")
+            ax.axhline(hi, color="tab:gray", ls=":", lw=1.0)
+            ax.set_ylim(
+                max(y0, lo - 0.1 * span) if lo < y0 - 2 * span else lo - 0.1 * span,
+                min(y1, hi + 0.1 * span) if hi > y1 + 2 * span else hi + 0.1 * span,
+            )
+            ax.text(
+                0.99,
+                0.03,
+                f"bounds [{lo:.3g}, {hi:.3g}]",
+                transform=ax.transAxes,
+                ha="right",
+                fontsize=8,
+                color="tab:gray",
+            )
+        ax.grid(alpha=0.3)
+    flat[0].legend(fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle("adaptive estimates against truth (dotted: projection bounds)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
