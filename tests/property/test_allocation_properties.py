@@ -99,3 +99,54 @@ def test_exact_and_osqp_agree_on_relaxed_requests(key, w):
     a, b = exact.allocate(np.array(w)), qp.allocate(np.array(w))
     if a.status is AllocationStatus.RELAXED and b.status is AllocationStatus.RELAXED:
         assert abs(a.residual_N - b.residual_N) <= 1e-3 * max(1.0, np.linalg.norm(w))
+
+
+# The independent adaptive law's D moves with its contact estimates: one varying OSQP and one exact
+# allocator take a new matrix on every call (contacts within +-0.1 m of NOTES' geometry).
+VARYING = (
+    ExactAllocator(MATRICES["notes_D"], CONES, SETTINGS),
+    OsqpAllocator(MATRICES["notes_D"], CONES, SETTINGS, varying=True),
+)
+offset = st.floats(-0.1, 0.1)
+
+
+@st.composite
+def moving_contacts_request(draw):
+    """Contacts near [+-0.5, -0.75] and a request made from tensions strictly inside the cones."""
+    p1 = np.array([0.5 + draw(offset), -0.75 + draw(offset)])
+    p2 = np.array([-0.5 + draw(offset), -0.75 + draw(offset)])
+    T = []
+    for cone in CONES:
+        a = cone.min_rad + (0.02 + 0.96 * draw(fraction)) * (cone.max_rad - cone.min_rad)
+        T.extend(draw(magnitude) * unit(a))
+    A = wrench_matrix(p1, p2)
+    return A, A @ np.array(T)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(moving_contacts_request(), min_size=1, max_size=4))
+def test_exact_and_osqp_agree_when_the_matrix_changes_every_call(cases):
+    exact, qp = VARYING
+    for A, w in cases:  # consecutive calls, warm-started, each with its own matrix
+        exact.set_matrix(A)
+        qp.set_matrix(A)
+        a, b = exact.allocate(w), qp.allocate(w)
+        Ta, Tb = a.tensions.as_vector(), b.tensions.as_vector()
+        assert a.status is AllocationStatus.OPTIMAL and b.status is AllocationStatus.OPTIMAL
+        assert np.allclose(A @ Ta, w, atol=1e-9) and np.allclose(A @ Tb, w, atol=1e-3)
+        assert np.max(np.abs(Ta - Tb)) <= 1e-3
+        assert violation_deg(Ta) <= 1e-6 and violation_deg(Tb) <= 1e-3
+
+
+@settings(max_examples=100, deadline=None)
+@given(moving_contacts_request(), st.lists(st.floats(-50, 50), min_size=3, max_size=3))
+def test_a_new_matrix_gives_what_a_fresh_allocator_for_it_gives(case, w):
+    A, _ = case
+    exact, qp = VARYING
+    exact.set_matrix(A)
+    qp.set_matrix(A)
+    for moved, fresh in ((exact, ExactAllocator(A, CONES, SETTINGS)), (qp, OsqpAllocator(A, CONES, SETTINGS))):
+        moved.reset()
+        a, b = moved.allocate(np.array(w)), fresh.allocate(np.array(w))
+        assert a.status is b.status
+        assert np.max(np.abs(a.tensions.as_vector() - b.tensions.as_vector())) <= 1e-3 * max(1.0, max(map(abs, w)))
