@@ -8,8 +8,8 @@ Each case is configs/full_exp3.toml (full plant, 100 Hz, 10 ms each way; the GCS
 each edge by 5 cm in y and z, masses 0.05, 0.3 and 1.25 kg (inertia max(0.1, 0.27 m) kg m^2, a
 uniform 1 x 1.5 m plate), on the 1 rad/s circle and a figure-eight at 0.75 rad/s. Only the
 "adaptive" run, with [adaptive] contacts as given; ``--plant box`` flies the same cases on the box
-plant (ideal tensions, the config's control rate). Prints RMS position error and theta over [10, 20] s, the mean theta error (a steady
-tilt), slips and the final estimates against the truth.
+plant (ideal tensions, the config's control rate). Prints RMS position error and theta over
+[10, 20] s, the mean theta error (a steady tilt), slips and the final estimates against the truth.
 """
 
 from __future__ import annotations
@@ -111,7 +111,8 @@ def main() -> None:
         est = " ".join(f"{k.replace('_hat', '')}={v:.3g}" for k, v in f.items() if "_hat" in k)
         print(
             f"{str(c['p1_B_m']) + str(c['p2_B_m']):>24} {c['mass_kg']:5.2f} {c['path']:>17} "
-            f"{c['rms_pos_m'] * 1e3:7.2f} {c['rms_theta_deg']:6.2f}d {c['mean_theta_deg']:+7.2f}d {c['slip_events']:5d}  {est}"
+            f"{c['rms_pos_m'] * 1e3:7.2f} {c['rms_theta_deg']:6.2f}d {c['mean_theta_deg']:+7.2f}d "
+            f"{c['slip_events']:5d}  {est}"
         )
     print(f"{len(grid)} runs in {time.perf_counter() - t0:.0f} s; wrote {args.out}")
 

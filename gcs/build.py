@@ -34,12 +34,11 @@ from gcs.core.control.vehicles import CatenaryLayer, LayerGains, LayerGeometry, 
 from gcs.core.control.wrench import PDGains, WrenchPD
 from gcs.core.failsafes import Limits, Thresholds
 from gcs.core.frames import world_to_body_yz
-from gcs.core.types import Estimates
 from gcs.core.mission import MissionTiming
 from gcs.core.mission_io import MissionSettings
 from gcs.core.mission_step import MissionCore
 from gcs.core.thrust import ThrustModel
-from gcs.core.types import Cone
+from gcs.core.types import Cone, Estimates
 from gcs.core.verdict import VerdictSettings
 
 r = math.radians

@@ -95,9 +95,7 @@ def write_mission_folder(
             b, n = cfg.box, len(c["t_s"])
             truth = truth_values(b.mass_kg, b.inertia_kgm2, b.p1_B_m, b.p2_B_m)
             c_est = dict(c, **{k: np.full(n, v) for k, v in truth.items()})
-            plots.estimates_figure(
-                out / "estimates.png", [MissionLog("mission", c_est)], estimate_bounds_columns(cfg)
-            )
+            plots.estimates_figure(out / "estimates.png", [MissionLog("mission", c_est)], estimate_bounds_columns(cfg))
         tracking = tracking_metrics(c, phases)
     summary = {
         "completed": verdict.completed,

@@ -61,7 +61,11 @@ def mission_info(cfg: ExperimentConfig, config_path, mission_id: str) -> Mission
     a, model = cfg.adaptive, cfg.model
     bounds: dict | None = None
     if law == "adaptive" and a.contacts == "symmetric":
-        bounds = {"mass_kg": list(a.mass_bounds_kg), "beta1_kgm": list(a.beta1_bounds_kgm), "beta2": list(a.beta2_bounds)}
+        bounds = {
+            "mass_kg": list(a.mass_bounds_kg),
+            "beta1_kgm": list(a.beta1_bounds_kgm),
+            "beta2": list(a.beta2_bounds),
+        }
     elif law == "adaptive":
         h = a.contact_bounds_m
         box = lambda p: [[p[0] - h, p[0] + h], [p[1] - h, p[1] + h]]  # noqa: E731 (gcs.build.contact_bounds_of)

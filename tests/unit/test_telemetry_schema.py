@@ -64,7 +64,9 @@ def test_estimates_at_their_bound_are_flagged():
 
     from gcs.core.types import Estimates
 
-    docs = dict(documents(dataclasses.replace(sample_record(), estimates=Estimates(2.0, 0.1, (0.5, -0.8), (-0.5, -0.8)))))
+    docs = dict(
+        documents(dataclasses.replace(sample_record(), estimates=Estimates(2.0, 0.1, (0.5, -0.8), (-0.5, -0.8))))
+    )
     assert docs["estimates"]["at_bound"] == ["mass_kg"]
 
 

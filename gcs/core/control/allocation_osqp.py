@@ -3,9 +3,10 @@
 Only the linear term q changes between ticks when the matrix A is fixed, so each call is
 ``update(q=...)`` followed by a warm-started ``solve``. A matrix that moves (``set_matrix``: the
 independent adaptive law's D of its contact estimates) enters the objective, not the constraints:
-P's values are updated (``update(Px=...)``, the same sparsity, set up dense for it) and q with them. OSQP's status is checked against
-its enum; anything but SOLVED falls back to the exact solver's answer, flagged best-effort. Every
-call into osqp goes through ``OsqpProblem``, the one place that knows osqp's private attributes.
+P's values are updated (``update(Px=...)``, the same sparsity, set up dense for it) and q with them.
+OSQP's status is checked against its enum; anything but SOLVED falls back to the exact solver's
+answer, flagged best-effort. Every call into osqp goes through ``OsqpProblem``, the one place that
+knows osqp's private attributes.
 """
 
 from __future__ import annotations

@@ -6,6 +6,7 @@ Tensions are stacked as T = [T1y, T1z, T2y, T2z] (forces on the box, in {B}).
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
 import numpy as np
 
@@ -16,7 +17,7 @@ from gcs.core.types import Cone
 ADAPTIVE_MAP = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0], [0.0, 1.0, 0.0, -1.0]])
 
 
-def wrench_matrix(p1_B_m: np.ndarray, p2_B_m: np.ndarray) -> np.ndarray:
+def wrench_matrix(p1_B_m: Sequence[float] | np.ndarray, p2_B_m: Sequence[float] | np.ndarray) -> np.ndarray:
     """D (3 x 4) with w = [f_y^B, f_z^B, tau] = D T; tau = sum_i p_i^y T_i^z - p_i^z T_i^y."""
     return np.array(
         [
