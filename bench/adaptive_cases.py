@@ -41,7 +41,7 @@ PATHS = {
 }
 
 
-def case_config(contacts: str, mass_kg: float, path: str, law_contacts: str = "symmetric"):
+def case_config(contacts: str, mass_kg: float, path: str, law_contacts: str = "symmetric", changes=()):
     from gcs.config import load_config
 
     cfg = load_config(ROOT / "configs/full_exp3.toml")
@@ -56,14 +56,18 @@ def case_config(contacts: str, mass_kg: float, path: str, law_contacts: str = "s
     data["trajectory"] = dict(PATHS[path])
     data["runs"] = [r for r in data["runs"] if r["name"] == "adaptive"]
     data["adaptive"]["contacts"] = law_contacts
+    for change in changes:  # "section.key=value", value as JSON
+        name, value = change.split("=", 1)
+        section, key = name.split(".")
+        data[section][key] = json.loads(value)
     return ExperimentConfig.model_validate(data)
 
 
-def run_case(key: tuple[str, float, str, str, str]) -> dict:
+def run_case(key: tuple[str, float, str, str, str, tuple[str, ...]]) -> dict:
     from sim_backend.experiments import run_experiment, run_full_experiment
 
-    contacts, mass_kg, path, law_contacts, plant = key
-    cfg = case_config(contacts, mass_kg, path, law_contacts)
+    contacts, mass_kg, path, law_contacts, plant, changes = key
+    cfg = case_config(contacts, mass_kg, path, law_contacts, changes)
     t0 = time.perf_counter()
     ((log, m),) = (run_full_experiment if plant == "full" else run_experiment)(cfg)
     cols = log.columns
@@ -95,15 +99,17 @@ def main() -> None:
     ap.add_argument("--plant", choices=("full", "box"), default="full")
     ap.add_argument("--contacts", choices=("symmetric", "independent"), default="independent")
     ap.add_argument("--quick", action="store_true", help="contacts a only")
+    ap.add_argument("--set", action="append", default=[], help="section.key=JSON value, e.g. gcs.delay_s=0.02")
     ap.add_argument("--out", default=str(ROOT / "bench/results/adaptive_cases.json"))
     args = ap.parse_args()
     contacts = ["a"] if args.quick else list(CONTACTS)
-    grid = list(itertools.product(contacts, MASSES_KG, PATHS, [args.contacts], [args.plant]))
+    grid = list(itertools.product(contacts, MASSES_KG, PATHS, [args.contacts], [args.plant], [tuple(args.set)]))
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         cases = list(pool.map(run_case, grid))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    doc = {"benchmark": "adaptive_cases", "plant": args.plant, "contacts": args.contacts, "cases": cases}
+    doc = {"benchmark": "adaptive_cases", "plant": args.plant, "contacts": args.contacts, "set": args.set}
+    doc["cases"] = cases
     Path(args.out).write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
     print(f"{'contacts':>24} {'kg':>5} {'path':>17} {'rms mm':>7} {'th rms':>7} {'th mean':>8} {'slips':>5}  final")
     for c in cases:

@@ -246,7 +246,9 @@ def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController
         north_kv_per_s=gc.north_kv_per_s,
     )
     contacts_from = None
+    geometry = layer_geometry_of(cfg)
     if isinstance(law, IndependentContactsAdaptive) and gc.layer_contacts == "adaptive":
+        law.placement_lengths_m = geometry.free_length_m  # the layer moves each cable with its estimate
 
         def contacts_from():  # the law's estimates place the cables where its D says they pull
             est = law.estimates
@@ -254,12 +256,13 @@ def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController
 
     return CatenaryLayer(
         thrust=thrust,
-        geometry=layer_geometry_of(cfg),
+        geometry=geometry,
         nominal_request=nominal,
         nominal_allocator=nominal_allocator,
         gains=gains,
         gravity_mps2=g,
         contacts_from=contacts_from,
+        contacts_to=law.set_contacts if contacts_from is not None else None,  # type: ignore[union-attr]
     )
 
 

@@ -153,3 +153,34 @@ def test_the_independent_law_is_chosen_by_config_and_its_keys_reach_it(tmp_path)
     assert law.bounds.inertia_kgm2 == (0.01, 1.0)
     assert np.allclose(law.bounds.p1_B_m, ((0.42, 0.58), (-0.83, -0.67)))
     assert math.isclose(load_config(ROOT / "configs/paper_exp3.toml").adaptive.gamma[2], 200.0)
+
+
+def full_case(contacts: str, **changes) -> ExperimentConfig:
+    """full_exp3 on the full plant with the asymmetric box of 0.3 kg, only the adaptive run."""
+    d = load_config(ROOT / "configs/full_exp3.toml").model_dump()
+    d["box"].update(mass_kg=0.3, p1_B_m=P1_TRUE, p2_B_m=P2_TRUE)
+    d["adaptive"].update(contacts=contacts, **changes.get("adaptive", {}))
+    d["gcs"].update(changes.get("gcs", {}))
+    d["runs"] = [r for r in d["runs"] if r["name"] == "adaptive"]
+    return ExperimentConfig.model_validate(d)
+
+
+def test_on_the_full_plant_the_contacts_move_towards_the_truth_and_the_steady_tilt_shrinks():
+    from sim_backend.experiments import run_full_experiment
+
+    ((sym_log, sym),) = run_full_experiment(full_case("symmetric"))
+    # The layer places the cables at the law's estimates and hands its along-cable correction back.
+    cfg = full_case("independent", adaptive={"gamma_contacts": 0.1}, gcs={"contact_gain_per_s": 2.0})
+    ((log, m),) = run_full_experiment(cfg)
+    assert m["slip_events"] == 0 and sym["slip_events"] == 0
+    c, t = log.columns, log.columns["t_s"]
+
+    def mean_tilt_deg(lg):
+        return abs(float(np.mean(lg.columns["theta_err_deg"][lg.columns["t_s"] >= 10.0])))
+
+    assert mean_tilt_deg(sym_log) > 1.0  # the symmetric law's steady tilt (issue 15: 1.2 deg)
+    assert mean_tilt_deg(log) < 0.5
+    for key, true, start in (("p1y_hat_m", 0.55, 0.5), ("p1z_hat_m", -0.70, -0.75), ("p2y_hat_m", -0.45, -0.5)):
+        assert abs(c[key][-1] - true) < 0.5 * abs(start - true), key  # more than halfway there in 20 s
+    # The layer follows the law: a row logs the estimates the tick used and the layer's after it.
+    assert np.array_equal(c["contact1_y_B_m"][:-1], c["p1y_hat_m"][1:]) and t[-1] > 19.0

@@ -14,10 +14,17 @@ with T the tensions allocated this tick (``learn``): the true torque is a(p)^T T
 makes ahat^T T = tau_d, so J s_th_dot = Jt alpha_r - k3 s_th - at^T T and the Lyapunov function
 1/2 J s_th^2 + Jt^2 / (2 gam_J) + |at|^2 / (2 gam_p) decreases as -k3 s_th^2. Forward Euler over the
 controller period; ``adapt=False`` freezes the estimates.
+
+When the vehicle layer also places each cable at its contact estimate (``placement_lengths_m`` set,
+the full plant), cable i's update is scaled by kappa_i = 1 + (p_i . u_i) / L_i (u_i its direction,
+L_i its length): moving the estimate moves the vehicle and turns the cable about the true contact,
+which changes the torque by kappa_i times what the allocation alone would (docs/control.md). For
+bottom contacts kappa_i < 0: without it the update feeds the tilt.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,12 +108,22 @@ class IndependentContactsAdaptive:
         ]
         self._boxes = (b.p1_B_m[0], b.p1_B_m[1], b.p2_B_m[0], b.p2_B_m[1])
         self._pending: tuple[float, float] | None = None  # (s_th, dt_s) of the last request, for learn
+        # Set when the vehicle layer places each cable at the contact estimate (gcs.build.build_layer):
+        # each cable's planar length from its contact to its vehicles, m.
+        self.placement_lengths_m: tuple[float, float] | None = None
         self._refresh()
 
     def _refresh(self) -> None:
         p1y, p1z, p2y, p2z = self._p
         self.estimates = Estimates(self._m, self._J, (p1y, p1z), (p2y, p2z))
         self.matrix = wrench_matrix((p1y, p1z), (p2y, p2z))
+
+    def set_contacts(self, contacts_B_m) -> None:
+        """Move the contact estimates to ``contacts_B_m`` ((y, z) twice, {B}, m), projected onto their
+        boxes: another estimator's correction (the vehicle layer's, along each cable)."""
+        (p1y, p1z), (p2y, p2z) = contacts_B_m
+        self._p = [_clamp(float(v), box) for v, box in zip((p1y, p1z, p2y, p2z), self._boxes)]
+        self._refresh()
 
     def nominal_request(self, ay_mps2: float, az_mps2: float, theta_rad: float, alpha_radps2: float):
         """w on the reference alone (no feedback): the vehicle layer's nominal path, for ``matrix``."""
@@ -134,6 +151,15 @@ class IndependentContactsAdaptive:
             self.estimates = Estimates(self._m, self._J, est.p1_B_m, est.p2_B_m)
         return np.array([f_B[0], f_B[1], tau]), est
 
+    def _placement_factor(self, i: int, ty: float, tz: float) -> float:
+        """kappa_i = 1 + (p_i . u_i) / L_i: how a contact estimate's error turns the box when the
+        layer also places cable i at it (docs/control.md); 1 when the tensions act as allocated."""
+        mag = math.hypot(ty, tz)
+        if mag <= 1e-9 or self.placement_lengths_m is None:
+            return 1.0
+        py, pz = self._p[2 * i], self._p[2 * i + 1]
+        return 1.0 + (py * ty + pz * tz) / (mag * self.placement_lengths_m[i])
+
     def learn(self, tensions: Tensions) -> None:
         """Move the contacts with the tensions allocated for the last request (a no-op if frozen)."""
         if self._pending is None:
@@ -142,7 +168,11 @@ class IndependentContactsAdaptive:
         self._pending = None
         T1y, T1z, T2y, T2z = tensions.T_B_N.ravel().tolist()
         k = self.gains.gamma_contacts * s_th
+        k1 = k2 = k
+        if self.placement_lengths_m is not None:
+            k1 *= self._placement_factor(0, T1y, T1z)
+            k2 *= self._placement_factor(1, T2y, T2z)
         # ahat = [-p1z, p1y, -p2z, p2y]: ahat_dot = k T, so p1y_dot = k T1z, p1z_dot = -k T1y, ...
-        rates = (k * T1z, -k * T1y, k * T2z, -k * T2y)
+        rates = (k1 * T1z, -k1 * T1y, k2 * T2z, -k2 * T2y)
         self._p = [project(p, r, dt_s, box) for p, r, box in zip(self._p, rates, self._boxes)]
         self._refresh()

@@ -115,12 +115,13 @@ class CatenaryLayer:
         gains: LayerGains,
         gravity_mps2: float,
         contacts_from: Callable[[], Sequence[tuple[float, float]]] | None = None,
+        contacts_to: Callable[[Sequence[tuple[float, float]]], None] | None = None,
     ):
-        """``contacts_from`` (the adaptive law's contact estimates, in {B}, m) replaces the geometric
-        contact estimator of ``update_contacts`` when given."""
+        """``contacts_from`` gives the adaptive law's contact estimates (in {B}, m), which the layer
+        then places the cables at; ``contacts_to`` hands its geometric correction back to the law."""
         self.thrust, self.geometry, self.gains, self.g = list(thrust), geometry, gains, gravity_mps2
         self.nominal_request, self.nominal_allocator = nominal_request, nominal_allocator
-        self.contacts_from = contacts_from
+        self.contacts_from, self.contacts_to = contacts_from, contacts_to
         # Contact estimates in {B}, m: (y, z) float pairs, the nominal ones until the estimator moves them.
         self.contacts_B_m = [(float(y), float(z)) for y, z in geometry.contacts_B_m]
         # Per robot: unstretched segment length (m), stiffness (N/m), x offset squared (m^2).
@@ -167,13 +168,14 @@ class CatenaryLayer:
         return now + now, v + v, a + a  # vehicles 3 and 4 share robot 1's and robot 2's references
 
     def update_contacts(self, box: BoxState, vehicles: Sequence[VehicleState], dt_s: float) -> None:
-        """One step of the contact estimator from measured positions (no-op when its gain is 0), or
-        the adaptive law's contact estimates when the layer takes them (``contacts_from``)."""
+        """One step of the contact estimator from measured positions (no-op when its gain is 0).
+
+        With ``contacts_from`` the layer starts from the adaptive law's estimates, and the geometric
+        step (along each cable: the distance to its vehicles) is handed back through ``contacts_to``."""
         if self.contacts_from is not None:
             self.contacts_B_m = [(float(y), float(z)) for y, z in self.contacts_from()]
-            return
         gain = self.gains.contact_gain_per_s
-        if gain <= 0.0:
+        if gain <= 0.0 or not vehicles:
             return
         c, s = math.cos(box.theta_rad), math.sin(box.theta_rad)
         by, bz = box.p_W_m.tolist()
@@ -191,6 +193,9 @@ class CatenaryLayer:
                     step_y += residual * (c * uy + s * uz)
                     step_z += residual * (-s * uy + c * uz)
             self.contacts_B_m[i] = (py + rate * step_y, pz + rate * step_z)
+        if self.contacts_to is not None and self.contacts_from is not None:
+            self.contacts_to(self.contacts_B_m)
+            self.contacts_B_m = [(float(y), float(z)) for y, z in self.contacts_from()]
 
     def setpoints(
         self,
