@@ -235,7 +235,8 @@ class GcsConfig(Strict):
     north_kv_per_s: Positive = 6.0
     contact_gain_per_s: NonNegative = 0.0  # contact estimator (0: contacts known)
     # Where the layer places the vehicles' cables with [adaptive] contacts = "independent": at the
-    # law's contact estimates ("adaptive"; contact_gain_per_s unused), or at its own geometric estimate.
+    # law's contact estimates ("adaptive"; contact_gain_per_s > 0 hands the geometric step along each
+    # cable back to the law), or at its own geometric estimate alone (docs/control.md).
     layer_contacts: Literal["adaptive", "geometric"] = "adaptive"
 
 

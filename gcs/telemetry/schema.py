@@ -207,8 +207,9 @@ def box_reference(r: TickRecord) -> dict:
     }
 
 
-def wrench(r: TickRecord, law: str) -> dict:
-    if law == "adaptive":  # the Slotine-Li output v, allocated through A_v
+def wrench(r: TickRecord, law: str, bounds: dict | None = None) -> dict:
+    """The request: a wrench in {B}, or the symmetric law's v (its bounds name beta1, beta2)."""
+    if law == "adaptive" and not (bounds and "p1_B_m" in bounds):  # the Slotine-Li v, through A_v
         return {"law": law, "kind": "adaptive_v", "request": vec(r.request), "units": ["N", "N", "N"]}
     return {"law": law, "kind": "wrench_B", "request": vec(r.request), "units": ["N", "N", "N m"]}
 
@@ -326,7 +327,7 @@ def bodies(r: TickRecord, group: str, law: str, bounds: dict | None, heartbeat_t
     if group == "box_reference":
         return [("box/reference", box_reference(r))]
     if group == "wrench":
-        return [("wrench", wrench(r, law))]
+        return [("wrench", wrench(r, law, bounds))]
     if group == "tensions":
         return [("tensions", tensions(r))]
     if group == "estimates":

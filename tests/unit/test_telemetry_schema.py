@@ -105,3 +105,45 @@ def test_docs_describe_the_envelope_tokens_and_every_config_key():
         assert f"`{name}" in DOC, name
     for token in ("gcs", "link/<n>", "truth"):
         assert f"`{token}`" in DOC
+
+
+def test_the_independent_laws_estimates_are_physical_with_contact_bounds():
+    import dataclasses
+
+    from gcs.config import load_config
+    from gcs.core.types import Estimates
+    from gcs.telemetry.publisher import mission_info
+
+    cfg = load_config(ROOT / "configs/full_exp3.toml")
+    cfg = cfg.model_copy(update={"adaptive": cfg.adaptive.model_copy(update={"contacts": "independent"})})
+    bounds = mission_info(cfg, ROOT / "configs/full_exp3.toml", "m1").bounds
+    assert bounds["p1_B_m"] == [[0.4, 0.6], [-0.85, -0.65]] and bounds["inertia_kgm2"] == [0.005, 5.0]
+    est = Estimates(0.3, 0.12, (0.6, -0.7), (-0.45, -0.85))  # contact 1 at its y bound, contact 2 at its z bound
+    docs = dict(documents(dataclasses.replace(sample_record(), estimates=est), bounds=bounds))
+    e = docs["estimates"]
+    assert (e["mass_kg"], e["inertia_kgm2"], e["p1_B_m"], e["p2_B_m"]) == (0.3, 0.12, [0.6, -0.7], [-0.45, -0.85])
+    assert e["at_bound"] == ["p1_B_m.y", "p2_B_m.z"]
+    assert docs["wrench"]["kind"] == "wrench_B" and docs["wrench"]["units"] == ["N", "N", "N m"]
+    assert all(schema.validate(k, d) == [] for k, d in docs.items())
+    symmetric = dict(documents(sample_record()))  # the fixture's symmetric-law bounds: v through A_v
+    assert symmetric["wrench"]["kind"] == "adaptive_v" and symmetric["estimates"]["p2_B_m"] == [-0.5, -0.8]
+
+
+def test_the_monitor_shows_each_contact_against_its_truth():
+    import dataclasses
+
+    from gcs.core.types import Estimates
+    from gcs.telemetry.monitor_view import MissionView, render
+    from sim_backend.emulator_truth import truth_bodies
+
+    est = Estimates(0.3, 0.12, (0.6, -0.7), (-0.45, -0.85))
+    view = MissionView("m1")
+    doc = dict(documents(dataclasses.replace(sample_record(), estimates=est)))["estimates"]
+    view.latest["estimates"] = doc
+    snapshot = (1.0, [0.0] * 6, [1.0, 1.0], [1.0, 1.0], [140.0, 40.0], 0.3, 0.1, [(0.55, -0.7), (-0.45, -0.8)], [])
+    truth = dict(truth_bodies(snapshot))["truth/estimates"]
+    assert truth["p1_B_m"] == [0.55, -0.7] and truth["p2_B_m"] == [-0.45, -0.8]
+    view.latest["truth/estimates"] = truth
+    line = next(x for x in render(view, "tcp/127.0.0.1:1") if x.startswith("estim"))
+    assert "J [kg m2] 0.120 (truth 0.100)" in line
+    assert "p1 [m] [+0.600, -0.700] (truth [+0.550, -0.700])" in line and "p2 [m] [-0.450, -0.850]" in line
