@@ -166,7 +166,7 @@ class AdaptiveConfig(Strict):
     beta1_bounds_kgm: Vec2 = (0.01, 5.0)  # symmetric only
     beta2_bounds: Vec2 = (0.0, 5.0)  # symmetric only
     gamma_inertia: Positive = 0.1  # independent: Jhat_dot = -gamma_inertia s_th alpha_r
-    gamma_contacts: Positive = 1.0  # independent: contact rate, m/s per unit s_th (rad/s) times tension (N)
+    gamma_contacts: Positive = 0.1  # independent: contact rate, m/s per unit s_th (rad/s) times tension (N)
     inertia_bounds_kgm2: Vec2 = (0.005, 5.0)  # independent
     contact_bounds_m: Annotated[float, Field(gt=0, le=0.5)] = 0.1  # independent: +- per coordinate around [model]
 
