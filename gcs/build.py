@@ -260,6 +260,11 @@ def build_layer(cfg: ExperimentConfig, run: RunConfig, controller: BoxController
         lead_s=gc.lead_s if gc.lead_s is not None else timing.lead_s(),
         tilt_max_rad=r(cfg.limits.tilt_max_deg),
         contact_gain_per_s=gc.contact_gain_per_s,
+        # The torque residual needs the wrench request [F_B, tau] of the independent law's nominal path.
+        concurrency_gain_per_s=gc.contact_concurrency_gain_per_s
+        if isinstance(law, IndependentContactsAdaptive)
+        else 0.0,
+        contact_rate_max_mps=gc.contact_rate_max_mps,
         north_kp_per_s2=gc.north_kp_per_s2,
         north_kv_per_s=gc.north_kv_per_s,
     )

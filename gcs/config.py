@@ -218,7 +218,9 @@ class AdaptiveConfig(Strict):
     beta1_bounds_kgm: Vec2 = (0.01, 5.0)  # symmetric only
     beta2_bounds: Vec2 = (0.0, 5.0)  # symmetric only
     gamma_inertia: Positive = 0.1  # independent: Jhat_dot = -gamma_inertia s_th alpha_r
-    gamma_contacts: Positive = 0.1  # independent: contact rate, m/s per unit s_th (rad/s) times tension (N)
+    # independent: contact rate, m/s per unit s_th (rad/s) times tension (N); 0 leaves the contacts to the
+    # layer's geometric estimators ([gcs] contact_gain_per_s, contact_concurrency_gain_per_s)
+    gamma_contacts: NonNegative = 0.1
     inertia_bounds_kgm2: Vec2 = (0.005, 5.0)  # independent
     contact_bounds_m: Annotated[float, Field(gt=0, le=0.5)] = 0.1  # independent: +- per coordinate around [model]
 
@@ -294,6 +296,10 @@ class GcsConfig(Strict):
     # law's contact estimates ("adaptive"; contact_gain_per_s > 0 hands the geometric step along each
     # cable back to the law), or at its own geometric estimate alone (docs/control.md).
     layer_contacts: Literal["adaptive", "geometric"] = "adaptive"
+    # With the independent law: the contacts also moved across the cables, from the cables' measured
+    # directions (the torque residual of gcs.core.control.vehicles; 0: off), at most this fast.
+    contact_concurrency_gain_per_s: NonNegative = 0.0
+    contact_rate_max_mps: Positive = 0.01
 
 
 class LinkFaultConfig(Strict):

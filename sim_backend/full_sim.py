@@ -86,7 +86,7 @@ def run_full(
             box_m, veh_m = latest[0], latest[1:]
             box_lead, ref_lead = aimed(trajectory, box_m, box_m.t_s, layer.gains.lead_s)
             cmd = controller.tick(box_lead, ref_lead, ctrl_dt)
-            layer.update_contacts(box_m, veh_m, ctrl_dt)
+            layer.update_contacts(box_m, veh_m, ctrl_dt, trajectory.floats(box_m.t_s))
             sps, refs = layer.setpoints(trajectory, box_m.t_s, cmd.allocation.tensions, box_lead, veh_m)
             setpoints.append((k + delay, sps))
             if k == 0:  # the pre-history: these setpoints were streamed before t = 0 too

@@ -413,7 +413,7 @@ class MissionCore:
         self._last_scale = step.tension_scale
         tensions = Tensions(cmd.allocation.tensions.T_B_N * step.tension_scale)
         if step.adapt:
-            self.layer.update_contacts(box, vehicles, self.period_s)
+            self.layer.update_contacts(box, vehicles, self.period_s, reference.floats(t))
         north_err = [v.north_m - r for v, r in zip(self._vehicles_in, self.north_ref_m)]
         box_north_err = self._box_north_m - self.box_north_ref_m
         out_of_plane = [

@@ -18,6 +18,8 @@ from tests.conftest import ROOT, allocation_settings
 # Contacts offset differently at the two edges (issue 15): the GCS believes [+-0.5, -0.75].
 P1_TRUE, P2_TRUE = (0.55, -0.70), (-0.45, -0.80)
 EXP3 = (ROOT / "configs/full_exp3.toml").read_text()
+# The shipped law's lines in full_exp3.toml, which these tests replace.
+SHIPPED_LAW = EXP3[EXP3.index('contacts = "independent"') : EXP3.index("\n", EXP3.index("gamma_contacts = 0.0"))]
 
 
 def box_case(contacts: str, mass_kg: float = 0.3) -> ExperimentConfig:
@@ -26,6 +28,9 @@ def box_case(contacts: str, mass_kg: float = 0.3) -> ExperimentConfig:
     d["box"].update(mass_kg=mass_kg, p1_B_m=P1_TRUE, p2_B_m=P2_TRUE)
     d["sim"].update(control_rate_hz=100.0, duration_s=20.0)
     d["adaptive"]["contacts"] = contacts
+    # On the box plant the tensions act as allocated: the law's own contact update (full_exp3 leaves
+    # its contacts to the cables' geometry, which the box plant has not).
+    d["adaptive"]["gamma_contacts"] = 1.0
     d["runs"] = [r for r in d["runs"] if r["name"] == "adaptive"]
     return ExperimentConfig.model_validate(d)
 
@@ -120,12 +125,12 @@ def test_the_layer_places_the_cables_at_the_laws_contact_estimates():
 @pytest.mark.parametrize(
     "old, new, names",
     [
-        ('contacts = "symmetric"', 'contacts = "both"', "adaptive.contacts"),
+        (SHIPPED_LAW, 'contacts = "both"', "adaptive.contacts"),
         ("lam_radps = 2.0", "lam_radps = 2.0\ngamma_inertia = -1.0", "adaptive.gamma_inertia"),
         ("lam_radps = 2.0", "lam_radps = 2.0\ngamma_contact = 1.0", "adaptive.gamma_contact"),
         ("lam_radps = 2.0", "lam_radps = 2.0\ninertia_bounds_kgm2 = [1.0, 0.5]", "adaptive.inertia_bounds_kgm2"),
-        ('contacts = "symmetric"', 'contacts = "independent"\ncontact_bounds_m = 0.6', "adaptive.contact_bounds_m"),
-        ('contacts = "symmetric"', 'contacts = "independent"\ncontact_bounds_m = 0.5', "adaptive.contact_bounds_m"),
+        (SHIPPED_LAW, 'contacts = "independent"\ncontact_bounds_m = 0.6', "adaptive.contact_bounds_m"),
+        (SHIPPED_LAW, 'contacts = "independent"\ncontact_bounds_m = 0.5', "adaptive.contact_bounds_m"),
         ("contact_gain_per_s = 0.5", 'contact_gain_per_s = 0.5\nlayer_contacts = "both"', "gcs.layer_contacts"),
     ],
 )
@@ -141,7 +146,7 @@ def test_bad_adaptive_keys_name_the_key(tmp_path, old, new, names):
 def test_the_independent_law_is_chosen_by_config_and_its_keys_reach_it(tmp_path):
     p = tmp_path / "c.toml"
     text = EXP3.replace(
-        'contacts = "symmetric"',
+        SHIPPED_LAW,
         'contacts = "independent"\ngamma_inertia = 0.3\ngamma_contacts = 0.7\ncontact_bounds_m = 0.08\n'
         "inertia_bounds_kgm2 = [0.01, 1.0]",
     )
@@ -184,3 +189,52 @@ def test_on_the_full_plant_the_contacts_move_towards_the_truth_and_the_steady_ti
         assert abs(c[key][-1] - true) < 0.5 * abs(start - true), key  # more than halfway there in 20 s
     # The layer follows the law: a row logs the estimates the tick used and the layer's after it.
     assert np.array_equal(c["contact1_y_B_m"][:-1], c["p1y_hat_m"][1:]) and t[-1] > 19.0
+
+
+def test_the_shipped_estimator_finds_both_contacts_from_the_cables_geometry():
+    """full_exp3 as shipped (the law's own contact update off, the layer's estimators on): the contacts
+    reach the truth across the cables too, which each cable's length alone cannot see."""
+    from sim_backend.experiments import run_full_experiment
+
+    shipped = full_case("independent")
+    radial_only = full_case("independent", gcs={"contact_concurrency_gain_per_s": 0.0})
+    errors = []
+    for cfg in (shipped, radial_only):
+        ((log, m),) = run_full_experiment(cfg)
+        assert m["slip_events"] == 0
+        c = log.columns
+        est = np.array([c["p1y_hat_m"][-1], c["p1z_hat_m"][-1], c["p2y_hat_m"][-1], c["p2z_hat_m"][-1]])
+        errors.append(float(np.linalg.norm(est - np.array([*P1_TRUE, *P2_TRUE]))))
+    start = float(np.linalg.norm(np.array([0.5, -0.75, -0.5, -0.75]) - np.array([*P1_TRUE, *P2_TRUE])))
+    assert errors[0] < 0.35 * start and errors[0] < 0.5 * errors[1], errors
+
+
+def test_the_torque_residual_vanishes_at_the_true_contacts_only():
+    """Cables from the true contacts along the directions of an exact allocation on them carry the box
+    with no torque left over; contacts moved across a cable leave one."""
+    from gcs.core.control.geometry import wrench_matrix
+    from gcs.core.types import VehicleState
+
+    cfg = full_case("independent")
+    controller = build.build_controller(cfg, cfg.runs[0])
+    layer = build.build_layer(cfg, cfg.runs[0], controller)
+    ref = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # hover at the origin
+    law_ = controller.law
+    law_.set_contacts([P1_TRUE, P2_TRUE])
+    allocator = layer.nominal_allocator
+    allocator.set_matrix(wrench_matrix(P1_TRUE, P2_TRUE))
+    allocator.reset()
+    T = allocator.tensions(layer.nominal_request(ref))
+    vehicles = []
+    for j in range(4):
+        i = j % 2
+        (py, pz), (ty, tz) = (P1_TRUE, P2_TRUE)[i], (T[2 * i], T[2 * i + 1])
+        n = math.hypot(ty, tz)
+        vehicles.append(VehicleState.from_floats(0.0, py + 0.75 * ty / n, pz + 0.75 * tz / n, 0.0, 0.0, 0.0, 0.0))
+    V = [(v.p_W_m[0], v.p_W_m[1]) for v in vehicles[:2]]
+    box = BoxState.from_floats(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert abs(layer._torque_residual_Nm([*P1_TRUE, *P2_TRUE], box, V, ref)) < 1e-9
+    (py, pz), (ty, tz) = P1_TRUE, (T[0], T[1])
+    n = math.hypot(ty, tz)
+    across = [py - 0.02 * tz / n, pz + 0.02 * ty / n, *P2_TRUE]  # contact 1 moved 2 cm across its cable
+    assert abs(layer._torque_residual_Nm(across, box, V, ref)) > 1e-3

@@ -26,7 +26,10 @@ def test_the_gcs_sees_the_plant_d_late_and_the_vehicles_get_its_setpoints_d_late
 
     seen = []  # (plant time at the tick, time stamp of the measurement the GCS used)
     update = layer.update_contacts  # given the measurement itself (the box law gets it moved by the lead)
-    layer.update_contacts = lambda box, veh, dt: (seen.append((plant.state.t_s, box.t_s)), update(box, veh, dt))[1]
+    layer.update_contacts = lambda box, veh, dt, ref: (
+        seen.append((plant.state.t_s, box.t_s)),
+        update(box, veh, dt, ref),
+    )[1]
     computed, applied = {}, []  # setpoint object -> tick time; (setpoint's tick time, time it reached the vehicle)
     setpoints = layer.setpoints
 

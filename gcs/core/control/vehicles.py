@@ -46,6 +46,8 @@ class LayerGains:
     kv_per_s: float
     tilt_max_rad: float
     contact_gain_per_s: float  # contact estimator; 0 = contacts known
+    concurrency_gain_per_s: float = 0.0  # contact estimator across the cables (independent law only); 0 = off
+    contact_rate_max_mps: float = 0.01  # ... at most this fast
     # Central-difference step on the reference-only path: wide enough that a kink of the nominal
     # allocation (its active set changing) gives a bounded acceleration step over 2h, not a spike of
     # (velocity jump) / h; on a smooth reference its error is about (omega h)^2 / 12, 0.05 % at 1.5 rad/s.
@@ -171,16 +173,26 @@ class CatenaryLayer:
         a = [(x1 - 2 * x + x0) / (h * h) for x0, x, x1 in zip(before, now, after)]
         return now + now, v + v, a + a  # vehicles 3 and 4 share robot 1's and robot 2's references
 
-    def update_contacts(self, box: BoxState, vehicles: Sequence[VehicleState], dt_s: float) -> None:
-        """One step of the contact estimator from measured positions (no-op when its gain is 0).
+    def update_contacts(
+        self,
+        box: BoxState,
+        vehicles: Sequence[VehicleState],
+        dt_s: float,
+        ref: tuple[float, ...] | None = None,
+    ) -> None:
+        """One step of the contact estimator from measured positions (no-op when its gains are 0).
 
         With ``contacts_from`` the layer starts from the adaptive law's estimates, and the geometric
-        step (along each cable: the distance to its vehicles) is handed back through ``contacts_to``."""
+        step (along each cable: the distance to its vehicles; across them: the cables' concurrency,
+        ``_concurrency_step``, given ``ref``, the reference's floats at the measurement's time) is
+        handed back through ``contacts_to``."""
         if self.contacts_from is not None:
             self.contacts_B_m = [(float(y), float(z)) for y, z in self.contacts_from()]
         gain = self.gains.contact_gain_per_s
-        if gain <= 0.0 or not vehicles:
+        if not vehicles or (gain <= 0.0 and self.gains.concurrency_gain_per_s <= 0.0):
             return
+        if self.gains.concurrency_gain_per_s > 0.0 and ref is not None:
+            self._concurrency_step(box, vehicles, ref, dt_s)
         c, s = math.cos(box.theta_rad), math.sin(box.theta_rad)
         by, bz = box.p_W_m.tolist()
         rate = 0.5 * gain * dt_s
@@ -197,9 +209,73 @@ class CatenaryLayer:
                     step_y += residual * (c * uy + s * uz)
                     step_z += residual * (-s * uy + c * uz)
             self.contacts_B_m[i] = (py + rate * step_y, pz + rate * step_z)
+        self._hand_back()
+
+    def _hand_back(self) -> None:
         if self.contacts_to is not None and self.contacts_from is not None:
             self.contacts_to(self.contacts_B_m)
             self.contacts_B_m = [(float(y), float(z)) for y, z in self.contacts_from()]
+
+    def _torque_residual_Nm(self, p: list[float], box: BoxState, V, ref: tuple[float, ...]) -> float | None:
+        """Torque about the box's centre of mass that cables from contacts ``p`` ([p1y, p1z, p2y, p2z]
+        in {B}) to the robots' measured planar positions ``V`` would need to exert, beyond what the
+        reference asks (J thdd_d), while carrying the box through the reference's acceleration: their
+        pulls t_i u_i solved from m (a_d + g e_z) = t_1 u_1 + t_2 u_2. Zero for the true contacts
+        whatever the mass (the torque scales with it), as the two cable forces and the weight of a
+        rigid box are concurrent. None when the cables are near parallel."""
+        c, s = math.cos(box.theta_rad), math.sin(box.theta_rad)
+        by, bz = box.p_W_m.tolist()
+        arms, dirs = [], []
+        for i in range(2):
+            ay, az = c * p[2 * i] - s * p[2 * i + 1], s * p[2 * i] + c * p[2 * i + 1]
+            dy, dz = V[i][0] - by - ay, V[i][1] - bz - az
+            n = math.hypot(dy, dz)
+            if n < 1e-6:
+                return None
+            arms.append((ay, az))
+            dirs.append((dy / n, dz / n))
+        (u1y, u1z), (u2y, u2z) = dirs
+        det = u1y * u2z - u1z * u2y
+        if abs(det) < 0.05:
+            return None
+        request = self.nominal_request(ref)  # [F_B, tau] of the box model on the reference
+        fy, fz = c * request[0] - s * request[1], s * request[0] + c * request[1]
+        t1, t2 = (fy * u2z - fz * u2y) / det, (u1y * fz - u1z * fy) / det
+        return (
+            arms[0][0] * t1 * u1z - arms[0][1] * t1 * u1y + arms[1][0] * t2 * u2z - arms[1][1] * t2 * u2y - request[2]
+        )
+
+    def _concurrency_step(self, box: BoxState, vehicles: Sequence[VehicleState], ref: tuple[float, ...], dt_s: float):
+        """Move the contacts, at most ``contact_rate_max_mps``, by a normalized gradient step on the torque
+        residual: each cable's direction is measured (contact estimate to its vehicles), so the residual
+        sees the contacts across the cables, where the distance does not (``update_contacts``)."""
+        V = [
+            (
+                0.5 * (vehicles[i].p_W_m[0] + vehicles[i + 2].p_W_m[0]),
+                0.5 * (vehicles[i].p_W_m[1] + vehicles[i + 2].p_W_m[1]),
+            )
+            for i in range(2)
+        ]
+        p = [x for yz in self.contacts_B_m for x in yz]
+        r0 = self._torque_residual_Nm(p, box, V, ref)
+        if r0 is None:
+            return
+        h, grad = 1e-5, []
+        for k in range(4):
+            q = list(p)
+            q[k] += h
+            rk = self._torque_residual_Nm(q, box, V, ref)
+            if rk is None:
+                return
+            grad.append((rk - r0) / h)
+        step = self.gains.concurrency_gain_per_s * r0 / (sum(gk * gk for gk in grad) + 1e-9) * dt_s
+        move = [step * gk for gk in grad]
+        cap = self.gains.contact_rate_max_mps * dt_s
+        largest = max(abs(x) for x in move)
+        scale = cap / largest if largest > cap else 1.0
+        p = [x - scale * d for x, d in zip(p, move)]
+        if all(map(math.isfinite, p)):  # a non-finite measurement moves nothing
+            self.contacts_B_m = [(p[0], p[1]), (p[2], p[3])]
 
     def setpoints(
         self,
