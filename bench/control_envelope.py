@@ -1,6 +1,7 @@
 """Control beyond the paper's circle: the case table and the agility envelope, on the full plant in-process.
 
-    python bench/control_envelope.py [--workers 2] [--quick] [--out bench/results/control_envelope.json]
+    python bench/control_envelope.py [--workers 2] [--quick] [--no-agility] [--set section.key=JSON ...]
+                                     [--out bench/results/control_envelope.json]
 
 Every case is configs/full_exp3.toml's adaptive run (unknown mass, inertia and contacts; 100 Hz,
 10 ms each way, MC_ROLL_P 12 unless the case says otherwise) with a few things changed:
@@ -43,7 +44,6 @@ def run_case(spec: dict) -> dict:
     """One full-plant run of ``spec`` (see ``cases``); returns its metrics beside the spec."""
     from gcs.config import load_config
     from sim_backend import experiments
-    from sim_backend.full_sim import PlantEvent
 
     cfg = load_config(ROOT / "configs/full_exp3.toml")
     t = spec["trajectory"]
@@ -61,27 +61,33 @@ def run_case(spec: dict) -> dict:
         {
             **cfg.model_dump(),
             "runs": [cfg.runs[0].model_dump()],
-            "box": {**cfg.box.model_dump(), "mass_kg": spec["mass_kg"], "p1_B_m": spec["p1"], "p2_B_m": spec["p2"]},
+            "box": {
+                **cfg.box.model_dump(),
+                "mass_kg": spec["mass_kg"],
+                "inertia_kgm2": max(0.1, 0.27 * spec["mass_kg"]),  # a uniform 1 x 1.5 m plate, at least 0.1
+                "p1_B_m": spec["p1"],
+                "p2_B_m": spec["p2"],
+            },
             "trajectory": trajectory,
             "vehicle": {**cfg.vehicle.model_dump(), "mc_roll_p": spec.get("mc_roll_p", 12.0)},
             "gcs": {**cfg.gcs.model_dump(), "delay_s": spec.get("delay_s", 0.010)},
             "sim": {**cfg.sim.model_dump(), "duration_s": 20.0},
+            "events": [
+                {"kind": "wind", "t_s": g[0], "duration_s": g[1], "force_W_N": (g[2], 0.0)}
+                for g in [spec.get("gust")]
+                if g
+            ],
         }
     )
+    if spec.get("set"):
+        data = cfg.model_dump()
+        for change in spec["set"]:  # "section.key=value", value as JSON
+            name, value = change.split("=", 1)
+            section, key = name.split(".")
+            data[section][key] = json.loads(value)
+        cfg = cfg.model_validate(data)
     gust = spec.get("gust")
-    events = ()
-    if gust:  # (t_s, duration_s, force_y_N)
-        t0, dt, fy = gust
-        events = (
-            PlantEvent(t0, lambda p: p.set_wind((fy, 0.0))),
-            PlantEvent(t0 + dt, lambda p: p.set_wind((0.0, 0.0))),
-        )
-    original = experiments.full_events
-    experiments.full_events = lambda _cfg: events
-    try:
-        ((log, m),) = experiments.run_full_experiment(cfg)
-    finally:
-        experiments.full_events = original
+    ((log, m),) = experiments.run_full_experiment(cfg)
     c = log.columns
     out = {
         **spec,
@@ -149,9 +155,13 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--no-agility", action="store_true")
+    ap.add_argument(
+        "--set", action="append", default=[], help="section.key=JSON value, e.g. adaptive.contacts='\"symmetric\"'"
+    )
     ap.add_argument("--out", default=str(ROOT / "bench/results/control_envelope.json"))
     args = ap.parse_args()
-    specs = cases(args.quick) + agility()
+    specs = [{**spec, "set": args.set} for spec in cases(args.quick) + ([] if args.no_agility else agility())]
     t0 = time.perf_counter()
     results = []
     with ProcessPoolExecutor(args.workers) as pool:

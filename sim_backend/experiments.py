@@ -209,15 +209,18 @@ def run_full_experiment(
 
 
 def ground_plant_state(params: PlantParams) -> PlantState:
-    """The box resting on the ground, each robot's two vehicles landed beside its edge, cables slack."""
-    (p1y, p1z), (p2y, _) = params.contacts[0].p_B_m, params.contacts[1].p_B_m
+    """The box resting on its two bottom edges (the contacts: tilted when they differ in height in {B}),
+    each robot's two vehicles landed beside its edge, cables slack."""
+    (p1y, p1z), (p2y, p2z) = params.contacts[0].p_B_m, params.contacts[1].p_B_m
     ground = params.ground_z_m
+    theta = -math.atan2(p1z - p2z, p1y - p2y)  # both edges on the ground
+    box_z = ground - (math.sin(theta) * p1y + math.cos(theta) * p1z)
     vehicles = []
     for j in range(4):
         contact_y = p1y if j % 2 == 0 else p2y
         y = contact_y - math.copysign(0.35, contact_y)  # inside the edge, slack: 0.35 m < free length
         vehicles.append([y, ground + params.vehicles[j].gear_height_m, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-    return PlantState(0.0, [0.0, ground - p1z, 0.0, 0.0, 0.0, 0.0], vehicles)
+    return PlantState(0.0, [0.0, box_z, theta, 0.0, 0.0, 0.0], vehicles)
 
 
 # --- The whole mission in-process --------------------------------------------------------------

@@ -84,7 +84,7 @@ class MissionCore:
         self.phase = Phase.STREAM
         self.phases: list[tuple[str, float]] = []
         self.failsafes: list[str] = []
-        self.facts = MissionFacts(ground_z_m=ground_pose[1])
+        self.facts = MissionFacts(ground_z_m=ground_pose[1], ground_theta_rad=ground_pose[2])
         self.plan: MissionPlan | None = None
         self.descent: DescentPlan | None = None
         self.lost: set[int] = set()  # vehicles no longer commanded

@@ -29,6 +29,7 @@ class MissionFacts:
     """What the mission step saw, accumulated tick by tick (measured, not planned)."""
 
     ground_z_m: float  # the box's rest height at preflight
+    ground_theta_rad: float = 0.0  # the box's angle as it rested before take-off (its bottom may not be level in {B})
     lift_clearance_m: float | None = None  # box height above rest at the end of the lift (None: not reached)
     highest_m: float = -math.inf  # the box's greatest height above its rest height
     track_ticks: int = 0
@@ -127,8 +128,9 @@ def _set_down(facts: MissionFacts, settings: VerdictSettings, truth: Truth | Non
     above = z - facts.ground_z_m
     if not abs(above) <= settings.set_down_tolerance_m:
         return [f"box not set down: {above:+.2f} m from its rest height at the end ({source})"]
-    if not abs(theta) <= settings.level_tolerance_rad:
-        return [f"box not set down level: {math.degrees(theta):.1f} deg at the end ({source})"]
+    tilt = theta - facts.ground_theta_rad
+    if not abs(tilt) <= settings.level_tolerance_rad:
+        return [f"box not set down level: {math.degrees(tilt):.1f} deg from its rest angle at the end ({source})"]
     return []
 
 

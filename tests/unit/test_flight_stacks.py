@@ -86,3 +86,17 @@ def test_many_steps_in_one_call_equal_single_steps():
     np.testing.assert_allclose(a.plant.snapshot(), b.plant.snapshot(), rtol=0, atol=1e-9)
     assert [v.mode for v in a.vehicles] == [v.mode for v in b.vehicles]
     assert [v.events for v in a.vehicles] == [v.events for v in b.vehicles]
+
+
+def test_the_ground_start_rests_the_box_on_both_edges_even_when_they_differ_in_height():
+    import dataclasses
+
+    params = plant_params_of(load_config(ROOT / "configs/emulator.toml"))
+    c1, c2 = params.contacts
+    params = dataclasses.replace(
+        params,
+        contacts=(dataclasses.replace(c1, p_B_m=(0.55, -0.70)), dataclasses.replace(c2, p_B_m=(-0.45, -0.80))),
+    )
+    y, z, theta = ground_plant_state(params).box[:3]
+    for py, pz in ((0.55, -0.70), (-0.45, -0.80)):
+        assert z + math.sin(theta) * py + math.cos(theta) * pz == pytest.approx(params.ground_z_m, abs=1e-12)

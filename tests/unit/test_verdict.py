@@ -86,3 +86,11 @@ def test_a_refused_preflight_and_a_dry_run_are_never_completed():
 def test_a_mission_cut_short_is_not_completed():
     v = judge(facts(), PHASES[:-1], [], SETTINGS, truth=truth())
     assert v.cause == "the mission did not finish"
+
+
+def test_level_means_at_the_angle_the_box_rested_at_before_take_off():
+    """A box whose bottom edges differ in height in {B} rests tilted: set down so again, it is level."""
+    tilted = BoxState(60.0, (0.0, 0.8), 0.1, (0.0, 0.0), 0.0)
+    assert judge(facts(final_box=tilted, ground_theta_rad=0.1), PHASES, [], SETTINGS).completed
+    off = judge(facts(final_box=tilted, ground_theta_rad=-0.1), PHASES, [], SETTINGS).cause
+    assert off.startswith("box not set down level: 11.5 deg from its rest angle")
