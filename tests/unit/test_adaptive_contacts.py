@@ -233,8 +233,9 @@ def test_the_torque_residual_vanishes_at_the_true_contacts_only():
         vehicles.append(VehicleState.from_floats(0.0, py + 0.75 * ty / n, pz + 0.75 * tz / n, 0.0, 0.0, 0.0, 0.0))
     V = [(v.p_W_m[0], v.p_W_m[1]) for v in vehicles[:2]]
     box = BoxState.from_floats(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    assert abs(layer._torque_residual_Nm([*P1_TRUE, *P2_TRUE], box, V, ref)) < 1e-9
+    request = tuple(layer.nominal_request(ref))  # at theta_d = 0, {B} is {W}
+    assert abs(layer._torque_residual_Nm([*P1_TRUE, *P2_TRUE], box, V, request)) < 1e-9
     (py, pz), (ty, tz) = P1_TRUE, (T[0], T[1])
     n = math.hypot(ty, tz)
     across = [py - 0.02 * tz / n, pz + 0.02 * ty / n, *P2_TRUE]  # contact 1 moved 2 cm across its cable
-    assert abs(layer._torque_residual_Nm(across, box, V, ref)) > 1e-3
+    assert abs(layer._torque_residual_Nm(across, box, V, request)) > 1e-3

@@ -209,20 +209,19 @@ class CatenaryLayer:
                     step_y += residual * (c * uy + s * uz)
                     step_z += residual * (-s * uy + c * uz)
             self.contacts_B_m[i] = (py + rate * step_y, pz + rate * step_z)
-        self._hand_back()
-
-    def _hand_back(self) -> None:
         if self.contacts_to is not None and self.contacts_from is not None:
             self.contacts_to(self.contacts_B_m)
             self.contacts_B_m = [(float(y), float(z)) for y, z in self.contacts_from()]
 
-    def _torque_residual_Nm(self, p: list[float], box: BoxState, V, ref: tuple[float, ...]) -> float | None:
+    def _torque_residual_Nm(
+        self, p: list[float], box: BoxState, V, request: tuple[float, float, float]
+    ) -> float | None:
         """Torque about the box's centre of mass that cables from contacts ``p`` ([p1y, p1z, p2y, p2z]
-        in {B}) to the robots' measured planar positions ``V`` would need to exert, beyond what the
-        reference asks (J thdd_d), while carrying the box through the reference's acceleration: their
-        pulls t_i u_i solved from m (a_d + g e_z) = t_1 u_1 + t_2 u_2. Zero for the true contacts
-        whatever the mass (the torque scales with it), as the two cable forces and the weight of a
-        rigid box are concurrent. None when the cables are near parallel."""
+        in {B}) to the robots' measured planar positions ``V`` would need to exert beyond ``request``'s
+        (f_y^W N, f_z^W N, tau N m: the box model on the reference, tau = J thdd_d), their pulls t_i u_i
+        solved from t_1 u_1 + t_2 u_2 = f^W. Zero for the true contacts whatever the mass (the torque
+        scales with it): the two cable forces and the weight of a rigid box are concurrent. None when
+        the cables are near parallel."""
         c, s = math.cos(box.theta_rad), math.sin(box.theta_rad)
         by, bz = box.p_W_m.tolist()
         arms, dirs = [], []
@@ -238,12 +237,9 @@ class CatenaryLayer:
         det = u1y * u2z - u1z * u2y
         if abs(det) < 0.05:
             return None
-        request = self.nominal_request(ref)  # [F_B, tau] of the box model on the reference
-        fy, fz = c * request[0] - s * request[1], s * request[0] + c * request[1]
+        fy, fz, tau = request
         t1, t2 = (fy * u2z - fz * u2y) / det, (u1y * fz - u1z * fy) / det
-        return (
-            arms[0][0] * t1 * u1z - arms[0][1] * t1 * u1y + arms[1][0] * t2 * u2z - arms[1][1] * t2 * u2y - request[2]
-        )
+        return arms[0][0] * t1 * u1z - arms[0][1] * t1 * u1y + arms[1][0] * t2 * u2z - arms[1][1] * t2 * u2y - tau
 
     def _concurrency_step(self, box: BoxState, vehicles: Sequence[VehicleState], ref: tuple[float, ...], dt_s: float):
         """Move the contacts, at most ``contact_rate_max_mps``, by a normalized gradient step on the torque
@@ -257,14 +253,17 @@ class CatenaryLayer:
             for i in range(2)
         ]
         p = [x for yz in self.contacts_B_m for x in yz]
-        r0 = self._torque_residual_Nm(p, box, V, ref)
+        f_B = self.nominal_request(ref)  # [F_B, tau] of the box model on the reference, F_B at its angle
+        cr, sr = math.cos(ref[6]), math.sin(ref[6])
+        request = (cr * f_B[0] - sr * f_B[1], sr * f_B[0] + cr * f_B[1], f_B[2])
+        r0 = self._torque_residual_Nm(p, box, V, request)
         if r0 is None:
             return
         h, grad = 1e-5, []
         for k in range(4):
             q = list(p)
             q[k] += h
-            rk = self._torque_residual_Nm(q, box, V, ref)
+            rk = self._torque_residual_Nm(q, box, V, request)
             if rk is None:
                 return
             grad.append((rk - r0) / h)
