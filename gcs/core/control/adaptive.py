@@ -70,6 +70,19 @@ def project(value: float, rate: float, dt_s: float, bounds: tuple[float, float])
     return min(max(value + rate * dt_s, lo), hi)
 
 
+def sliding_terms(
+    state: BoxState, ref: Reference, lam_radps: float, gravity_mps2: float
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The translational Slotine-Li terms both laws share: s = edot + lam e (m/s) and
+    phi = rdd_d - lam edot + g e_z (m/s^2), as (y, z) float pairs (numpy on 2-vectors costs more
+    than the arithmetic)."""
+    (y, z), (vy, vz) = state.p_W_m.tolist(), state.v_W_mps.tolist()
+    (ry, rz), (rvy, rvz), (ray, raz) = ref.p_W_m.tolist(), ref.v_W_mps.tolist(), ref.a_W_mps2.tolist()
+    edot = (vy - rvy, vz - rvz)
+    s = (edot[0] + lam_radps * (y - ry), edot[1] + lam_radps * (z - rz))
+    return s, (ray - lam_radps * edot[0], raz - lam_radps * edot[1] + gravity_mps2)
+
+
 class SlotineLiAdaptive:
     """Stateful adaptive law: ``request`` returns v and updates the estimates.
 
@@ -115,13 +128,7 @@ class SlotineLiAdaptive:
     def request(self, state: BoxState, ref: Reference, dt_s: float) -> tuple[np.ndarray, Estimates]:
         g, est = self.gains, self.estimates
         m, b1, b2 = self._m, self._b1, self._b2
-        lam = g.lam_radps
-        # Plain floats per component (numpy on 2-vectors costs more than the arithmetic).
-        (y, z), (vy, vz) = state.p_W_m.tolist(), state.v_W_mps.tolist()
-        (ry, rz), (rvy, rvz), (ray, raz) = ref.p_W_m.tolist(), ref.v_W_mps.tolist(), ref.a_W_mps2.tolist()
-        edot = (vy - rvy, vz - rvz)
-        s = (edot[0] + lam * (y - ry), edot[1] + lam * (z - rz))
-        phi = (ray - lam * edot[0], raz - lam * edot[1] + self.gravity_mps2)
+        s, phi = sliding_terms(state, ref, g.lam_radps, self.gravity_mps2)
         F_W = (m * phi[0] - g.k_d_Nspm * s[0], m * phi[1] - g.k_d_Nspm * s[1])
         v1, v2 = world_to_body_yz(state.theta_rad, *F_W)
         e_th = state.theta_rad - ref.theta_rad

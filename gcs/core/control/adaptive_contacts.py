@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.core.control.adaptive import project
+from gcs.core.control.adaptive import project, sliding_terms
 from gcs.core.control.geometry import wrench_matrix
 from gcs.core.frames import world_to_body_yz
 from gcs.core.types import BoxState, Estimates, Reference, Tensions
@@ -132,12 +132,7 @@ class IndependentContactsAdaptive:
 
     def request(self, state: BoxState, ref: Reference, dt_s: float) -> tuple[np.ndarray, Estimates]:
         g, est, m = self.gains, self.estimates, self._m
-        lam = g.lam_radps
-        (y, z), (vy, vz) = state.p_W_m.tolist(), state.v_W_mps.tolist()
-        (ry, rz), (rvy, rvz), (ray, raz) = ref.p_W_m.tolist(), ref.v_W_mps.tolist(), ref.a_W_mps2.tolist()
-        edot = (vy - rvy, vz - rvz)
-        s = (edot[0] + lam * (y - ry), edot[1] + lam * (z - rz))
-        phi = (ray - lam * edot[0], raz - lam * edot[1] + self.gravity_mps2)
+        s, phi = sliding_terms(state, ref, g.lam_radps, self.gravity_mps2)
         f_B = world_to_body_yz(state.theta_rad, m * phi[0] - g.k_d_Nspm * s[0], m * phi[1] - g.k_d_Nspm * s[1])
         edot_th = state.omega_radps - ref.omega_radps
         s_th = edot_th + g.lam_theta_radps * (state.theta_rad - ref.theta_rad)
