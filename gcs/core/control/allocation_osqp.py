@@ -189,6 +189,8 @@ class OsqpAllocator:
         if self.settings.mu:
             q += self._q_p @ np.array(self._T_prev)
         x, solved = self._qp.solve(self._q, cold=not warm)
+        if not solved and warm:  # a warm start far from the answer (the matrix moved): once more from zero
+            x, solved = self._qp.solve(self._q, cold=True)
         T = x[:4]
         if not solved or not all(math.isfinite(v) for v in T):
             if self._fallback_stale:
