@@ -408,12 +408,12 @@ class MissionCore:
             self.controller.law.adapt = step.adapt  # frozen while the box rests on the ground
         reference = self.descent.reference if self.descent is not None else plan.reference
         ref = reference.at(t)
-        box_lead, ref_lead = aimed(reference, box, t, self.layer.gains.lead_s)  # feedforward where it will act
+        box_lead, ref_lead = aimed(reference, box, ref, self.layer.gains.lead_s)  # feedforward where it will act
         cmd = self.controller.tick(box_lead, ref_lead, self.period_s)
         self._last_scale = step.tension_scale
         tensions = Tensions(cmd.allocation.tensions.T_B_N * step.tension_scale)
         if step.adapt:
-            self.layer.update_contacts(box, vehicles, self.period_s, reference.floats(t))
+            self.layer.update_contacts(box, vehicles, self.period_s, ref)
         north_err = [v.north_m - r for v, r in zip(self._vehicles_in, self.north_ref_m)]
         box_north_err = self._box_north_m - self.box_north_ref_m
         out_of_plane = [

@@ -132,6 +132,11 @@ class Reference:
         _set(obj, "alpha_radps2", alpha_radps2)
         return obj
 
+    def as_floats(self) -> tuple[float, ...]:
+        """The nine floats ``from_floats`` takes after ``t_s`` (gcs.core.trajectory.REFERENCE_FLOATS)."""
+        (y, z), (vy, vz), (ay, az) = self.p_W_m.tolist(), self.v_W_mps.tolist(), self.a_W_mps2.tolist()
+        return (y, z, vy, vz, ay, az, self.theta_rad, self.omega_radps, self.alpha_radps2)
+
 
 @dataclass(frozen=True, eq=False, slots=True)
 class Wrench:

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from gcs.config import load_config
 from gcs.core.control.lead import OMEGA_MAX_RADPS, LoopTiming, box_ahead
 from gcs.core.trajectory import Circle
-from gcs.core.types import BoxState
+from gcs.core.types import BoxState, Reference
 from sim_backend.experiments import run_full_experiment
 from tests.conftest import ROOT
 
@@ -68,3 +68,9 @@ def test_px4s_default_attitude_gain_with_25_ms_each_way_holds_the_box():
     assert designed["rms_pos_m"] < 0.01
     ((_, fixed),) = run_full_experiment(_px4_default_25ms(kp_per_s2=36.0, kv_per_s=12.0, lead_s=0.0))
     assert fixed["released"] or not math.isfinite(fixed["rms_pos_m"]) or fixed["rms_pos_m"] > 0.03
+
+
+@given(st.lists(st.floats(-1e3, 1e3), min_size=9, max_size=9))
+def test_a_reference_gives_back_the_floats_it_was_built_from(values):
+    """The concurrency step reads the reference as the nine floats the layer's nominal path takes."""
+    assert Reference.from_floats(1.5, *values).as_floats() == tuple(values)

@@ -214,9 +214,10 @@ def run_step_by_step(name, plant, controller, layer, trajectory, cones, settings
             while measurements and measurements[0][0] <= k:
                 latest = measurements.popleft()[1:]
             box_m, veh_m = latest
-            box_lead, ref_lead = aimed(trajectory, box_m, box_m.t_s, layer.gains.lead_s)
+            ref = trajectory.at(box_m.t_s)
+            box_lead, ref_lead = aimed(trajectory, box_m, ref, layer.gains.lead_s)
             cmd = controller.tick(box_lead, ref_lead, ctrl_dt)
-            layer.update_contacts(box_m, veh_m, ctrl_dt, trajectory.floats(box_m.t_s))
+            layer.update_contacts(box_m, veh_m, ctrl_dt, ref)
             sps, refs = layer.setpoints(trajectory, box_m.t_s, cmd.allocation.tensions, box_lead, veh_m)
             setpoints.append((k + delay, sps))
             if k == 0:

@@ -54,6 +54,12 @@ class Allocator(Protocol):
         ...
 
 
+def matrix_rows(A) -> tuple[tuple[float, ...], ...]:
+    """A matrix's rows as plain floats: what the allocators compute with (cheaper than numpy on a
+    3 x 4), and what tells a new matrix in ``set_matrix`` from the one they have."""
+    return tuple(tuple(map(float, r)) for r in A)
+
+
 class Constraints:
     """The inequality rows g_k . T + h_k >= 0 shared by the constrained allocators.
 
@@ -118,16 +124,15 @@ class PseudoInverseAllocator:
     """T = A^+ w: exact wrench, no cone constraints (the paper's Experiment 1)."""
 
     def __init__(self, A: np.ndarray):
-        self._key: tuple[float, ...] = ()
+        self._A_rows: tuple[tuple[float, ...], ...] = ()
         self.set_matrix(A)
         self._T_prev = [0.0] * 4
 
     def set_matrix(self, A) -> None:
-        rows = [tuple(map(float, r)) for r in A]
-        key = tuple(x for r in rows for x in r)
-        if key != self._key:
-            self._key, self._A_rows, self.A = key, rows, np.array(rows)
-            self._pinv_rows = [tuple(map(float, r)) for r in np.linalg.pinv(self.A)]
+        rows = matrix_rows(A)
+        if rows != self._A_rows:
+            self._A_rows, self.A = rows, np.array(rows)
+            self._pinv_rows = matrix_rows(np.linalg.pinv(self.A))
 
     def reset(self) -> None:
         self._T_prev = [0.0] * 4

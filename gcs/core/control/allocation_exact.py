@@ -19,7 +19,14 @@ import time
 
 import numpy as np
 
-from gcs.core.control.allocation import AllocationSettings, Constraints, finite3, hold_previous, residual_norm
+from gcs.core.control.allocation import (
+    AllocationSettings,
+    Constraints,
+    finite3,
+    hold_previous,
+    matrix_rows,
+    residual_norm,
+)
 from gcs.core.control.geometry import null_direction
 from gcs.core.frames import unit
 from gcs.core.types import AllocationResult, AllocationStatus, Cone, Tensions
@@ -41,7 +48,7 @@ class ExactAllocator:
         # Cap per cable in ray coordinates: (a_i + b_i) cos(half width_i) <= tension_max_N.
         self._cap_sum = [settings.tension_max_N / float(np.cos(0.5 * (c.max_rad - c.min_rad))) for c in cones]
         self._T_prev = [0.0] * 4
-        self._key: tuple[float, ...] = ()
+        self._A_rows: tuple[tuple[float, ...], ...] = ()
         self.set_matrix(A)
         self._soft()  # a fixed matrix pays for the relaxed path's tables once, here
 
@@ -50,13 +57,11 @@ class ExactAllocator:
 
         The line's data (A^+, the null direction) are rebuilt at once; the relaxed path's tables
         only when a relaxed solve needs them (rarely: the request left the feasible set)."""
-        rows = [tuple(map(float, r)) for r in A]
-        key = tuple(x for r in rows for x in r)
-        if key == self._key:
+        rows = matrix_rows(A)
+        if rows == self._A_rows:
             return
-        self._key, self._A_rows = key, rows
-        self.A = np.array(rows)
-        self._pinv_rows = [tuple(map(float, r)) for r in np.linalg.pinv(self.A)]
+        self._A_rows, self.A = rows, np.array(rows)
+        self._pinv_rows = matrix_rows(np.linalg.pinv(self.A))
         self._n = [float(x) for x in null_direction(self.A)]
         self._rows_n = [
             (j, gy, gz, hk, gy * self._n[j] + gz * self._n[j + 1]) for j, gy, gz, hk in self.constraints._rows

@@ -19,7 +19,14 @@ import numpy as np
 import osqp
 import scipy.sparse as sp  # osqp takes its matrices in scipy's CSC format
 
-from gcs.core.control.allocation import AllocationSettings, Constraints, finite3, hold_previous, residual_norm
+from gcs.core.control.allocation import (
+    AllocationSettings,
+    Constraints,
+    finite3,
+    hold_previous,
+    matrix_rows,
+    residual_norm,
+)
 from gcs.core.control.allocation_exact import ExactAllocator
 from gcs.core.types import AllocationResult, AllocationStatus, Cone, Tensions
 
@@ -111,7 +118,7 @@ class OsqpAllocator:
         self._varying, self._fallback_stale = varying, False
         mu = settings.mu
         G, h = self.constraints.G, self.constraints.h
-        self._load(A)
+        self._load(matrix_rows(A))
         # Variables [T (4), z]. z is pinned to 0 by an equality row: OSQP counts equality rows as
         # active, so polishing always runs (with no active row its C code prints to stdout on
         # every solve). z costs nothing: its optimum is 0.
@@ -142,10 +149,8 @@ class OsqpAllocator:
         self._q_p = -2.0 * mu * np.eye(4)
         self._T_prev = [0.0] * 4
 
-    def _load(self, A) -> None:
-        self.A = np.array(A, dtype=float)
-        self._A_rows = [tuple(map(float, r)) for r in self.A]
-        self._key = tuple(x for r in self._A_rows for x in r)
+    def _load(self, rows: tuple[tuple[float, ...], ...]) -> None:
+        self._A_rows, self.A = rows, np.array(rows)
         self._q_w = -2.0 * self.settings.rho * self.A.T  # q = q_w w + q_p T_prev
 
     def _P(self, A: np.ndarray) -> np.ndarray:
@@ -161,12 +166,12 @@ class OsqpAllocator:
 
     def set_matrix(self, A) -> None:
         """Allocate through ``A`` from now on (needs ``varying=True``; a no-op when unchanged)."""
-        key = tuple(float(x) for r in A for x in r)
-        if key == self._key:
+        rows = matrix_rows(A)
+        if rows == self._A_rows:
             return
         if not self._varying:
             raise ValueError("this OsqpAllocator was set up for a fixed matrix (varying=False)")
-        self._load(A)
+        self._load(rows)
         self._qp.update_P(self._P_values(self._P(self.A)))
         self._fallback_stale = True  # the fallback takes the matrix only when it is needed
 

@@ -70,11 +70,11 @@ def box_ahead(box: BoxState, now: Reference, ahead: Reference) -> BoxState:
     )
 
 
-def aimed(trajectory: Trajectory, box: BoxState, t_s: float, lead_s: float) -> tuple[BoxState, Reference]:
-    """What the box law is given for the box measured at ``t_s``: the box moved ``lead_s`` ahead with
-    the reference, and the reference there (as they are when the lead is 0)."""
-    now = trajectory.at(t_s)
+def aimed(trajectory: Trajectory, box: BoxState, now: Reference, lead_s: float) -> tuple[BoxState, Reference]:
+    """What the box law is given for the box measured at ``now``'s time (``now``: the reference
+    there): the box moved ``lead_s`` ahead with the reference, and the reference there (as they are
+    when the lead is 0)."""
     if lead_s <= 0.0:
         return box, now
-    ahead = trajectory.at(t_s + lead_s)
+    ahead = trajectory.at(now.t_s + lead_s)
     return box_ahead(box, now, ahead), ahead

@@ -33,7 +33,7 @@ from gcs.core.control.allocation import Allocator
 from gcs.core.frames import attitude_q_ned_frd, planar_angle_to_q_ned_frd
 from gcs.core.thrust import ThrustModel
 from gcs.core.trajectory import Trajectory
-from gcs.core.types import BoxState, Tensions, VehicleSetpoint, VehicleState
+from gcs.core.types import BoxState, Reference, Tensions, VehicleSetpoint, VehicleState
 
 ROBOT_OF_VEHICLE = (0, 1, 0, 1)
 
@@ -178,24 +178,33 @@ class CatenaryLayer:
         box: BoxState,
         vehicles: Sequence[VehicleState],
         dt_s: float,
-        ref: tuple[float, ...] | None = None,
+        ref: Reference | None = None,
     ) -> None:
-        """One step of the contact estimator from measured positions (no-op when its gains are 0).
+        """One step of the contact estimators from measured positions (no-op when their gains are 0).
 
-        With ``contacts_from`` the layer starts from the adaptive law's estimates, and the geometric
-        step (along each cable: the distance to its vehicles; across them: the cables' concurrency,
-        ``_concurrency_step``, given ``ref``, the reference's floats at the measurement's time) is
-        handed back through ``contacts_to``."""
+        Along each cable: the distance to its vehicles (``contact_gain_per_s``); across them: the
+        cables' concurrency (``_concurrency_step``, given ``ref``, the reference at the measurement's
+        time). With ``contacts_from`` the layer starts from the adaptive law's estimates and hands the
+        step back through ``contacts_to``."""
         if self.contacts_from is not None:
             self.contacts_B_m = [(float(y), float(z)) for y, z in self.contacts_from()]
-        gain = self.gains.contact_gain_per_s
-        if not vehicles or (gain <= 0.0 and self.gains.concurrency_gain_per_s <= 0.0):
+        gain, across = self.gains.contact_gain_per_s, self.gains.concurrency_gain_per_s
+        if not vehicles or (gain <= 0.0 and across <= 0.0):
             return
-        if self.gains.concurrency_gain_per_s > 0.0 and ref is not None:
-            self._concurrency_step(box, vehicles, ref, dt_s)
+        if across > 0.0 and ref is not None:
+            self._concurrency_step(box, vehicles, ref.as_floats(), dt_s)
+        if gain > 0.0:
+            self._length_step(box, vehicles, gain * dt_s)
+        if self.contacts_to is not None and self.contacts_from is not None:
+            self.contacts_to(self.contacts_B_m)
+            self.contacts_B_m = [(float(y), float(z)) for y, z in self.contacts_from()]
+
+    def _length_step(self, box: BoxState, vehicles: Sequence[VehicleState], gain_dt: float) -> None:
+        """Move each contact along its measured cable until the distance to the robot's vehicles is the
+        free length (a gradient step of ``gain_dt`` on (|d| - L)^2, averaged over the two vehicles)."""
         c, s = math.cos(box.theta_rad), math.sin(box.theta_rad)
         by, bz = box.p_W_m.tolist()
-        rate = 0.5 * gain * dt_s
+        rate = 0.5 * gain_dt
         for i in range(2):
             py, pz = self.contacts_B_m[i]
             step_y = step_z = 0.0
@@ -209,9 +218,6 @@ class CatenaryLayer:
                     step_y += residual * (c * uy + s * uz)
                     step_z += residual * (-s * uy + c * uz)
             self.contacts_B_m[i] = (py + rate * step_y, pz + rate * step_z)
-        if self.contacts_to is not None and self.contacts_from is not None:
-            self.contacts_to(self.contacts_B_m)
-            self.contacts_B_m = [(float(y), float(z)) for y, z in self.contacts_from()]
 
     def _torque_residual_Nm(
         self, p: list[float], box: BoxState, V, request: tuple[float, float, float]
