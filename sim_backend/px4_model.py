@@ -72,6 +72,9 @@ DEFAULT_PARAMS: dict[str, float] = {
     "MPC_Z_VEL_MAX_DN": 1.5,
     "MPC_LAND_SPEED": 0.7,
     "MPC_LAND_CRWL": 0.3,
+    "MPC_JERK_AUTO": 4.0,  # Land's trajectory smoother (jerk, acceleration limits)
+    "MPC_ACC_UP_MAX": 4.0,
+    "MPC_ACC_DOWN_MAX": 3.0,
     "MAV_SYS_ID": 1.0,
 }
 
@@ -126,6 +129,29 @@ def offboard_loss_mode(action: int) -> Px4Mode:
 
 
 @dataclass
+class VerticalSmoother:
+    """PX4's trajectory smoother on one axis, as Land uses it: the speed setpoint goes to its target
+    with bounded jerk and acceleration (the acceleration follows sqrt(2 jerk |speed error|), the
+    largest from which it can still come to zero on the target at full jerk), the position setpoint
+    integrates it. Up is +."""
+
+    z_m: float
+    vz_mps: float
+    az_mps2: float = 0.0
+
+    def step(self, target_mps: float, dt_s: float, jerk_mps3: float, acc_up_mps2: float, acc_down_mps2: float) -> None:
+        gap = target_mps - self.vz_mps
+        limit = acc_up_mps2 if gap > 0.0 else acc_down_mps2
+        wanted = math.copysign(min(math.sqrt(2.0 * jerk_mps3 * abs(gap)), limit), gap)
+        step = jerk_mps3 * dt_s
+        self.az_mps2 += max(-step, min(step, wanted - self.az_mps2))
+        self.vz_mps += self.az_mps2 * dt_s
+        if (target_mps - self.vz_mps) * gap <= 0.0:  # reached (or just passed) the target: hold it
+            self.vz_mps, self.az_mps2 = target_mps, 0.0
+        self.z_m += self.vz_mps * dt_s
+
+
+@dataclass
 class Ack:
     command: int
     result: int
@@ -162,6 +188,7 @@ class Px4Vehicle:
     events: list[tuple[float, str]] = field(default_factory=list)
     texts: list[tuple[int, str]] = field(default_factory=list)
     _z_integral: float = 0.0
+    _land_smoother: VerticalSmoother | None = None  # Land's vertical setpoint, from the speed at entry
 
     def __post_init__(self):
         self.params["MAV_SYS_ID"] = float(self.sysid)
@@ -301,6 +328,7 @@ class Px4Vehicle:
             self.mode = mode
             self.hold_W_m = tuple(float(v) for v in state.p_W_m)
             self._z_integral = 0.0
+            self._land_smoother = None
 
     def attitude_target(self, q: tuple, thrust: float, type_mask: int, now_s: float) -> bool:
         """SET_ATTITUDE_TARGET: proof of life unless attitude and rates are all ignored. Bad values drop it."""
@@ -374,7 +402,12 @@ class Px4Vehicle:
         if self.mode is Px4Mode.LAND:
             height_m = state.p_W_m[1] - self.gear_height_m - self.ground_z_m
             speed = self.params["MPC_LAND_SPEED"] if height_m > LAND_CRAWL_HEIGHT_M else self.params["MPC_LAND_CRWL"]
-            return self._position_control((y, state.p_W_m[1]), state, -speed, dt_s)
+            if self._land_smoother is None:  # PX4's smoother starts from the vehicle's state
+                self._land_smoother = VerticalSmoother(float(state.p_W_m[1]), float(state.v_W_mps[1]))
+            p = self.params
+            sm = self._land_smoother
+            sm.step(-speed, dt_s, p["MPC_JERK_AUTO"], p["MPC_ACC_UP_MAX"], p["MPC_ACC_DOWN_MAX"])
+            return self._position_control((y, sm.z_m), state, sm.vz_mps, dt_s)
         return self._position_control((y, z), state, 0.0, dt_s)
 
     def _offboard_failover(self, now_s: float, state: VehicleState) -> None:

@@ -127,6 +127,38 @@ class MissionPlan:
         return Step(phase, scale, adapt)
 
 
+@dataclass(frozen=True)
+class LandBraking:
+    """How PX4's Land brakes a vehicle from its vertical speed onto the landing speed: its trajectory
+    smoother, jerk-limited (MPC_JERK_AUTO) and acceleration-limited (MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX;
+    PX4 v1.16's defaults), from zero acceleration to zero acceleration. The speed profile is symmetric,
+    so the vehicle covers the mean of the two speeds times the braking time."""
+
+    jerk_mps3: float = 4.0
+    acc_up_mps2: float = 4.0
+    acc_down_mps2: float = 3.0
+
+    def duration_s(self, vz0_mps: float, vz1_mps: float) -> float:
+        """Time to change the vertical speed (up +) from vz0 to vz1."""
+        dv = abs(vz1_mps - vz0_mps)
+        acc = self.acc_up_mps2 if vz1_mps > vz0_mps else self.acc_down_mps2
+        if math.sqrt(dv * self.jerk_mps3) <= acc:  # the acceleration peaks below its limit
+            return 2.0 * math.sqrt(dv / self.jerk_mps3)
+        return dv / acc + acc / self.jerk_mps3
+
+
+@dataclass(frozen=True)
+class LostLanding:
+    """A vehicle that lost its link, as the box must follow it: where the box would be (the vehicle's
+    predicted position less its nominal offset, m) when PX4's failsafe switches it to Land at ``t_s``,
+    and the vehicle's vertical speed then (m/s, up +)."""
+
+    y_m: float
+    z_m: float
+    t_s: float
+    vz_mps: float = 0.0
+
+
 class DescentPlan:
     """The failsafe's coordinated team descent, from the plan's reference at t0.
 
@@ -150,10 +182,14 @@ class DescentPlan:
     straight into the resting pose. Braking is not a ``Blend``: that would follow the reference's
     motion for a while, then make up for it, up to 40% faster down than asked.
 
-    With a lost vehicle (``through``), formation comes first: the line passes its predicted landing
-    point whatever the box's height (the line starts no lower than the resting height), and the
-    braking onto it is a ``Brake`` (a quintic: continuous to acceleration at t0, not through jerk),
-    which stays in formation with PX4's own braking of that vehicle where the septic did not.
+    With a lost vehicle (``through``), formation comes first. Until PX4 switches it to Land it flies
+    our last setpoint, carried on as the plan was: so does the box. Then PX4 brakes it onto the
+    landing speed (``braking``) and holds its horizontal position: the box brakes with it, by a
+    ``Brake`` (a quintic: continuous to acceleration, gentler than the septic) of the longer of
+    ``ramp_s`` and the vehicle's braking time, onto the line the vehicle descends on, whatever the
+    box's height (the line starts no lower than the resting height). A line that ignored the braking
+    (straight down from the switch) was measured 0.3-0.4 m below the lost vehicle of a climbing
+    team: its cable tilted the box by 20-30 deg.
     """
 
     def __init__(
@@ -166,23 +202,30 @@ class DescentPlan:
         speed_mps: float,
         release_s: float,
         ramp_s: float = 1.0,
-        through: tuple[float, float, float] | None = None,
+        through: LostLanding | None = None,
+        braking: LandBraking = LandBraking(),
     ):
-        """``through`` (y_m, z_m, t_s): a point the descent line must pass, to fly in formation with a
-        vehicle that lost its link and lands on its own (its predicted path, less its offset)."""
+        """``through``: the vehicle that lost its link and lands on its own, for the box to fly in
+        formation with (its predicted path, less its offset)."""
         y, z, _, vz, _, az, theta, _, _ = reference.floats(t0_s)
         self.t0_s, self.scale0, self.release_s = t0_s, scale0, release_s
         if not lifted:
             self.reference: Trajectory = SetPoint(y, z, theta)
             self.release_start_s, self.land_start_s = t0_s, t0_s + release_s
             return
-        T, t1, rest_z, v = ramp_s, t0_s + ramp_s, ground_pose[1] - 0.01, speed_mps
+        T, t_brake, rest_z, v = ramp_s, t0_s, ground_pose[1] - 0.01, speed_mps
         z1 = None  # the line's height at t1
         brake: type[Brake] | type[Handover] = Handover
         if through is not None:  # formation with the lost vehicle first, however low
-            y, z1 = through[0], max(rest_z, through[1] - v * (t1 - through[2]))
-            brake = Brake  # braked as gently as PX4's position loop brakes the lost vehicle (see Brake)
+            t_brake = max(t0_s, through.t_s)
+            braking_s = braking.duration_s(through.vz_mps, -v)
+            T = max(ramp_s, braking_s)
+            # Where the vehicle is at the end of the box's braking: braked, then straight down.
+            z_end = through.z_m + 0.5 * (through.vz_mps - v) * braking_s - v * (T - braking_s)
+            y, z1 = through.y_m, max(rest_z, z_end)
+            brake = Brake
             v = min(v, 2.0 * (z1 - rest_z) / T)  # the slow-down (v T / 2) must fit above the resting height
+        t1 = t_brake + T
         rest = SetPoint(y, rest_z, ground_pose[2])
         if z1 is None:
             drop_m = z - rest_z + 0.5 * vz * T + 0.1 * max(az, 0.0) * T * T  # drop, see above
@@ -195,9 +238,11 @@ class DescentPlan:
         line = VerticalLine(y, z1, -v, t1, theta)
         t2 = max(t1, t1 + (z1 - rest_z - 0.5 * v * T) / v) if v > 0.0 else t1
         end = t2 + T
-        self.reference = Piecewise(
-            ((t0_s, brake(reference, line, t0_s, T)), (t1, line), (t2, Handover(line, rest, t2, T)), (end, rest))
-        )
+        pieces: list[tuple[float, Trajectory]] = []
+        if t_brake > t0_s:  # the lost vehicle flies our last setpoint until then: the plan flies on
+            pieces.append((t0_s, reference))
+        pieces += [(t_brake, brake(reference, line, t_brake, T)), (t1, line), (t2, Handover(line, rest, t2, T))]
+        self.reference = Piecewise((*pieces, (end, rest)))
         self.release_start_s, self.land_start_s = end, end + release_s
 
     def step(self, t_s: float) -> Step:

@@ -29,7 +29,7 @@ from gcs.core.control.lead import aimed
 from gcs.core.control.vehicles import CatenaryLayer, OutOfPlane
 from gcs.core.failsafes import FailsafeMonitor, limited
 from gcs.core.frames import planar_angle_to_q_ned_frd
-from gcs.core.mission import DescentPlan, MissionPlan, Phase, Step
+from gcs.core.mission import DescentPlan, LostLanding, MissionPlan, Phase, Step
 from gcs.core.mission_io import Command, CommandKind, MissionSettings, StepInput, StepOutput, VehicleInput
 from gcs.core.records import MissionEvent, TickRecord
 from gcs.core.trajectory import Trajectory
@@ -316,12 +316,14 @@ class MissionCore:
         self._failsafe(why + "; team descent without it", t_s, v.sysid)
         self._start_descent(t_s)
 
-    def _formation_point(self) -> tuple[float, float, float] | None:
+    def _formation_point(self) -> LostLanding | None:
         """Where the box reference must pass for a lost vehicle's own landing to stay in formation.
 
-        PX4 flies our last setpoint for COM_OF_LOSS_T after it last heard us, then Land holds the
-        horizontal position and descends: predict that point (last velocity, straight on) and
-        subtract the vehicle's nominal offset from the box reference."""
+        PX4 flies our last setpoint for COM_OF_LOSS_T after it last heard us (attitude and thrust:
+        about the acceleration it was planned to have then), then Land holds the horizontal position
+        and brakes onto the landing speed: predict its position and vertical speed at the switch
+        (last velocity and planned acceleration, straight on) and subtract the vehicle's nominal
+        offset from the box reference."""
         lost = sorted(i for i in self.lost if self._heard[i] is not None)
         if not lost or self.plan is None:
             return None
@@ -329,10 +331,12 @@ class MissionCore:
         v, t_switch = self._heard[i], self._switch_t[i]
         assert v is not None
         t_heard = v.t_s
-        offset = self.layer.references(self.plan.reference, t_heard).p_W_m[i] - self.plan.reference.at(t_heard).p_W_m
-        y = v.p_W_m[0] + v.v_W_mps[0] * (t_switch - t_heard) - offset[0]
-        z = v.p_W_m[1] + v.v_W_mps[1] * (t_switch - t_heard) - offset[1]
-        return float(y), float(z), t_switch
+        refs = self.layer.references(self.plan.reference, t_heard)
+        offset = refs.p_W_m[i] - self.plan.reference.at(t_heard).p_W_m
+        dt = t_switch - t_heard
+        y, z = v.p_W_m + v.v_W_mps * dt + 0.5 * refs.a_W_mps2[i] * dt * dt - offset
+        vz = v.v_W_mps[1] + refs.a_W_mps2[i][1] * dt
+        return LostLanding(float(y), float(z), t_switch, float(vz))
 
     # -- flying ---------------------------------------------------------------------------------
     def _start_sequence(self, t_s: float) -> None:

@@ -33,6 +33,7 @@ READY_TEXT = "Ready for takeoff!"
 BOOT_TIMEOUT_S = 40.0
 POSITION_ONLY = 0b110111111000  # SET_POSITION_TARGET_LOCAL_NED: x, y, z used
 CLIMB_M = 2.5
+CLIMB_AT_LAND_MPS = 0.5  # the climb speed at which the scenario commands Land
 PARAMS = ("COM_OBL_RC_ACT", "COM_OF_LOSS_T", "COM_DISARM_PRFLT", "COM_DISARM_LAND", "MIS_TAKEOFF_ALT")
 PARAMS += ("MPC_Z_VEL_MAX_DN", "MPC_LAND_SPEED", "MPC_LAND_CRWL", "MPC_THR_HOVER")
 HOLD, OFFBOARD, LAND, POSCTL = (4 << 16) | (3 << 24), 6 << 16, (4 << 16) | (6 << 24), 3 << 16
@@ -347,13 +348,20 @@ def scenario(s: Session) -> dict[str, object]:
     out["heartbeat back in OFFBOARD"] = s.heartbeat_after(back - 0.01) if back is not None else None
     s.pump(2.0)
 
+    # Land while climbing, as a vehicle that lost its link mid-climb: how far up it goes on braking
+    # (the team descent flies in formation with it: gcs.core.mission.LandBraking).
+    s.target_NED = (s.target_NED[0], s.target_NED[1], s.target_NED[2] - 1.0)
+    climbing = s.pump(4.0, lambda: bool(s.heights) and s.heights[-1][2] < -CLIMB_AT_LAND_MPS)
     t_land = s.now()
+    h_land = s.height_m()
     out["Land"] = s.command(mavlink2.MAV_CMD_NAV_LAND)
     s.streaming = False  # as the GCS: no setpoints once landing
     out["Land: STATUSTEXT"] = _text(s.wait_text(t_land, "Landing at", 1.0))
     out["heartbeat in Land"] = s.heartbeat_after(s.now())
     out["CURRENT_MODE in Land"] = s.current_mode_after(s.now())
-    detected = s.wait_text(t_land, "Landing detected", 16.0)
+    detected = s.wait_text(t_land, "Landing detected", 19.0)
+    rise = max((h for t, h, _ in s.heights if t_land <= t <= t_land + 3.0), default=math.nan) - h_land
+    out[f"Land while climbing at {CLIMB_AT_LAND_MPS} m/s: height gained (m)"] = round(rise, 2) if climbing else None
     disarmed = s.wait_text(t_land, "Disarmed by landing", 4.0)
     out["descent speed from 2.0 to 1.2 m (m/s)"] = round(speed_between(s, t_land, 1.2, 2.0), 2)
     out["descent speed 1.5-0.3 s before touchdown (m/s)"] = round(crawl_speed(s, t_land), 2)
@@ -373,6 +381,7 @@ def _text(x) -> str | None:
 
 # How rows are judged: equal values, unless a row has bounds (both sides within them).
 BOUNDS = {
+    "Land while climbing at 0.5 m/s: height gained (m)": (0.2, 0.45),  # PX4 SITL 0.32 m: its smoother brakes
     "failover delay after the last setpoint (s)": (0.9, 1.6),  # COM_OF_LOSS_T 1 s (+ 20 Hz stream gap)
     "stream resumed: back to OFFBOARD within (s)": (0.0, 1.5),  # seen at the next 1 Hz heartbeat
     "CURRENT_MODE per s at 10 Hz requested, steady": (1.5, 2.5),  # PX4: vehicle_status's 2 Hz, not 10
@@ -382,7 +391,7 @@ BOUNDS = {
     "descent speed from 2.0 to 1.2 m (m/s)": (0.35, 0.8),
     "descent speed 1.5-0.3 s before touchdown (m/s)": (0.15, 0.45),
     # PX4 SITL itself has measured 11 s (../shared/px4-sitl/README.md) and 14.4 s (a CI run) here.
-    "Landing detected after the Land (s)": (7.0, 16.0),
+    "Landing detected after the Land (s)": (7.0, 18.0),  # from about 0.8 m higher since the climb
     "Disarmed by landing after Landing detected (s)": (1.5, 2.6),
 }
 

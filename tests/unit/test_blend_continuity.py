@@ -9,8 +9,8 @@ only up to acceleration; the jerk jumped by up to 1.3 m/s^3 at the shipped plan'
 import numpy as np
 import pytest
 
-from gcs.core.mission import DescentPlan, MissionPlan
-from gcs.core.trajectory import MinimumJerk, Piecewise, SetPoint
+from gcs.core.mission import DescentPlan, LostLanding, MissionPlan
+from gcs.core.trajectory import MinimumJerk, Piecewise, SetPoint, VerticalLine
 from tests.conftest import circle, mission_timing
 
 GROUND = (0.0, 0.8, 0.0)
@@ -80,18 +80,27 @@ def test_descent_reference_joins_through_jerk(t_fail, through):
     assert_joins_through_jerk(d.reference)
 
 
-@pytest.mark.parametrize("t_fail, through", [(25.0, (-0.4, 3.0, 25.5)), (30.0, (0.8, 2.0, 29.5))])
+@pytest.mark.parametrize(
+    "t_fail, through",
+    [
+        (25.0, LostLanding(-0.4, 3.0, 25.5, 0.6)),
+        (30.0, LostLanding(0.8, 2.0, 29.5, -0.2)),
+        (30.0, LostLanding(0.8, 2.0, 30.0)),
+    ],
+)
 def test_descent_in_formation_brakes_continuously_to_acceleration(t_fail, through):
-    """In formation with a lost vehicle the braking is a quintic (gcs.core.trajectory.Brake): continuous
-    to acceleration at the failure; the rest of the descent still joins through jerk."""
+    """In formation with a lost vehicle the plan flies on until PX4 switches it to Land, then the
+    braking is a quintic (gcs.core.trajectory.Brake): continuous to acceleration where it starts and
+    ends; the rest of the descent still joins through jerk."""
     plan = shipped_plan()
     d = DescentPlan(
         plan.reference, t_fail, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0, through=through
     )
     joined = Piecewise(((0.0, plan.reference), (t_fail, d.reference)))
-    for t in (t_fail, d.reference.segments[1][0]):  # the failure and the end of the braking
+    line_at = next(k for k, (_, traj) in enumerate(d.reference.segments) if isinstance(traj, VerticalLine))
+    for t, _ in d.reference.segments[: line_at + 1]:  # the failure, the switch, the end of the braking
         np.testing.assert_allclose(joined.floats(t - EPS_S), joined.floats(t), rtol=0, atol=1e-8)
-    assert_joins_through_jerk(Piecewise(d.reference.segments[1:]))  # the slow-down and the rest
+    assert_joins_through_jerk(Piecewise(d.reference.segments[line_at:]))  # the slow-down and the rest
 
 
 def test_the_jerk_check_sees_a_jerk_step():

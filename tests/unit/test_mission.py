@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from gcs.core.mission import DescentPlan, MissionPlan, Phase, lowest_point
+from gcs.core.mission import DescentPlan, LandBraking, LostLanding, MissionPlan, Phase, lowest_point
+from sim_backend.px4_model import VerticalSmoother
 from tests.conftest import circle, mission_timing
 
 GROUND = (0.0, 0.8, 0.0)
@@ -58,15 +59,25 @@ def test_descent_is_smooth_bounded_and_sets_the_box_down(t_fail):
     assert d.step(d.release_start_s + 1.0).tension_scale == pytest.approx(0.5)
 
 
-def test_descent_flies_through_a_lost_vehicles_landing_line():
+@pytest.mark.parametrize("vz_mps", [0.85, 0.0, -0.4])
+def test_descent_flies_in_formation_with_a_lost_vehicles_landing(vz_mps):
+    """The lost vehicle flies our last setpoint until PX4 switches it to Land at 25.5 s (so the box
+    flies the plan on), then PX4's smoother brakes it onto the landing speed and it descends: once
+    both have braked, the box reference is on the vehicle's path (less its offset), within 2 cm (the
+    smoother ends its braking a little early)."""
     plan = MissionPlan(GROUND, TRACK, 0.0, mission_timing(track_s=20.0))
-    through = (-0.4, 3.0, 25.5)  # where the box must be when the lost vehicle starts landing ...
+    through = LostLanding(-0.4, 3.0, 25.5, vz_mps)  # where the box must be when the vehicle starts landing
     d = DescentPlan(
         plan.reference, 25.0, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0, through=through
     )
-    for t in (26.5, 27.0, 28.0):  # ... and from then on, straight down at the landing speed with it
-        r = d.reference.at(t)
-        assert r.p_W_m[0] == pytest.approx(-0.4) and r.p_W_m[1] == pytest.approx(3.0 - 0.7 * (t - 25.5))
+    np.testing.assert_allclose(d.reference.at(25.3).p_W_m, plan.reference.at(25.3).p_W_m, atol=1e-12)
+    vehicle, t, dt = VerticalSmoother(3.0, vz_mps), 25.5, 0.001  # PX4-like Land in the emulator
+    while t < 28.0 - 1e-9:
+        vehicle.step(-0.7, dt, 4.0, 4.0, 3.0)
+        t += dt
+        if t > 25.5 + max(1.0, LandBraking().duration_s(vz_mps, -0.7)):
+            r = d.reference.at(t)
+            assert abs(r.p_W_m[0] + 0.4) < 1e-9 and r.p_W_m[1] == pytest.approx(vehicle.z_m, abs=0.02), t
 
 
 def test_descent_before_lift_off_only_releases():
@@ -124,7 +135,7 @@ def test_descent_stays_in_formation_with_a_lost_vehicle_however_low():
     """A line through the lost vehicle's landing point that reaches the ground early is still followed
     (formation first): the box goes straight to its resting height there, never below it."""
     plan = MissionPlan(GROUND, TRACK, 0.0, mission_timing(track_s=20.0))
-    through = (0.3, 1.0, 25.0)  # at t1 = 26 the line would be at 0.3 m, under the ground
+    through = LostLanding(0.3, 1.0, 25.0)  # at t1 = 26 the line would be at 0.3 m, under the ground
     d = DescentPlan(
         plan.reference, 25.0, GROUND, lifted=True, scale0=1.0, speed_mps=0.7, release_s=2.0, through=through
     )
