@@ -4,6 +4,8 @@ the wait for the first heartbeat (both links set their ``_heartbeat`` event on o
 from __future__ import annotations
 
 import asyncio
+import logging
+from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -22,8 +24,13 @@ RATES_IGNORED = (
 # PX4 refuses ARM as TEMPORARILY_REJECTED while one of its health checks fails for a moment (seen with
 # PX4 in the loop: "Arming denied: Resolve system health failures first" from one vehicle of four, a
 # second after its "Ready for takeoff!"; EKF2's "horizontal position unstable" had come and gone). It
-# means: ask again. Four tries half a second apart, then the refusal stands.
-ARM_TRIES, ARM_RETRY_S = 4, 0.5
+# means: ask again. Four tries half a second apart, then the refusal stands. PX4 in OFFBOARD attitude
+# accepts ARM without a position, and its XY position went unhealthy for 2 s just after such a refusal
+# (PX4 in the loop): a retry waits up to ARM_SETTLE_S for the caller's ``ready`` (the estimator's
+# position back) first, or the team flies on a vehicle the position-loss failsafe drops at once.
+ARM_TRIES, ARM_RETRY_S, ARM_SETTLE_S = 4, 0.5, 5.0
+
+log = logging.getLogger("catenary.link")
 
 
 class CommandVerbs:
@@ -44,8 +51,16 @@ class CommandVerbs:
         if result != mavlink2.MAV_RESULT_ACCEPTED:
             raise CommandError(command, result)
 
-    async def arm(self, tries: int = ARM_TRIES, wait_s: float = ARM_RETRY_S) -> None:
-        """Arm; a TEMPORARILY_REJECTED answer is asked again ``tries`` times in all, ``wait_s`` apart."""
+    async def arm(
+        self,
+        tries: int = ARM_TRIES,
+        wait_s: float = ARM_RETRY_S,
+        ready: Callable[[], bool] | None = None,
+        settle_s: float = ARM_SETTLE_S,
+    ) -> None:
+        """Arm; a TEMPORARILY_REJECTED answer is asked again ``tries`` times in all, ``wait_s`` apart,
+        each time once ``ready()`` holds (polled every 0.1 s for up to ``settle_s``; then the refusal
+        stands)."""
         for k in range(tries):
             try:
                 await self._accepted(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
@@ -53,7 +68,17 @@ class CommandVerbs:
             except CommandError as exc:
                 if exc.result != mavlink2.MAV_RESULT_TEMPORARILY_REJECTED or k == tries - 1:
                     raise
+                refusal = exc
             await asyncio.sleep(wait_s)
+            if ready is not None:
+                if not ready():
+                    log.info("ARM refused for now; asking again once the estimator has its position back")
+                for _ in range(round(settle_s / 0.1)):
+                    if ready():
+                        break
+                    await asyncio.sleep(0.1)
+                else:
+                    raise refusal
 
     async def disarm(self, force: bool = False) -> None:
         await self._accepted(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0, PX4_FORCE_DISARM_MAGIC if force else 0)

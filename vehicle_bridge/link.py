@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Callable, Protocol
 
 from gcs.core.px4_modes import mode_name
 
@@ -94,7 +94,7 @@ class VehicleLink(Protocol):
 
     async def command(self, command: int, *params: float, timeout_s: float = 0.5, retries: int = 5) -> int: ...
 
-    async def arm(self) -> None: ...
+    async def arm(self, ready: Callable[[], bool] | None = None) -> None: ...
 
     async def disarm(self, force: bool = False) -> None: ...
 

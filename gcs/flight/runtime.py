@@ -32,6 +32,12 @@ from vehicle_bridge.link import VehicleLink, status_age_s
 log = logging.getLogger("catenary.runtime")
 
 
+def position_held(t) -> bool:
+    """The estimator has a horizontal and a vertical position (or has not said otherwise)."""
+    e = estimator_position(t)
+    return e is None or (e.horizontal and e.vertical)
+
+
 def vehicle_state(link: VehicleLink, t_s: float, offset_yz_m: tuple[float, float] = (0.0, 0.0)) -> VehicleState | None:
     """A link's telemetry in the world plane (y east, z up), or None before position and attitude
     arrived. ``offset_yz_m`` (m) is added to its position: where its EKF's local origin lies in the
@@ -285,7 +291,7 @@ class Runtime:
                 assert cmd.mode is not None
                 await link.set_mode(cmd.mode)
             elif cmd.kind is CommandKind.ARM:
-                await link.arm()
+                await link.arm(ready=lambda: position_held(link.telemetry()))
             elif cmd.kind is CommandKind.DISARM:
                 await link.disarm()
             else:

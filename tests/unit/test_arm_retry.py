@@ -40,3 +40,23 @@ def test_a_denial_or_the_last_temporary_refusal_stands(answers, sent):
     with pytest.raises(CommandError) as err:
         arm(link)
     assert link.sent == sent and err.value.result == answers[-1]
+
+
+def test_a_retry_waits_for_the_estimators_position_to_come_back():
+    """PX4 in OFFBOARD attitude arms without a position: after a refusal the retry is sent only once
+    ``ready`` holds again (here from its third look on)."""
+    link, looks = Scripted([TEMPORARILY, ACCEPTED]), []
+
+    def ready():
+        looks.append(link.sent)
+        return len(looks) >= 3
+
+    asyncio.run(link.arm(wait_s=0.01, ready=ready))
+    assert link.sent == 2 and looks == [1, 1, 1]
+
+
+def test_a_refusal_stands_when_the_position_never_comes_back():
+    link = Scripted([TEMPORARILY, ACCEPTED])
+    with pytest.raises(CommandError) as err:
+        asyncio.run(link.arm(wait_s=0.01, ready=lambda: False, settle_s=0.3))
+    assert link.sent == 1 and err.value.result == TEMPORARILY
