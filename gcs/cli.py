@@ -43,6 +43,15 @@ class CliError(Exception):
 PX4_PER_TEAM = 4  # `--vehicles px4 --instance N` flies PX4 SITL instances 4 N .. 4 N + 3
 
 
+def _out(args, base: str) -> Path:
+    """``--out`` as given, else a new timestamped folder under ``base`` (``base/latest`` links to it)."""
+    if args.out:
+        return Path(args.out)
+    from gcs.report.run_folder import default_run_folder
+
+    return default_run_folder(Path(base))
+
+
 def _load(args, path: str | Path) -> ExperimentConfig:
     """The config at ``--instance`` (ports shifted), with every port this command binds checked free."""
     from gcs.flight.px4_sitl import hil_binds, hil_mission
@@ -150,7 +159,7 @@ def cmd_simulate(args) -> int:
                     f"{path}: events.{n}.kind: {event.kind} is not supported by --plant full "
                     f"(only {', '.join(FULL_EVENTS)})"
                 )
-    out = Path(args.out or f"runs/exp{cfg.experiment}-{args.plant}")
+    out = _out(args, f"runs/exp{cfg.experiment}-{args.plant}")
     out.mkdir(parents=True, exist_ok=True)
     from sim_backend.experiments import run_experiment, run_full_experiment  # heavy imports once input is valid
 
@@ -171,7 +180,7 @@ def simulate_mission(args) -> int:
         raise CliError("--mission takes a mission config (--config, default configs/emulator.toml), not --experiment")
     path = Path(args.config) if args.config else REPO_CONFIGS / "emulator.toml"
     cfg = _load(args, path)
-    out = Path(args.out or "runs/mission-full")
+    out = _out(args, "runs/mission-full")
     from gcs.report.run_folder import begin_run
 
     begin_run(out, command="simulate --mission", config=str(path))  # never leave an earlier run's verdict behind
@@ -387,7 +396,7 @@ def cmd_launch(args) -> int:
     if px4 and args.instance > 1:  # PX4 instance 10's API link sends to 14550, QGroundControl's port
         raise CliError("--vehicles px4 takes --instance 0 or 1 (PX4 SITL instances 0-7): PX4's ports collide beyond")
     cfg = _load(args, path)
-    out = Path(args.out or "runs/launch")
+    out = _out(args, "runs/launch")
     from gcs.telemetry import mission_telemetry
     from gcs.telemetry.session import default_mission_id
 
@@ -443,9 +452,13 @@ def cmd_connect(args) -> int:
     if args.dry_run and args.arm:
         raise CliError("--dry-run and --arm exclude each other")
     cfg = _load(args, args.config)
-    if cfg.links.vehicle_urls is None:
-        raise CliError(f"{args.config}: [links] vehicle_urls is required to connect to real vehicles")
-    out = Path(args.out or "runs/connect")
+    from gcs.flight.wiring import box_url, vehicle_urls
+
+    # Without [links] vehicle_urls: the emulator's (or PX4 SITL's) ports, for a rehearsal beside
+    # `catenary emulate` in another terminal.
+    urls = vehicle_urls(cfg)
+    print(f"vehicles on {', '.join(urls)}; box pose on {box_url(cfg)}")
+    out = _out(args, "runs/connect")
     if not (args.dry_run or args.arm):
         out.mkdir(parents=True, exist_ok=True)
         from gcs.flight.preflight import run_preflight
@@ -745,7 +758,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="run one of the paper's experiments in-process (no network)")
     s.add_argument("--experiment", type=number(integer=True), help="experiment number, 1-4 (default: the config's)")
     s.add_argument("--config", help="experiment TOML (default: configs/paper_exp<N>.toml)")
-    s.add_argument("--out", help="output folder (default: runs/exp<N>-<plant>)")
+    s.add_argument("--out", help="output folder (default: a new runs/exp<N>-<plant>/<time>/, linked as latest)")
     s.add_argument(
         "--plant",
         choices=["box", "full"],
@@ -780,7 +793,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.set_defaults(func=cmd_emulate)
     la = sub.add_parser("launch", help="start the emulator and fly the whole mission against it over MAVLink")
     la.add_argument("--config", help="mission and emulator TOML (default: configs/emulator.toml)")
-    la.add_argument("--out", help="run folder (default: runs/launch)")
+    la.add_argument("--out", help="run folder (default: a new runs/launch/<time>/, linked as runs/launch/latest)")
     la.add_argument("--lockstep", action="store_true", help="run as fast as the loop allows, deterministically")
     la.add_argument(
         "--vehicles",
@@ -803,9 +816,11 @@ def build_parser() -> argparse.ArgumentParser:
         "connect", help="the same GCS against real PX4 vehicles (preflight only unless --dry-run or --arm)"
     )
     co.add_argument(
-        "--config", required=True, help="mission TOML with [links] vehicle_urls (see configs/px4_real.toml)"
+        "--config",
+        required=True,
+        help="mission TOML (configs/px4_real.toml; without [links] vehicle_urls: the emulator's ports)",
     )
-    co.add_argument("--out", help="run folder (default: runs/connect)")
+    co.add_argument("--out", help="run folder (default: a new runs/connect/<time>/, linked as runs/connect/latest)")
     co.add_argument("--dry-run", action="store_true", help="connect and compute setpoints; never arm, command or send")
     co.add_argument("--arm", action="store_true", help="arm the vehicles and fly the mission")
     _instance_option(co)

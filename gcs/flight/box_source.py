@@ -14,6 +14,7 @@ import collections
 import dataclasses
 import logging
 import math
+import struct
 import time
 from dataclasses import dataclass
 
@@ -80,8 +81,19 @@ class MocapBoxSource(asyncio.DatagramProtocol):
     else is dropped and counted (``health()``), never fed to the velocity filter.
     """
 
-    def __init__(self, host: str, port: int, sysid: int, key: bytes | None = None, gate: PoseGate | None = None):
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        sysid: int,
+        key: bytes | None = None,
+        gate: PoseGate | None = None,
+        tlog_path=None,
+    ):
+        """``tlog_path``: every accepted pose's frame is also written there, after its 8-byte big-endian
+        time in us since the epoch (a .tlog: a MAVLink replay then shows the payload too)."""
         self.host, self.port, self.sysid = host, port, sysid
+        self._tlog = open(tlog_path, "wb") if tlog_path else None
         self.mav = verified(mavlink2)(None)
         self.mav.robust_parsing = True
         if key:
@@ -107,6 +119,9 @@ class MocapBoxSource(asyncio.DatagramProtocol):
     def close(self) -> None:
         if self._transport is not None:
             self._transport.close()
+        if self._tlog is not None:
+            self._tlog.close()
+            self._tlog = None
 
     def datagram_received(self, data: bytes, addr) -> None:
         if self.peer is not None and addr != self.peer:
@@ -152,6 +167,8 @@ class MocapBoxSource(asyncio.DatagramProtocol):
         self.state = BoxState(t, (y, z), th, (vy, vz), om)
         self.north_m = float(m.x)
         self.received_mono_s = now
+        if self._tlog is not None:
+            self._tlog.write(struct.pack(">Q", int(time.time() * 1e6)) + bytes(m.get_msgbuf()))
         self.new_pose.set()
 
     def health(self) -> BoxSourceHealth:

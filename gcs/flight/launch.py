@@ -92,7 +92,7 @@ async def fly_mission(
     descent. Writes mission.csv and events.jsonl into ``out`` as it goes; should ``child`` exit
     meanwhile, the mission ends at once and ``child.death`` says so."""
     links = make_links(cfg, out)
-    box = make_box_source(cfg)
+    box = make_box_source(cfg, out)
     sysids = tuple(link.sysid for link in links)
 
     def make_core(ground_pose):

@@ -61,13 +61,18 @@ def make_links(cfg: ExperimentConfig, tlog_dir: Path | None) -> list[VehicleLink
     return links
 
 
-def make_box_source(cfg: ExperimentConfig) -> MocapBoxSource:
-    """The box pose's listener: signed with the links' key when one is set (the emulator signs its mocap link)."""
+def box_url(cfg: ExperimentConfig) -> str:
+    """Where the box pose arrives: [links] mocap_url, else the emulator's mocap port."""
+    e = cfg.emulator or EmulatorConfig()
+    return cfg.links.mocap_url or f"udpin:{e.host}:{e.mocap_send_port}"
+
+
+def make_box_source(cfg: ExperimentConfig, tlog_dir: Path | None = None) -> MocapBoxSource:
+    """The box pose's listener: signed with the links' key when one is set (the emulator signs its mocap
+    link); the accepted poses also in ``tlog_dir``/box.tlog."""
     lk, key = cfg.links, signing_key(cfg)
-    if lk.mocap_url is None:
-        e = cfg.emulator or EmulatorConfig()
-        return MocapBoxSource(e.host, e.mocap_send_port, lk.mocap_sysid, key=key)
-    u = parse_url(lk.mocap_url)
+    u = parse_url(box_url(cfg))
     if u.kind != "udpin":
         raise ValueError(f"links.mocap_url: only udpin:HOST:PORT is supported for the box pose, got {lk.mocap_url!r}")
-    return MocapBoxSource(u.host, u.port, lk.mocap_sysid, key=key)
+    tlog = tlog_dir / "box.tlog" if tlog_dir is not None else None
+    return MocapBoxSource(u.host, u.port, lk.mocap_sysid, key=key, tlog_path=tlog)

@@ -33,8 +33,33 @@ OUTPUTS = (
     "tensions.png",
     "estimates.png",
     "vehicle[0-9]*.tlog",
+    "box.tlog",
     ".*.tmp",
 )
+
+
+LATEST = "latest"
+
+
+def default_run_folder(base: Path, now: datetime.datetime | None = None) -> Path:
+    """A new folder under ``base`` named by the local time (``20261215-201502``, ``-2`` and so on if
+    taken), and ``base/latest`` pointing at it: no run overwrites another when ``--out`` is not given."""
+    stamp = (now or datetime.datetime.now()).strftime("%Y%m%d-%H%M%S")
+    base.mkdir(parents=True, exist_ok=True)
+    folder, n = base / stamp, 1
+    while True:
+        try:
+            folder.mkdir()
+            break
+        except FileExistsError:
+            n += 1
+            folder = base / f"{stamp}-{n}"
+    link = base / LATEST
+    tmp = base / f".{LATEST}.{os.getpid()}.tmp"
+    tmp.unlink(missing_ok=True)
+    tmp.symlink_to(folder.name)  # relative: the runs/ tree can be moved or copied whole
+    os.replace(tmp, link)
+    return folder
 
 
 class RunStatus:

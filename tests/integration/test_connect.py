@@ -86,15 +86,27 @@ def test_connect_checks_then_dry_runs_without_touching_the_vehicles(tmp_path):
     assert not any(e["text"] in ("armed",) or e["text"].startswith("mode ") for e in world["events"]), world["events"]
 
 
-def test_connect_needs_vehicle_urls(tmp_path):
-    proc = catenary("connect", "--config", str(ROOT / "configs/emulator.toml"))
-    assert proc.returncode == 2 and "vehicle_urls is required" in proc.stderr
+def test_the_two_terminal_rehearsal_flies_the_mission(tmp_path):
+    """`catenary emulate` in one terminal, `catenary connect --config <the same> --arm` in another:
+    with no [links] vehicle_urls, connect takes the emulator's ports and flies; the emulator's truth
+    says the box was carried (lifted, set down level, no slip) and everyone landed."""
+    cfg, ports = emulator_config(tmp_path, extra=SHORT)
+    truth, out = tmp_path / "truth.json", tmp_path / "run"
+    with running_emulator(cfg, "--report", str(truth)):
+        fly = catenary("connect", "--config", str(cfg), "--arm", "--out", str(out), timeout=180)
+    assert f"udpin:127.0.0.1:{ports['api_send']}" in fly.stdout, fly.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert fly.returncode == 0 and summary["completed"], fly.stdout[-1500:] + fly.stderr[-1500:]
+    world = json.loads(truth.read_text())
+    assert world["slips"] == 0 and abs(world["box"]["theta_rad"]) < 0.01 and world["box"]["z_m"] < 0.85
+    assert all(v["landed"] and not v["armed"] for v in world["vehicles"])
+    assert any(e["text"] == "armed" for e in world["events"])
 
 
 def test_the_real_px4_template_is_valid_and_fails_preflight_cleanly_with_no_vehicles(tmp_path):
     cfg, base = tmp_path / "real.toml", free_port_base()
     text = (ROOT / "configs/px4_real.toml").read_text()
-    for n in range(1, 5):
+    for n in range(4):
         text = text.replace(f"udpin:0.0.0.0:1454{n}", f"udpin:127.0.0.1:{base + n}")
     cfg.write_text(
         text.replace("udpin:0.0.0.0:14570", f"udpin:127.0.0.1:{base + 10}").replace(

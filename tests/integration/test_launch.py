@@ -42,12 +42,21 @@ def test_launch_flies_the_default_mission(tmp_path, backend):
     world = summary["emulator"]
     assert world["slips"] == 0 and abs(world["box"]["theta_rad"]) < 0.01
     assert all(v["landed"] and not v["armed"] for v in world["vehicles"])
-    if backend == "mavsdk":
-        assert not list(out.glob("*.tlog"))  # MAVSDK hands out no raw frames (and says so)
-        return
-    # Each vehicle's .tlog opens in pymavlink's reader (as MAVExplorer would) and holds the flight.
+    # The box pose has a .tlog of its own (the GCS's listener, either backend): every accepted
+    # ATT_POS_MOCAP, so that a MAVLink replay shows the payload; its last pose is where the box rests.
     from pymavlink import mavutil
 
+    box_log = mavutil.mavlink_connection(str(out / "box.tlog"))
+    poses = []
+    while (m := box_log.recv_match()) is not None:
+        poses.append(m)
+    assert {m.get_type() for m in poses} == {"ATT_POS_MOCAP"} and {m.get_srcSystem() for m in poses} == {200}
+    assert len(poses) == summary["box_source"]["accepted"]
+    assert -poses[-1].z == pytest.approx(world["box"]["z_m"], abs=0.01)  # NED down: the box's height
+    if backend == "mavsdk":
+        assert [p.name for p in out.glob("*.tlog")] == ["box.tlog"]  # MAVSDK hands out no raw frames
+        return
+    # Each vehicle's .tlog opens in pymavlink's reader (as MAVExplorer would) and holds the flight.
     for n in range(1, 5):
         log = mavutil.mavlink_connection(str(out / f"vehicle{n}.tlog"))
         kinds = set()

@@ -3,6 +3,7 @@ marked in progress until the summary, the last run's outputs never left looking 
 
 from __future__ import annotations
 
+import datetime
 import json
 import math
 import os
@@ -15,7 +16,7 @@ from gcs.core.verdict import Verdict
 from gcs.report.jsonfile import write_json
 from gcs.report.live_log import LiveRunLog
 from gcs.report.mission_folder import mission_columns, write_mission_folder
-from gcs.report.run_folder import begin_run
+from gcs.report.run_folder import begin_run, default_run_folder
 from gcs.report.runlog import write_csv
 from tests.unit.test_mission_step import config, world
 
@@ -132,3 +133,15 @@ def test_json_files_appear_whole(tmp_path):
     write_json(path, {"t_s": -math.inf, "box": {"z_m": float("nan")}})
     assert strict_load(path.read_text()) == {"t_s": None, "box": {"z_m": None}}
     assert [p.name for p in tmp_path.iterdir()] == ["report.json"]  # no temporary left behind
+
+
+def test_runs_without_out_never_overwrite_each_other_and_latest_follows(tmp_path):
+    """Two runs in the same second get two folders; `latest` (relative) points at the newest."""
+    now = datetime.datetime(2026, 12, 15, 20, 15, 2)
+    first = default_run_folder(tmp_path / "launch", now)
+    (first / "summary.json").write_text("{}")
+    second = default_run_folder(tmp_path / "launch", now)
+    assert first.name == "20261215-201502" and second.name == "20261215-201502-2"
+    assert (first / "summary.json").exists() and not any(second.iterdir())
+    latest = tmp_path / "launch" / "latest"
+    assert os.readlink(latest) == second.name and latest.resolve() == second.resolve()
