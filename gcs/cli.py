@@ -354,10 +354,20 @@ def _emulator_stats(emulator) -> None:
 
 
 def _report(summary: dict, out: Path) -> None:
+    """The final line: the verdict, the tracking error, failsafes, the loop's overruns and lag."""
     m = summary["tracking"]
     rms = f"{m['rms_pos_m'] * 1e3:.1f} mm" if m.get("rms_pos_m") is not None else "n/a"
     verdict = "mission completed" if summary["completed"] else f"mission NOT completed: {summary['cause']}"
-    print(f"{verdict}; tracking rms {rms}; failsafes: {'; '.join(summary['failsafes']) or 'none'}; wrote {out}/")
+    if summary.get("dry_run"):  # the box never flew: its error against the plan says nothing
+        verdict, rms = "DRY RUN (nothing sent, nothing flew)", "n/a (dry run)"
+    loop = summary.get("loop") or {}
+    timing = ""
+    if loop.get("ticks"):
+        timing = f"; loop: {loop['overruns']} overruns in {loop['ticks']} ticks"
+        lag = (loop.get("pose_age_at_send_ms") or {}).get("p99")
+        timing += f", pose age at send p99 {lag:.1f} ms" if lag is not None else ""
+    failsafes = "; ".join(summary["failsafes"]) or "none"
+    print(f"{verdict}; tracking rms {rms}; failsafes: {failsafes}{timing}; wrote {out}/")
 
 
 def _announce(cfg: ExperimentConfig, mission_id: str, observers) -> None:
@@ -426,7 +436,7 @@ def cmd_launch(args) -> int:
     try:
         with (
             mission_telemetry(cfg, path, mission_id) as observers,
-            emulator_process(*child_args, *common, ready=ready) as emulator,
+            emulator_process(*child_args, *common, ready=ready, pass_warnings=True) as emulator,
         ):
             status.update(emulator_pid=emulator.pid)
             _announce(cfg, mission_id, observers)

@@ -34,9 +34,13 @@ class EmulatorDidNotStart(RuntimeError):
 
 
 @contextlib.contextmanager
-def emulator_process(*args: str, ready: str = READY, cwd: Path | None = None, lines: int = 400):
+def emulator_process(
+    *args: str, ready: str = READY, cwd: Path | None = None, lines: int = 400, pass_warnings: bool = False
+):
     """Run the world (``catenary emulate ARGS``, or ``catenary px4 --physics catenary ...``) for the
     duration of a ``with`` block; yields the Popen once it printed ``ready`` (within ``lines`` lines).
+    ``pass_warnings``: its WARNING and ERROR lines after that are logged here (e.g. "fell behind real
+    time"), the rest of its output is read and dropped.
 
     Start it from a thread that lives as long as the block (the main thread): Linux's parent-death
     signal follows the thread that started the child."""
@@ -61,7 +65,7 @@ def emulator_process(*args: str, ready: str = READY, cwd: Path | None = None, li
             rest = proc.stdout.read() if proc.poll() is not None else ""
             raise EmulatorDidNotStart(("".join(seen) + rest).strip().splitlines()[-1] if seen else "no output")
         # Keep reading its output so a chatty emulator never blocks on a full pipe.
-        threading.Thread(target=lambda: [None for _ in proc.stdout], daemon=True).start()
+        threading.Thread(target=_drain, args=(proc.stdout, pass_warnings), daemon=True).start()
         yield proc
     finally:
         proc.terminate()
@@ -72,6 +76,12 @@ def emulator_process(*args: str, ready: str = READY, cwd: Path | None = None, li
             proc.wait()
         if proc.stdin is not None:
             proc.stdin.close()
+
+
+def _drain(stream, pass_warnings: bool) -> None:
+    for line in stream:
+        if pass_warnings and line.startswith(("WARNING", "ERROR")):
+            log.warning("world: %s", line.rstrip())
 
 
 def watch_parent(stop: Callable[[], None]) -> bool:

@@ -58,6 +58,11 @@ class MissionTiming:
     slack_tension_fraction: float
 
 
+def planned_flight_s(k: MissionTiming) -> float:
+    """From the start of the plan (all vehicles armed in OFFBOARD) to the landing, s."""
+    return k.slack_s + k.ramp_s + k.lift_s + k.transfer_s + k.track_s + k.return_s + k.set_down_s + k.release_s
+
+
 @dataclass(frozen=True)
 class Step:
     """What the plan asks for at one instant."""

@@ -14,14 +14,15 @@ import logging
 import math
 import signal
 import subprocess
-import sys
 from pathlib import Path
 
-from gcs.build import mission_core, verdict_settings
+from gcs.build import mission_core, mission_timing_of, verdict_settings
 from gcs.config import ExperimentConfig
+from gcs.core.mission import planned_flight_s
 from gcs.core.records import MissionEvent
 from gcs.core.verdict import MissionFacts, Truth, Verdict, judge
 from gcs.flight.runtime import MissionResult, Runtime
+from gcs.flight.status_line import StatusLine, attach, detach
 from gcs.flight.wiring import flight_settings, make_box_source, make_links
 from gcs.report.live_log import LiveRunLog
 from gcs.report.mission_folder import loop_timing, write_mission_folder
@@ -56,28 +57,6 @@ def exit_description(returncode: int) -> str:
     return f"exited with code {returncode}"
 
 
-class _Progress:
-    """One status line on stderr, refreshed each second of mission time."""
-
-    def __init__(self):
-        self.last = -1.0
-        self.hung_up = False
-
-    def __call__(self, phase: str, t_mission_s: float, err_m: float, tensions_N: tuple[float, float]) -> None:
-        if self.hung_up:
-            return
-        if t_mission_s - self.last >= 1.0 or t_mission_s < self.last:
-            self.last = t_mission_s
-            try:
-                sys.stderr.write(
-                    f"\r  t = {t_mission_s:6.1f} s  {phase:<14} |r - r_d| = {err_m * 1e3:7.1f} mm  "
-                    f"T = {tensions_N[0]:5.2f}, {tensions_N[1]:5.2f} N   "
-                )
-                sys.stderr.flush()
-            except OSError:  # the terminal hung up (SIGHUP): the mission goes on without a status line
-                self.hung_up = True
-
-
 async def fly_mission(
     cfg: ExperimentConfig,
     out: Path,
@@ -100,9 +79,11 @@ async def fly_mission(
 
     live = LiveRunLog(out)
     observers = (live, *observers)
+    status = StatusLine(planned_s=planned_flight_s(mission_timing_of(cfg)), dry_run=not send_setpoints)
     runtime = Runtime(
-        links, box, make_core, flight_settings(cfg, send_setpoints=send_setpoints), lockstep, _Progress(), observers
+        links, box, make_core, flight_settings(cfg, send_setpoints=send_setpoints), lockstep, status.update, observers
     )
+    swapped = attach(status)  # a log record ends the status line first
 
     def box_t_s() -> float:
         return box.state.t_s if box.state is not None else 0.0
@@ -118,7 +99,7 @@ async def fly_mission(
         signals += 1
         what = "team descent and a summary" if signals == 1 else "land all now"
         runtime.abort()
-        _newline()
+        status.aborted()
         log.warning("%s: as Ctrl-C, %s", sig.name, what)
         emit("info", f"{sig.name}: operator abort ({what})")
 
@@ -135,7 +116,6 @@ async def fly_mission(
         if not flight.done():  # the child died: there is nothing left to fly
             assert child is not None
             child.death = child.describe(box_t_s())
-            _newline()
             log.error("%s", child.death)
             emit("failsafe", child.death)
             flight.cancel()
@@ -155,14 +135,8 @@ async def fly_mission(
             await link.close()
         box.close()
         live.close()
-        _newline()
-
-
-def _newline() -> None:
-    """End the status line (not on a terminal that hung up: SIGHUP must still get its summary)."""
-    with contextlib.suppress(OSError):
-        sys.stderr.write("\n")
-        sys.stderr.flush()
+        status.end()
+        detach(swapped)
 
 
 def _hold_stop_signals() -> None:

@@ -332,4 +332,4 @@ class Runtime:
         if self.on_progress is not None:
             err = math.hypot(*(record.box.p_W_m - record.reference.p_W_m))
             T = record.tensions.T_B_N
-            self.on_progress(record.phase, record.t_mission_s, err, (math.hypot(*T[0]), math.hypot(*T[1])))
+            self.on_progress(record.phase, record.t_s, record.t_mission_s, err, (math.hypot(*T[0]), math.hypot(*T[1])))

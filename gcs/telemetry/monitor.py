@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import queue
+import shutil
 import signal
 import sys
 import time
@@ -273,7 +274,9 @@ class Monitor:
         if self.args.json:
             print(json.dumps(view.snapshot()), flush=True)
         elif self.tty:
-            sys.stdout.write("\x1b[H\x1b[2J" + "\n".join(render(view, self.source, color=True)) + "\n")
+            size = shutil.get_terminal_size((80, 24))  # the layout fits the terminal, and widens with it
+            lines = render(view, self.source, color=True, width=size.columns, height=size.lines - 1)
+            sys.stdout.write("\x1b[H\x1b[2J" + "\n".join(lines) + "\n")
             sys.stdout.flush()
         elif view.latest:  # a log, not a screen: one line per refresh, once there is data
             L = view.latest

@@ -153,88 +153,150 @@ def cone_bar(angle, lo, hi, width: int = 20) -> str:
     return "[" + "." * k + "|" + "." * (width - 1 - k) + "]"
 
 
-def render(view: MissionView, source: str, color: bool = False) -> list[str]:
-    """The dashboard as lines of text."""
+WIDE_COLUMNS = 120  # from this width on, the wide layout (one line per topic)
+TAUT_N = 0.01  # a cable's allocated pull above this carries tension: only then is its cone judged
+DEFAULT_CONE_MARGIN_DEG = 5.0  # [mission] cone_margin_deg's default, when the status lacks it
+
+
+def cone_alarm_deg(view: MissionView) -> float:
+    """The failsafe's threshold from the status (untrusted: a finite number in 0-90), else the default."""
+    value = ((view.status or {}).get("config") or {}).get("cone_margin_deg")
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    return float(value) if ok and 0.0 <= value <= 90.0 else DEFAULT_CONE_MARGIN_DEG
+
+
+def cable_state(t: dict, i: int, alarm_deg: float) -> str:
+    """'alarm' (taut and out of its cone by more than the failsafe's margin), 'bound' (taut, at or just
+    over its cone's edge: the allocator holds it there), 'slack' or 'ok'."""
+    m, mag = t["cone_margin_rad"][i], t["magnitude_N"][i]
+    if mag is None or not mag > TAUT_N or not t["tension_scale"] > 0.0:
+        return "slack"
+    if m is None:
+        return "ok"
+    if m < -math.radians(alarm_deg):
+        return "alarm"
+    return "bound" if m < math.radians(0.5) else "ok"
+
+
+def render(
+    view: MissionView, source: str, color: bool = False, width: int = 80, height: int | None = None
+) -> list[str]:
+    """The dashboard as lines of text, each at most ``width`` columns; at most ``height`` lines (the
+    oldest events give way first). From WIDE_COLUMNS on, the wide layout."""
+    wide = width >= WIDE_COLUMNS
+    rows: list[tuple[str, str]] = []  # (text, style): styled after cutting to width
     L, now = view.latest, time.time()
-    red = (lambda s: f"\x1b[31m{s}\x1b[0m") if color else (lambda s: s)
-    yellow = (lambda s: f"\x1b[33m{s}\x1b[0m") if color else (lambda s: s)
     st = view.status or {}
     phase = L.get("mission/phase", {}).get("phase") or st.get("phase", "?")
     box, ref = L.get("box/state"), L.get("box/reference")
     age = f"{(now - box['wall_s']) * 1e3:.0f} ms" if box else "-"
-    gcs = "up" if view.alive.get("alive/gcs") else red("GONE")
-    lines = [
-        f"catenary monitor  mission {view.mission_id}  via {source}  gcs {gcs}  {time.strftime('%H:%M:%S')}",
+    alive = bool(view.alive.get("alive/gcs"))
+    rows.append(
         (
-            f"phase  {phase:<14} t_mission {_f(box and box['t_mission_s'], '.1f')} s   data age {age}   "
-            f"config {(st.get('config') or {}).get('digest', '-')[:19]}"
-        ),
-    ]
-    if box and ref:
-        lines.append(
-            f"box    y {_f(box['p_W_m'][0])} z {_f(box['p_W_m'][1])} m  theta {_deg(box['theta_rad'])} deg   "
-            f"ref y {_f(ref['p_W_m'][0])} z {_f(ref['p_W_m'][1])} m   "
-            f"|e| {_f(box['pos_err_m'], '.1f', 1e3)} mm  "
-            f"theta err {_deg(box['theta_err_rad'], '+.2f')} deg"
+            f"catenary monitor  {view.mission_id}  gcs {'up' if alive else 'GONE'}  {time.strftime('%H:%M:%S')}",
+            "" if alive else "red",
         )
+    )
+    t_m = _f(box and box["t_mission_s"], ".1f")
+    digest = (st.get("config") or {}).get("digest", "-")
+    tail = f"   via {source}   config {str(digest)[:19]}" if wide else ""
+    rows.append((f"phase {phase:<14} t {t_m} s  age {age}{tail}", ""))
+    if box and ref:
+        err = f"|e| {_f(box['pos_err_m'], '.1f', 1e3)} mm  th err {_deg(box['theta_err_rad'], '+.2f')} deg"
+        where = f"box y {_f(box['p_W_m'][0])} z {_f(box['p_W_m'][1])} m th {_deg(box['theta_rad'])} deg"
+        if wide:
+            rows.append((f"{where}   ref y {_f(ref['p_W_m'][0])} z {_f(ref['p_W_m'][1])} m   {err}", ""))
+        else:
+            rows.append((f"{where}  {err}", ""))
     t = L.get("tensions")
     if t:
-        lines.append(
-            f"alloc  {t['status']:<22} residual {_f(t['residual_N'], '.1e')}"
-            f"  solve {_f(t['solve_time_s'], '.2f', 1e3)} ms"
-            f"  scale {t['tension_scale']:.2f}  active {', '.join(t['active']) or '-'}"
-        )
+        solve = f"solve {_f(t['solve_time_s'], '.2f', 1e3)} ms"
+        active = ", ".join(t["active"]) or "-"
+        resid = f"  residual {_f(t['residual_N'], '.1e')}" if wide else ""
+        rows.append((f"alloc {t['status']:<14} scale {t['tension_scale']:.2f}  {solve}{resid}  active {active}", ""))
+        alarm = cone_alarm_deg(view)
         for i in range(2):
             a, (lo, hi), m = t["cable_angles_B_rad"][i], t["cones_B_rad"][i], t["cone_margin_rad"][i]
-            bar = cone_bar(a, lo, hi)
+            state = cable_state(t, i, alarm)
+            note = {"slack": "  slack", "bound": "  at bound", "alarm": "  OUT OF CONE"}.get(state, "")
             text = (
-                f"cable {i + 1}  |T| {_f(t['magnitude_N'][i], '5.2f')} N  angle {_deg(a)} deg  cone "
-                f"[{math.degrees(lo):.0f}, {math.degrees(hi):.0f}] {bar}  margin {_deg(m, '+.1f')} deg"
+                f"cable {i + 1} |T| {_f(t['magnitude_N'][i], '5.2f')} N  {_deg(a)} deg in "
+                f"[{math.degrees(lo):.0f}, {math.degrees(hi):.0f}] {cone_bar(a, lo, hi, 20 if wide else 12)} "
+                f"{_deg(m, '+.1f')}{note}"
             )
-            lines.append(red(text) if m is not None and m < 0 else text)
-    e, truth = L.get("estimates"), L.get("truth/estimates")
-    if e and e["mass_kg"] is not None:
-
-        def est(name, label, fmt):
-            value, true = e.get(name), (truth or {}).get(name)
-            if isinstance(value, list):  # a contact (y, z)
-                text = "[" + ", ".join(f"{x:{fmt}}" for x in value) + "]"
-                tv = " (truth [" + ", ".join(f"{x:{fmt}}" for x in true) + "])" if true else ""
-                return f"{label} {text}{tv}"
-            tv = f" (truth {true:{fmt}})" if true is not None else ""
-            return f"{label} {value:{fmt}}{tv}"
-
-        at = f"  AT BOUND: {', '.join(e['at_bound'])}" if e["at_bound"] else ""
-        shown = [est("mass_kg", "m [kg]", ".4f")]
-        if e.get("inertia_kgm2") is not None:
-            shown += [est("inertia_kgm2", "J [kg m2]", ".3f"), est("p1_B_m", "p1 [m]", "+.3f")]
-            shown += [est("p2_B_m", "p2 [m]", "+.3f")]
-        lines.append("estim  " + "   ".join(shown) + at)
-    elif e:
-        lines.append(f"estim  none ({e['law']} law)")
-    lines.append("veh  mode       armed  battery        link  loss   hb age  thrust  tilt [deg]")
+            rows.append((text, {"alarm": "red", "bound": "yellow"}.get(state, "")))
+    rows += [(x, "") for x in _estimate_rows(L.get("estimates"), L.get("truth/estimates"), wide)]
+    rows.append(("veh mode       arm  battery       link  loss    hb    thrust tilt", ""))
     for n in schema.VEHICLES:
         v, sp, h = L.get(f"vehicle/{n}/state"), L.get(f"vehicle/{n}/setpoint"), L.get(f"link/{n}/health")
         if v is None:
             continue
         batt = f"{_f(v['battery_V'], '.1f')} V {_f(v['battery_pct'], '3.0f')} %"
-        link = "ok" if h and h["alive"] else red("LOST")
+        ok = bool(h and h["alive"])
         loss = f"{h['packet_loss'] * 100:4.1f}%" if h else "-"
         hb = f"{_f(h['heartbeat_age_s'], '.1f')} s" if h else "-"
-        lines.append(
-            f" {n}   {v['mode']:<10} {'yes' if v['armed'] else 'no':<6} {batt:<14} {link:<5} {loss:<6} {hb:<7} "
-            f"{_f(sp and sp['thrust_norm'], '.2f'):<7} {_deg(sp and sp['tilt_rad'], '+.1f')}"
+        rows.append(
+            (
+                f" {n}  {str(v['mode'])[:10]:<10} {'yes' if v['armed'] else 'no':<4} {batt:<13} "
+                f"{'ok' if ok else 'LOST':<5} {loss:<7} {hb:<5} {_f(sp and sp['thrust_norm'], '.2f'):<6} "
+                f"{_deg(sp and sp['tilt_rad'], '+.1f')}",
+                "" if ok else "red",
+            )
         )
     if view.missed:
-        lines.append(f"lost   {sum(view.missed.values())} samples on the way (congestion drops)")
-    lines.append("events" + ("" if view.events else "  (none yet)"))
-    for key, ev in list(view.events)[-6:]:
+        rows.append((f"lost {sum(view.missed.values())} samples on the way (congestion drops)", ""))
+    events = []
+    for key, ev in view.events:
         who = f" vehicle {ev['vehicle']}" if ev.get("vehicle") else ""
         truth = "truth " if key.startswith("truth") else ""
-        text = f"  {_f(ev['t_s'], '7.2f')} s  {truth}{ev['kind']:<9}{who} {ev['text']}"
-        lines.append(red(text) if ev["kind"] in ALERT_KINDS else text)
-    lines += [yellow(x) for x in suspect_lines(view)]
-    return lines
+        events.append(
+            (
+                f" {_f(ev['t_s'], '7.2f')} s {truth}{ev['kind']:<9}{who} {ev['text']}",
+                "red" if ev["kind"] in ALERT_KINDS else "",
+            )
+        )
+    suspects = [(x, "yellow") for x in suspect_lines(view)]
+    room = None if height is None else max(0, height - len(rows) - 1 - len(suspects))
+    shown = events[-6:] if room is None else (events[-min(6, room) :] if room else [])
+    rows.append(
+        (
+            "events"
+            + ("" if events else "  (none yet)")
+            + (f"  ({len(events) - len(shown)} older)" if len(events) > len(shown) else ""),
+            "",
+        )
+    )
+    rows += shown + suspects
+    if height is not None:
+        rows = rows[:height]
+    paint = {"red": "\x1b[31m{}\x1b[0m", "yellow": "\x1b[33m{}\x1b[0m"}
+    return [paint[style].format(text[:width]) if color and style else text[:width] for text, style in rows]
+
+
+def _estimate_rows(e: dict | None, truth: dict | None, wide: bool) -> list[str]:
+    if not e:
+        return []
+    if e["mass_kg"] is None:
+        return [f"estim none ({e['law']} law)"]
+
+    def est(name, label, fmt):
+        value, true = e.get(name), (truth or {}).get(name)
+        if isinstance(value, list):  # a contact (y, z)
+            text = "[" + ", ".join(f"{x:{fmt}}" for x in value) + "]"
+            tv = " (truth [" + ", ".join(f"{x:{fmt}}" for x in true) + "])" if true else ""
+            return f"{label} {text}{tv}"
+        tv = f" (truth {true:{fmt}})" if true is not None else ""
+        return f"{label} {value:{fmt}}{tv}"
+
+    at = f"  AT BOUND: {', '.join(e['at_bound'])}" if e["at_bound"] else ""
+    first = [est("mass_kg", "m [kg]", ".4f")]
+    if e.get("inertia_kgm2") is None:
+        return ["estim " + "   ".join(first) + at]
+    first.append(est("inertia_kgm2", "J [kg m2]", ".3f"))
+    contacts = [est("p1_B_m", "p1 [m]", "+.3f"), est("p2_B_m", "p2 [m]", "+.3f")]
+    if wide:
+        return ["estim " + "   ".join(first + contacts) + at]
+    return ["estim " + "  ".join(first) + at, *("      " + c for c in contacts)]
 
 
 def suspect_lines(view: MissionView) -> list[str]:

@@ -81,7 +81,13 @@ def mission_info(cfg: ExperimentConfig, config_path, mission_id: str) -> Mission
         law,
         bounds,
         cfg.mission.heartbeat_timeout_s,
-        {"path": str(config_path), "title": cfg.title, "digest": digest},
+        # cone_margin_deg: the failsafe's own threshold, which the monitor's cone alarm uses.
+        {
+            "path": str(config_path),
+            "title": cfg.title,
+            "digest": digest,
+            "cone_margin_deg": cfg.mission.cone_margin_deg,
+        },
     )
 
 

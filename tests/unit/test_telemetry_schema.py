@@ -144,6 +144,8 @@ def test_the_monitor_shows_each_contact_against_its_truth():
     truth = dict(truth_bodies(snapshot))["truth/estimates"]
     assert truth["p1_B_m"] == [0.55, -0.7] and truth["p2_B_m"] == [-0.45, -0.8]
     view.latest["truth/estimates"] = truth
-    line = next(x for x in render(view, "tcp/127.0.0.1:1") if x.startswith("estim"))
+    line = next(x for x in render(view, "tcp/127.0.0.1:1", width=160) if x.startswith("estim"))
     assert "J [kg m2] 0.120 (truth 0.100)" in line
     assert "p1 [m] [+0.600, -0.700] (truth [+0.550, -0.700])" in line and "p2 [m] [-0.450, -0.850]" in line
+    narrow = render(view, "tcp/127.0.0.1:1", width=80)  # 80 columns: each contact on a line of its own
+    assert any(x.strip() == "p1 [m] [+0.600, -0.700] (truth [+0.550, -0.700])" for x in narrow), narrow
