@@ -98,6 +98,12 @@ def test_ctrl_c_descends_and_a_second_ctrl_c_lands_all_at_once(tmp_path):
     assert code == 1 and summary["failsafes"] == ["operator abort (Ctrl-C): team descent"], text[-2000:]
     assert phase_names(summary)[-4:] == DESCENT
     assert_set_down_and_landed(summary)
+    # Piped (not a terminal): a status line per second, the hint changing after the first Ctrl-C,
+    # and the warning on a line of its own.
+    lines = text.splitlines()
+    assert "\r" not in text and any(x.endswith("[Ctrl-C: set down and land]") for x in lines), text[-2000:]
+    assert any(" descend " in x and x.endswith("[Ctrl-C again: land now]") for x in lines), text[-2000:]
+    assert any(x.startswith("WARNING catenary.") and "SIGINT: as Ctrl-C" in x for x in lines), text[-2000:]
 
     code, summary, text = launch(tmp_path / "two", interrupts=["track", "descend"])
     assert code == 1, text[-2000:]
