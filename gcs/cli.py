@@ -468,9 +468,7 @@ def cmd_connect(args) -> int:
     # `catenary emulate` in another terminal.
     urls = vehicle_urls(cfg)
     print(f"vehicles on {', '.join(urls)}; box pose on {box_url(cfg)}")
-    out = _out(args, "runs/connect")
-    if not (args.dry_run or args.arm):
-        out.mkdir(parents=True, exist_ok=True)
+    if not (args.dry_run or args.arm):  # preflight only: nothing to keep, no run folder
         from gcs.flight.preflight import run_preflight
         from gcs.flight.wiring import flight_settings, make_box_source, make_links
 
@@ -509,6 +507,7 @@ def cmd_connect(args) -> int:
     from gcs.telemetry import mission_telemetry
     from gcs.telemetry.session import default_mission_id
 
+    out = _out(args, "runs/connect")
     mission_id = cfg.telemetry.mission_id or default_mission_id(args.config)
     begin_run(out, command="connect --dry-run" if args.dry_run else "connect --arm", mission_id=mission_id)
     with mission_telemetry(cfg, Path(args.config), mission_id) as observers:
