@@ -70,3 +70,14 @@ def test_a_log_record_ends_the_line_first():
         root.removeHandler(handler)
     line, warning = out.getvalue().split("\n")[:2]
     assert line.startswith("\rt =") and warning == "WARNING SIGINT: as Ctrl-C"
+
+
+def test_the_worlds_warnings_reach_the_gcs_log_and_the_rest_is_dropped(caplog):
+    """`launch` reads its emulator's output: a WARNING or ERROR line (e.g. "fell behind real time")
+    is logged by the GCS, INFO lines are not."""
+    from sim_backend.emulator_process import _drain
+
+    lines = ["INFO catenary.emulator: emulating 4 vehicles\n", "WARNING catenary.emulator: fell behind real time\n"]
+    with caplog.at_level(logging.INFO, logger="catenary.emulator"):
+        _drain(iter(lines), pass_warnings=True)
+    assert [r.getMessage() for r in caplog.records] == ["world: WARNING catenary.emulator: fell behind real time"]
