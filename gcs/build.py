@@ -143,13 +143,15 @@ def contact_bounds_of(a: AdaptiveConfig, model: Estimates) -> ContactBounds:
 
 def estimate_bounds_columns(cfg: ExperimentConfig) -> dict[str, tuple[float, float]]:
     """The projection bounds of the configured adaptive law by run-log column (for the plots); the
-    symmetric law's in physical terms (J = beta1 p_y, p_z = beta2 p_y with the model's p_y)."""
+    symmetric law's in physical terms (J = beta1 p_y, p_z = beta2 p_y with the model's p_y) and as
+    its own beta1, beta2."""
     a, model = cfg.adaptive, cfg.model
     out = {"mass_hat_kg": tuple(a.mass_bounds_kg)}
     if a.contacts == "symmetric":
         p_y = model.p1_B_m[0]
         out["inertia_hat_kgm2"] = (a.beta1_bounds_kgm[0] * p_y, a.beta1_bounds_kgm[1] * p_y)
         out["p1z_hat_m"] = out["p2z_hat_m"] = (a.beta2_bounds[0] * p_y, a.beta2_bounds[1] * p_y)
+        out["beta1_hat_kgm"], out["beta2_hat"] = tuple(a.beta1_bounds_kgm), tuple(a.beta2_bounds)
         return out
     h = a.contact_bounds_m
     out["inertia_hat_kgm2"] = tuple(a.inertia_bounds_kgm2)

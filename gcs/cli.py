@@ -166,7 +166,7 @@ def cmd_simulate(args) -> int:
     print(f"{cfg.title or f'Experiment {cfg.experiment}'} ({args.plant} plant, config {path})")
     run = run_full_experiment if args.plant == "full" else run_experiment
     results = run(cfg, Progress(f"exp {cfg.experiment}"))
-    summary = write_outputs(out, cfg, args.plant, str(path), results)
+    summary = write_outputs(out, cfg, args.plant, str(path), results, gif=not args.no_gif, progress=Progress("gif"))
     print(summary_table(summary["runs"]))
     print(f"wrote {out}/: summary.json, " + ", ".join(f"{r['name']}.csv" for r in summary["runs"]) + ", figures *.png")
     return 0
@@ -224,7 +224,11 @@ def simulate_mission(args) -> int:
     return 0 if summary["completed"] else 1
 
 
-def write_outputs(out: Path, cfg: ExperimentConfig, plant: str, config_path: str, results) -> dict:
+def write_outputs(
+    out: Path, cfg: ExperimentConfig, plant: str, config_path: str, results, gif: bool = True, progress=None
+) -> dict:
+    """summary.json, a CSV per run and the figures; on the full plant also path_<run>.png, the
+    snapshots and (``gif``) an animated GIF per run, reporting ``progress(name, fraction)`` as it goes."""
     from gcs.report import plots
     from gcs.report.jsonfile import write_json
     from gcs.report.runlog import write_csv
@@ -249,14 +253,16 @@ def write_outputs(out: Path, cfg: ExperimentConfig, plant: str, config_path: str
 
         plots.estimates_figure(out / "estimates.png", adaptive, estimate_bounds_columns(cfg))
     if plant == "full":
-        pl = cfg.plant
-        height = pl.box_height_m if pl else cfg.box.height_m
-        (p1y, p1z), (p2y, p2z) = cfg.box.p1_B_m, cfg.box.p2_B_m
-        corners = [(p1y, p1z), (p1y, p1z + height), (p2y, p2z + height), (p2y, p2z)]
-        contacts = [cfg.box.p1_B_m, cfg.box.p2_B_m]
+        from gcs.report.path_plot import box_corners_B, path_figure
+
+        corners, contacts = box_corners_B(cfg), [cfg.box.p1_B_m, cfg.box.p2_B_m]
+        ground = cfg.plant.ground_z_m if cfg.plant is not None else None
         for log in logs:
-            plots.snapshots_figure(out / f"snapshots_{log.name}.png", log, corners, contacts)
-            plots.animation_gif(out / f"{log.name}.gif", log, corners, contacts)
+            path_figure(out / f"path_{log.name}.png", log, corners, ground)
+            plots.snapshots_figure(out / f"snapshots_{log.name}.png", log, corners, contacts, ground_z_m=ground)
+            if gif:
+                report = (lambda f, name=f"{log.name}.gif": progress(name, f)) if progress else None
+                plots.animation_gif(out / f"{log.name}.gif", log, corners, contacts, ground_z_m=ground, progress=report)
     write_json(out / "summary.json", summary)
     return summary
 
@@ -770,6 +776,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--mission",
         action="store_true",
         help="with --plant full: fly the whole mission of `launch` in-process (default config configs/emulator.toml)",
+    )
+    s.add_argument(
+        "--no-gif", action="store_true", help="with --plant full: skip the animated GIFs (the slowest output)"
     )
     s.set_defaults(func=cmd_simulate)
     e = sub.add_parser("emulate", help="run the full plant behind four PX4-like MAVLink endpoints (and a box mocap)")

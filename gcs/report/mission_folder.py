@@ -2,7 +2,8 @@
 
 summary.json (the verdict first: completed, cause, causes; then phases, failsafes, tracking metrics,
 loop timing and whatever the caller adds; strict JSON), mission.csv (one row per control tick,
-docs/run-log.md) and the figures: tracking.png, tensions.png, estimates.png (adaptive runs). The
+docs/run-log.md) and the figures (the mission's phases shaded): tracking.png, tensions.png,
+path.png (the box in the y-z plane), estimates.png (adaptive runs). The
 summary is written last, whole, and then the folder's in-progress mark goes (gcs.report.run_folder).
 """
 
@@ -80,6 +81,7 @@ def write_mission_folder(
                 "mission",
                 {
                     "t_s": c["t_s"],
+                    "phase": c["phase"],
                     "tension1_N": np.hypot(c["T1y_B_N"], c["T1z_B_N"]),
                     "tension2_N": np.hypot(c["T2y_B_N"], c["T2z_B_N"]),
                     "angle1_deg": c["cable1_angle_B_deg"],
@@ -88,6 +90,10 @@ def write_mission_folder(
             ),
             (cfg.cones.cable1_deg, cfg.cones.cable2_deg),
         )
+        from gcs.report.path_plot import box_corners_B, path_figure
+
+        ground = cfg.plant.ground_z_m if cfg.plant is not None else None
+        path_figure(out / "path.png", MissionLog("mission", c), box_corners_B(cfg), ground, f"{title}: the box path")
         if np.isfinite(c["mass_hat_kg"].astype(float)).any():
             from gcs.build import estimate_bounds_columns
             from gcs.core.records import truth_values

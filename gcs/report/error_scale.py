@@ -1,0 +1,35 @@
+"""Where a log-scale error panel should end: above the round-off, not at an arbitrary 1e-9 floor."""
+
+from __future__ import annotations
+
+import numpy as np
+
+DYNAMIC_RANGE = 1e-4  # four decades below the largest error: what a reader can compare on a page
+POSITION_RESOLUTION_M = 1e-6  # below 1 um a position error is round-off (float32 mocap, float64 sums)
+ANGLE_RESOLUTION_DEG = 1e-6
+
+
+def log_limits(values, resolution: float) -> tuple[float, float] | None:
+    """(lo, hi) for a log axis over ``values``: lo = max(DYNAMIC_RANGE * max, resolution). None when
+    the whole signal is below ``resolution`` (round-off): plot it as exactly 0 on a linear axis."""
+    v = np.abs(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    if v.size == 0 or float(v.max()) < resolution:
+        return None
+    hi = float(v.max())
+    lo = max(DYNAMIC_RANGE * hi, resolution)
+    return lo, hi * 1.5
+
+
+def is_round_off(values, resolution: float) -> bool:
+    """True when every finite value is below ``resolution`` in magnitude (or there is none)."""
+    v = np.abs(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    return v.size == 0 or float(v.max()) < resolution
+
+
+def round_off_note(values, unit: str) -> str:
+    v = np.abs(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    peak = float(v.max()) if v.size else 0.0
+    return f"exactly 0 (round-off: |max| {peak:.1g} {unit})"
