@@ -98,7 +98,7 @@ def _error_panel(ax, logs) -> None:
         ax.text(
             0.01,
             0.03,
-            f"floor {limits[0]:.1g} m (1e-4 x peak, >= 1 um)",
+            f"clipped at {limits[0]:.1g} m (below: not meaningful; resolution 1 um)",
             transform=ax.transAxes,
             fontsize=7,
             color="0.4",
@@ -191,7 +191,7 @@ def estimates_figure(path: Path, logs, bounds: dict | None = None) -> None:
     draw_phase_bands(flat, spans_of(logs[0].columns), names_on=None)
     for ax in axes[0]:
         draw_phase_bands([], spans_of(logs[0].columns), names_on=ax)
-    flat[0].legend(fontsize=8, loc="lower right")
+    flat[0].legend(fontsize=8, loc="best")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle("adaptive estimates against truth (dashed; dotted: projection bounds)")
