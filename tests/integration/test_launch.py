@@ -36,7 +36,7 @@ def test_launch_flies_the_default_mission(tmp_path, backend):
     assert summary["completed"] and summary["preflight_passed"] and summary["failsafes"] == []
     assert [p["name"] for p in summary["phases"]] == PHASES
     assert summary["tracking"]["rms_pos_m"] < 0.02
-    for name in ("mission.csv", "tracking.png", "tensions.png", "estimates.png"):
+    for name in ("mission.csv", "tracking.png", "tensions.png", "estimates.png", "path.png"):
         assert (out / name).stat().st_size > 0, name
     # The emulator's own account: the box was set down level, nothing slipped, everyone is disarmed.
     world = summary["emulator"]

@@ -61,7 +61,7 @@ def test_full_outputs(full):
     log = read_csv(d / "adaptive.csv")
     assert list(log) == list(FULL_LOG_COLUMNS)
     assert len(log["t_s"]) == 2001  # 100 Hz over 20 s
-    for name in ("snapshots_adaptive.png", "tracking.png", "tensions_adaptive.png"):
+    for name in ("snapshots_adaptive.png", "path_adaptive.png", "tracking.png", "tensions_adaptive.png"):
         assert (d / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (d / "adaptive.gif").read_bytes()[:6] == b"GIF89a"
 

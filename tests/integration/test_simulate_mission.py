@@ -45,7 +45,7 @@ def test_the_default_mission_in_process_completes_with_the_run_folder_of_launch(
     assert [p["name"] for p in s["phases"]] == ["preflight", *MISSION_PHASES]
     assert s["tracking"]["rms_pos_m"] < 0.005
     assert s["plant"]["truth"]["slips"] == 0
-    for name in ("mission.csv", "tracking.png", "tensions.png", "estimates.png"):
+    for name in ("mission.csv", "tracking.png", "tensions.png", "estimates.png", "path.png"):
         assert (out / name).stat().st_size > 0, name
 
 
