@@ -25,8 +25,8 @@ COLORS = ["tab:red", "tab:green", "tab:purple", "tab:orange"]
 
 def tracking_figure(path: Path, logs, title: str, step_time_s: float | None = None) -> None:
     """y, z, theta against time (reference dashed) and the position error; all runs overlaid, the
-    first log's phases shaded. The error's log axis spans four decades below its peak (never below
-    1 um); a signal that is only round-off is drawn as exactly 0 and says so."""
+    first log's phases shaded. The error's log axis ends at its meaningful floor
+    (``error_scale.log_limits``); a signal that is only round-off is drawn as exactly 0 and says so."""
     fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
     first = logs[0].columns
     t0 = first["t_s"]
