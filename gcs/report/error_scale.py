@@ -34,5 +34,7 @@ def is_round_off(values, resolution: float) -> bool:
 def round_off_note(values, unit: str) -> str:
     v = np.abs(np.asarray(values, dtype=float))
     v = v[np.isfinite(v)]
-    peak = float(v.max()) if v.size else 0.0
+    if v.size == 0:
+        return "no finite values"
+    peak = float(v.max())
     return f"exactly 0 (round-off: |max| {peak:.1g} {unit})"

@@ -65,8 +65,10 @@ def path_figure(path: Path, log, corners_B, ground_z_m: float | None = None, tit
 def _frame(ax, c, corners_B, ground_z_m) -> None:
     """Limits around the path and the box (its largest extent), down to the ground when given."""
     reach = max(math.hypot(y, z) for y, z in corners_B)
-    ys = np.concatenate([c["y_m"], c["ref_y_m"]])
-    zs = np.concatenate([c["z_m"], c["ref_z_m"]])
+    ys = np.concatenate([c["y_m"], c["ref_y_m"]]).astype(float)
+    zs = np.concatenate([c["z_m"], c["ref_z_m"]]).astype(float)
+    if not (np.isfinite(ys).any() and np.isfinite(zs).any()):  # no pose at all: matplotlib's defaults
+        return
     lo_z = float(np.nanmin(zs)) - reach
     if ground_z_m is not None:
         lo_z = min(lo_z, ground_z_m - 0.2)
