@@ -32,6 +32,7 @@ OUTPUTS = (
     "tracking.png",
     "tensions.png",
     "estimates.png",
+    "path.png",
     "vehicle[0-9]*.tlog",
     "box.tlog",
     ".*.tmp",
