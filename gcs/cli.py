@@ -190,11 +190,16 @@ def simulate_mission(args) -> int:
     from sim_backend.experiments import run_full_mission
 
     print(f"{cfg.title or path.stem}: the mission in-process (full plant, config {path})")
+    from gcs.report.mcap_log import McapRunLog
+
+    mcap = McapRunLog(out, cfg)
     try:
         progress = Progress("mission")
-        sim, problems, core = run_full_mission(cfg, lambda f: progress("in-process", f))
+        sim, problems, core = run_full_mission(cfg, lambda f: progress("in-process", f), (mcap,))
     except ValueError as exc:
         raise CliError(str(exc)) from None
+    finally:
+        mcap.close()
     phases = [("preflight", 0.0)] + (core.phases if sim is not None else [("done", 0.0)])
     failsafes = [f"preflight: {p}" for p in problems] + core.failsafes
     verdict = judge(

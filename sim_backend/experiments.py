@@ -4,7 +4,7 @@ starting states. The core objects come from gcs.build, as they do when flying.""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -245,9 +245,10 @@ def mission_world_events(cfg: ExperimentConfig) -> tuple[WorldEvent, ...]:
 
 
 def run_full_mission(
-    cfg: ExperimentConfig, on_progress: Callable[[float], None] | None = None
+    cfg: ExperimentConfig, on_progress: Callable[[float], None] | None = None, observers: Sequence = ()
 ) -> tuple[MissionSimResult | None, list[str], MissionCore]:
-    """The mission of ``catenary launch``, in-process on the full plant from the ground start.
+    """The mission of ``catenary launch``, in-process on the full plant from the ground start
+    (``observers``: of every tick record and event, as run_mission).
 
     Returns (the run, or None when the plan checks refused it; the refusals; the mission step)."""
     params = plant_params_of(cfg)
@@ -275,7 +276,7 @@ def run_full_mission(
         + LANDING_S
     )
     progress = (lambda t_s: on_progress(min(0.99, t_s / planned_s))) if on_progress else None
-    sim = run_mission(core, stacks, settings, mission_world_events(cfg), progress)
+    sim = run_mission(core, stacks, settings, mission_world_events(cfg), progress, observers)
     if on_progress is not None:
         on_progress(1.0)
     return sim, [], core

@@ -17,7 +17,7 @@ from typing import Callable, Sequence
 from gcs.core.mission_io import Command, CommandKind, CommandOutcome, StepInput, VehicleInput
 from gcs.core.mission_step import MissionCore
 from gcs.core.px4_modes import Px4Mode
-from gcs.core.records import run_row
+from gcs.core.records import Observer, run_row
 from gcs.core.verdict import Truth
 from sim_backend import px4_model as px4
 from sim_backend.flight_stacks import FlightStacks
@@ -81,9 +81,11 @@ def run_mission(
     settings: MissionSimSettings,
     world: Sequence[WorldEvent] = (),
     on_progress: Callable[[float], None] | None = None,
+    observers: Sequence[Observer] = (),
 ) -> MissionSimResult:
     """Fly ``core`` against ``stacks`` until the mission is done (or ``max_duration_s``); ``on_progress``
-    gets the simulated time (s) every hundred ticks."""
+    gets the simulated time (s) every hundred ticks; ``observers`` every tick record and event (the
+    run folder's mission.mcap)."""
     dt = stacks.plant.dt_s
     every, delay = round(1.0 / (settings.control_rate_hz * dt)), round(settings.delay_s / dt)
     if abs(every * dt * settings.control_rate_hz - 1.0) > 1e-9 or abs(delay * dt - settings.delay_s) > 1e-9:
@@ -125,6 +127,11 @@ def run_mission(
             result.ticks += 1
             if out.record is not None:
                 result.rows.append(run_row(out.record))
+            for o in observers:
+                for e in out.events:
+                    o.on_event(e)
+                if out.record is not None:
+                    o.on_tick(out.record)
             for cmd in out.commands:
                 to_vehicles.append((k + delay, cmd))
             if any(sp is not None for sp in out.setpoints):

@@ -2,8 +2,9 @@
 
 Shared by `launch` (against the emulator) and `connect` (against real PX4 vehicles). SIGINT, SIGTERM
 and SIGHUP all mean the operator's Ctrl-C (the first a team descent and a summary, the next one
-land now); mission.csv and events.jsonl are written as the mission goes (gcs.report.live_log); a
-child the mission depends on (launch's emulator) that dies ends the mission at once, by name.
+land now); mission.csv, events.jsonl (gcs.report.live_log) and mission.mcap (gcs.report.mcap_log)
+are written as the mission goes; a child the mission depends on (launch's emulator) that dies ends
+the mission at once, by name.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from gcs.core.verdict import MissionFacts, Truth, Verdict, judge
 from gcs.flight.runtime import MissionResult, Runtime
 from gcs.flight.wiring import flight_settings, make_box_source, make_links
 from gcs.report.live_log import LiveRunLog
+from gcs.report.mcap_log import McapRunLog
 from gcs.report.mission_folder import loop_timing, write_mission_folder
 
 log = logging.getLogger("catenary.launch")
@@ -98,8 +100,8 @@ async def fly_mission(
     def make_core(ground_pose):
         return mission_core(cfg, ground_pose, send_setpoints=send_setpoints, arm=arm, sysids=sysids)
 
-    live = LiveRunLog(out)
-    observers = (live, *observers)
+    live, mcap = LiveRunLog(out), McapRunLog(out, cfg)
+    observers = (live, mcap, *observers)
     runtime = Runtime(
         links, box, make_core, flight_settings(cfg, send_setpoints=send_setpoints), lockstep, _Progress(), observers
     )
@@ -155,6 +157,7 @@ async def fly_mission(
             await link.close()
         box.close()
         live.close()
+        mcap.close()
         _newline()
 
 

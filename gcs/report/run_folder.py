@@ -28,6 +28,7 @@ OUTPUTS = (
     STATUS,
     "mission.csv",
     "events.jsonl",
+    "mission.mcap",
     "emulator.json",
     "tracking.png",
     "tensions.png",

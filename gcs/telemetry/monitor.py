@@ -5,10 +5,12 @@ liveliness; it declares no publisher, queryable or token, and the GCS subscribes
 nothing it does can command or disturb the mission. Zenoh callbacks only hand what arrives to a
 bounded queue; the main loop decodes, checks (checks.py), records and draws. What fails a check is
 shown as suspect, apart from the mission's data and alerts. Without a mission it says so and waits.
+With ``--foxglove`` what passed the checks is also served live to Foxglove (foxglove_live.py).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import queue
@@ -21,6 +23,8 @@ from gcs.config import TelemetryConfig, load_config
 from gcs.telemetry import schema
 from gcs.telemetry.checks import Suspect
 from gcs.telemetry.encoding import decode
+from gcs.telemetry.foxglove_live import DEFAULT_HOST, DEFAULT_PORT, FoxgloveLive
+from gcs.telemetry.foxglove_scene import BoxGeometry
 from gcs.telemetry.handoff import Handoff
 from gcs.telemetry.monitor_view import ALERT_KINDS, MissionView, render
 from gcs.telemetry.session import reader_endpoints, zenoh_config
@@ -50,20 +54,51 @@ def add_parser(sub) -> None:
     m.add_argument(
         "--timeout", type=float, default=30.0, help="with --once: give up after this many seconds (exit 1; default 30)"
     )
+    m.add_argument(
+        "--foxglove",
+        action="store_true",
+        help="also serve the mission live to Foxglove (WebSocket on 127.0.0.1, --foxglove-port)",
+    )
+    m.add_argument(
+        "--foxglove-port",
+        type=_port,
+        default=DEFAULT_PORT,
+        metavar="P",
+        help=f"with --foxglove (default {DEFAULT_PORT})",
+    )
     m.set_defaults(func=cmd_monitor)
 
 
+def _port(text: str) -> int:
+    if not text.isdigit() or not 1 <= int(text) <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a port, 1..65535")
+    return int(text)
+
+
 def cmd_monitor(args) -> int:
-    tcfg = load_config(args.config).telemetry if args.config else TelemetryConfig()
+    cfg = load_config(args.config) if args.config else None
+    tcfg = cfg.telemetry if cfg is not None else TelemetryConfig()
     endpoints = args.connect or reader_endpoints(tcfg)
+    live = None
+    if args.foxglove:  # before the niceness: the server's threads serve a viewer, not the mission
+        geometry = BoxGeometry.of(cfg) if cfg is not None else BoxGeometry()
+        try:
+            live = FoxgloveLive(DEFAULT_HOST, args.foxglove_port, geometry)
+        except Exception as exc:  # the port is taken, or not allowed
+            print(f"catenary monitor: --foxglove-port {args.foxglove_port}: cannot serve: {exc}", file=sys.stderr)
+            return 2
+        print(f"catenary monitor: Foxglove live view on {live.url} (Foxglove: Open connection)", file=sys.stderr)
     signal.signal(signal.SIGTERM, _interrupt)  # stop as on Ctrl-C: the record file is closed whole
     # On the mission's own machine the monitor must not take CPU from the GCS or the simulator (a
     # backlog after a stall is decoded flat out); threads started from here on (Zenoh's) inherit it.
     os.nice(NICE)
     try:
-        return Monitor(tcfg, endpoints, args).run()
+        return Monitor(tcfg, endpoints, args, live).run()
     except KeyboardInterrupt:
         return 0
+    finally:
+        if live is not None:
+            live.stop()
 
 
 def _interrupt(*_):
@@ -71,8 +106,9 @@ def _interrupt(*_):
 
 
 class Monitor:
-    def __init__(self, tcfg: TelemetryConfig, endpoints: list[str], args):
+    def __init__(self, tcfg: TelemetryConfig, endpoints: list[str], args, live: FoxgloveLive | None = None):
         self.tcfg, self.endpoints, self.args = tcfg, endpoints, args
+        self.live = live  # the Foxglove view: gets every sample that passed the checks
         self.source = ", ".join(endpoints)
         self.deadline = time.monotonic() + args.timeout if args.once else None
         self.inbox: Handoff | None = None
@@ -252,6 +288,8 @@ class Monitor:
                 line["suspect"] = suspect.check
             self._write(line)
             self._suspect(suspect)
+            if suspect is None and self.live is not None:
+                self.live.log(rel, doc)
             if suspect is None and rel in ("events", "truth/events") and self._log_lines():
                 alert = "ALERT " if doc.get("kind") in ALERT_KINDS else ""
                 print(f"{alert}event {doc.get('t_s')} s {rel}: {doc.get('kind')}: {doc.get('text')}", flush=True)

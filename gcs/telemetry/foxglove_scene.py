@@ -1,0 +1,235 @@
+"""Foxglove channels of a mission: the 3-D scene and one JSON channel per telemetry key.
+
+Shared by the live view (`catenary monitor --foxglove`, gcs.telemetry.foxglove_live) and the run's
+MCAP file (gcs.report.mcap_log), so both carry the same topics and schemas. The inputs are the
+telemetry documents of docs/telemetry.md (checked ones, for the live view), never raw bytes.
+
+The scene is in the frame ``world`` = {W} of docs/frames.md: x north (out of the plane), y east,
+z up, in metres; the box turns by theta about +x. The box is a cube at its pose, each cable a line
+from one of its robot's vehicles through its contact on the box to the other (vehicles 1 and 3 are
+robot 1's, 2 and 4 robot 2's), each vehicle a small sphere.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+
+from gcs.core.control.vehicles import ROBOT_OF_VEHICLE
+from gcs.telemetry import schema
+
+FRAME = "world"
+SCENE_TOPIC = "/scene"
+VEHICLE_SIZE_M = 0.25  # sphere diameter: a small quadrotor at the scale of a 1 x 1.5 m box
+CABLE_THICKNESS_M = 0.02
+_BOX_RGBA = (0.85, 0.6, 0.25, 0.8)
+_CABLE_RGBA = ((0.1, 0.45, 0.9, 1.0), (0.9, 0.2, 0.2, 1.0))  # robot 1 blue, robot 2 red
+_VEHICLE_RGBA = (0.2, 0.2, 0.2, 1.0)
+
+# Field types of gcs.telemetry.schema -> JSON schema (a plot panel reads the numbers from these).
+_JSON_TYPES = {
+    "num": {"type": "number"},
+    "int": {"type": "integer"},
+    "str": {"type": "string"},
+    "bool": {"type": "boolean"},
+    "vec": {"type": "array", "items": {"type": ["number", "null"]}},
+    "list": {"type": "array"},
+    "dict": {"type": "object"},
+}
+
+
+def topic(key: str) -> str:
+    """'box/state' -> '/box/state' (the Zenoh key relative to the mission, as a Foxglove topic)."""
+    return "/" + key
+
+
+def json_schema(key: str) -> dict:
+    """A JSON schema of the documents of ``key`` (envelope and fields; none required, so a reduced
+    document, e.g. a simulated vehicle without link telemetry, still fits)."""
+    fields = {**schema.ENVELOPE, **schema.ENVELOPE_OPTIONAL, **schema.SCHEMA.get(schema.generic(key), {})}
+    props = {}
+    for name, kind in fields.items():
+        t = dict(_JSON_TYPES[kind.rstrip("?")])
+        if kind.endswith("?"):
+            t["type"] = [t["type"], "null"]
+        props[name] = t
+    return {"type": "object", "title": key, "properties": props}
+
+
+@dataclass(frozen=True)
+class BoxGeometry:
+    """What the scene needs of the box: its size (m) and the contacts in {B} (m) to draw until the
+    estimates give them."""
+
+    width_m: float = 1.0
+    height_m: float = 1.5
+    p1_B_m: tuple[float, float] = (0.5, -0.75)
+    p2_B_m: tuple[float, float] = (-0.5, -0.75)
+
+    @classmethod
+    def of(cls, cfg) -> BoxGeometry:
+        """From an ExperimentConfig: the box's size, and the contacts the controller believes."""
+        return cls(cfg.box.width_m, cfg.box.height_m, tuple(cfg.model.p1_B_m), tuple(cfg.model.p2_B_m))
+
+
+def _finite(*xs) -> bool:
+    return all(isinstance(x, (int, float)) and math.isfinite(x) for x in xs)
+
+
+def _point(doc: dict, key: str = "p_W_m") -> tuple[float, float, float] | None:
+    """(north, east, up) of a document with p_W_m = [y, z] and out_of_plane_m (north), or None."""
+    p = doc.get(key)
+    if not isinstance(p, list) or len(p) < 2 or not _finite(p[0], p[1]):
+        return None
+    north = doc.get("out_of_plane_m")
+    return (float(north) if _finite(north) else 0.0, float(p[0]), float(p[1]))
+
+
+class SceneState:
+    """The latest box, vehicles and contacts from telemetry documents; ``update`` returns a new
+    SceneUpdate when the box moved (its documents set the scene's pace), else None."""
+
+    def __init__(self, geometry: BoxGeometry = BoxGeometry()):
+        self.geometry = geometry
+        self.box: tuple[tuple[float, float, float], float] | None = None  # (north, y, z), theta
+        self.vehicles: dict[int, tuple[float, float, float]] = {}
+        self.contacts = [geometry.p1_B_m, geometry.p2_B_m]
+
+    def update(self, key: str, doc: dict):
+        if key == "box/state":
+            p, theta = _point(doc), doc.get("theta_rad")
+            if p is None or not _finite(theta):
+                return None
+            self.box = (p, float(theta))
+            return self.scene(doc.get("t_s"))
+        if key.startswith("vehicle/") and key.endswith("/state"):
+            n, p = doc.get("n"), _point(doc)
+            if isinstance(n, int) and 1 <= n <= len(ROBOT_OF_VEHICLE) and p is not None:
+                self.vehicles[n] = p
+        elif key == "estimates":
+            for i, k in enumerate(("p1_B_m", "p2_B_m")):
+                c = doc.get(k)
+                if isinstance(c, list) and len(c) == 2 and _finite(*c):
+                    self.contacts[i] = (float(c[0]), float(c[1]))
+        return None
+
+    def contact_W(self, i: int) -> tuple[float, float, float]:
+        """Contact i (0, 1) in {W}: the box's position plus R(theta) p_i."""
+        (north, y, z), th = self.box
+        cy, cz = self.contacts[i]
+        c, s = math.cos(th), math.sin(th)
+        return (north, y + c * cy - s * cz, z + s * cy + c * cz)
+
+    def scene(self, t_s):
+        from foxglove.messages import (
+            Color,
+            CubePrimitive,
+            LinePrimitive,
+            LinePrimitiveLineType,
+            Point3,
+            Pose,
+            Quaternion,
+            SceneEntity,
+            SceneUpdate,
+            SpherePrimitive,
+            Vector3,
+        )
+
+        stamp = timestamp(t_s)
+        (north, y, z), th = self.box
+        g = self.geometry
+        box = SceneEntity(
+            timestamp=stamp,
+            frame_id=FRAME,
+            id="box",
+            cubes=[
+                CubePrimitive(
+                    pose=Pose(
+                        position=Vector3(x=north, y=y, z=z),
+                        orientation=Quaternion(x=math.sin(th / 2), y=0.0, z=0.0, w=math.cos(th / 2)),
+                    ),
+                    size=Vector3(x=g.width_m, y=g.width_m, z=g.height_m),
+                    color=Color(**dict(zip("rgba", _BOX_RGBA))),
+                )
+            ],
+        )
+        entities = [box]
+        for i in (0, 1):
+            ends = [self.vehicles[n] for n in sorted(self.vehicles) if ROBOT_OF_VEHICLE[n - 1] == i]
+            if not ends:
+                continue
+            points = [ends[0], self.contact_W(i), *ends[1:]]
+            entities.append(
+                SceneEntity(
+                    timestamp=stamp,
+                    frame_id=FRAME,
+                    id=f"cable{i + 1}",
+                    lines=[
+                        LinePrimitive(
+                            type=LinePrimitiveLineType.LineStrip,
+                            thickness=CABLE_THICKNESS_M,
+                            points=[Point3(x=a, y=b, z=c) for a, b, c in points],
+                            color=Color(**dict(zip("rgba", _CABLE_RGBA[i]))),
+                        )
+                    ],
+                )
+            )
+        for n, (a, b, c) in sorted(self.vehicles.items()):
+            entities.append(
+                SceneEntity(
+                    timestamp=stamp,
+                    frame_id=FRAME,
+                    id=f"vehicle{n}",
+                    spheres=[
+                        SpherePrimitive(
+                            pose=Pose(position=Vector3(x=a, y=b, z=c), orientation=Quaternion(w=1.0)),
+                            size=Vector3(x=VEHICLE_SIZE_M, y=VEHICLE_SIZE_M, z=VEHICLE_SIZE_M / 2),
+                            color=Color(**dict(zip("rgba", _VEHICLE_RGBA))),
+                        )
+                    ],
+                )
+            )
+        return SceneUpdate(entities=entities)
+
+
+def log_time_ns(t_s) -> int:
+    """The box clock (s) as a log time (ns); not finite or negative: 0."""
+    return int(round(t_s * 1e9)) if _finite(t_s) and t_s >= 0 else 0
+
+
+def timestamp(t_s):
+    from foxglove.messages import Timestamp
+
+    ns = log_time_ns(t_s)
+    return Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
+
+
+class FoxgloveChannels:
+    """The mission's channels on one foxglove Context (a server's or an MCAP writer's): /scene and a
+    JSON channel per telemetry key, created as keys first appear (documented keys only)."""
+
+    def __init__(self, context, geometry: BoxGeometry = BoxGeometry()):
+        from foxglove.channels import SceneUpdateChannel
+
+        self.context = context
+        self.state = SceneState(geometry)
+        self.scene = SceneUpdateChannel(SCENE_TOPIC, context=context)
+        self._json: dict = {}
+        self.logged = 0
+
+    def log(self, key: str, doc: dict) -> None:
+        """Log one (checked) document of ``key`` at its box time, and the scene if the box moved."""
+        from foxglove import Channel
+
+        if schema.generic(key) not in schema.SCHEMA:
+            return
+        ch = self._json.get(key)
+        if ch is None:
+            ch = self._json[key] = Channel(topic(key), schema=json_schema(key), context=self.context)
+        t = log_time_ns(doc.get("t_s"))
+        ch.log(json.dumps(doc).encode(), log_time=t)
+        self.logged += 1
+        update = self.state.update(key, doc)
+        if update is not None:
+            self.scene.log(update, log_time=t)
