@@ -6,8 +6,8 @@ telemetry documents of docs/telemetry.md (checked ones, for the live view), neve
 
 The scene is in the frame ``world`` = {W} of docs/frames.md: x north (out of the plane), y east,
 z up, in metres; the box turns by theta about +x. The box is a cube at its pose, each cable a line
-from one of its robot's vehicles through its contact on the box to the other (vehicles 1 and 3 are
-robot 1's, 2 and 4 robot 2's), each vehicle a small sphere.
+from its robot's front vehicle along its contact edge under the box to the back one (vehicles 1 and
+3 are robot 1's, 2 and 4 robot 2's; 1 and 2 fly north of the box), each vehicle a small sphere.
 """
 
 from __future__ import annotations
@@ -59,18 +59,28 @@ def json_schema(key: str) -> dict:
 
 @dataclass(frozen=True)
 class BoxGeometry:
-    """What the scene needs of the box: its size (m) and the contacts in {B} (m) to draw until the
-    estimates give them."""
+    """What the scene needs of the box and cables (m): the box's size (depth along north), the
+    contacts in {B} to draw until the estimates give them, and each robot's vehicles' distance beyond
+    the edge's ends (front vehicles 1, 2 north of the box, back vehicles 3, 4 south; [cables])."""
 
     width_m: float = 1.0
     height_m: float = 1.5
+    depth_m: float = 1.0
     p1_B_m: tuple[float, float] = (0.5, -0.75)
     p2_B_m: tuple[float, float] = (-0.5, -0.75)
+    x_offset_m: tuple[float, float] = (0.0, 0.25)
 
     @classmethod
     def of(cls, cfg) -> BoxGeometry:
         """From an ExperimentConfig: the box's size, and the contacts the controller believes."""
-        return cls(cfg.box.width_m, cfg.box.height_m, tuple(cfg.model.p1_B_m), tuple(cfg.model.p2_B_m))
+        depth = cfg.plant.box_depth_m if cfg.plant is not None else cls.depth_m
+        offsets = tuple(cfg.cables.x_offset_m) if cfg.cables is not None else cls.x_offset_m
+        return cls(cfg.box.width_m, cfg.box.height_m, depth, tuple(cfg.model.p1_B_m), tuple(cfg.model.p2_B_m), offsets)
+
+    def home_north_m(self, n: int) -> float:
+        """Vehicle n's north when the plan began: out_of_plane_m is measured from there."""
+        x = 0.5 * self.depth_m + self.x_offset_m[ROBOT_OF_VEHICLE[n - 1]]
+        return x if n <= 2 else -x
 
 
 def _finite(*xs) -> bool:
@@ -105,8 +115,8 @@ class SceneState:
             return self.scene(doc.get("t_s"))
         if key.startswith("vehicle/") and key.endswith("/state"):
             n, p = doc.get("n"), _point(doc)
-            if isinstance(n, int) and 1 <= n <= len(ROBOT_OF_VEHICLE) and p is not None:
-                self.vehicles[n] = p
+            if isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= len(ROBOT_OF_VEHICLE) and p is not None:
+                self.vehicles[n] = (p[0] + self.geometry.home_north_m(n), p[1], p[2])
         elif key == "estimates":
             for i, k in enumerate(("p1_B_m", "p2_B_m")):
                 c = doc.get(k)
@@ -114,12 +124,15 @@ class SceneState:
                     self.contacts[i] = (float(c[0]), float(c[1]))
         return None
 
-    def contact_W(self, i: int) -> tuple[float, float, float]:
-        """Contact i (0, 1) in {W}: the box's position plus R(theta) p_i."""
+    def edge_W(self, i: int) -> list[tuple[float, float, float]]:
+        """Cable i's (0, 1) contact edge in {W}, north end first: the box's position plus R(theta) p_i,
+        at either end of the box's depth."""
         (north, y, z), th = self.box
         cy, cz = self.contacts[i]
         c, s = math.cos(th), math.sin(th)
-        return (north, y + c * cy - s * cz, z + s * cy + c * cz)
+        ey, ez = y + c * cy - s * cz, z + s * cy + c * cz
+        half = 0.5 * self.geometry.depth_m
+        return [(north + half, ey, ez), (north - half, ey, ez)]
 
     def scene(self, t_s):
         from foxglove.messages import (
@@ -149,17 +162,19 @@ class SceneState:
                         position=Vector3(x=north, y=y, z=z),
                         orientation=Quaternion(x=math.sin(th / 2), y=0.0, z=0.0, w=math.cos(th / 2)),
                     ),
-                    size=Vector3(x=g.width_m, y=g.width_m, z=g.height_m),
+                    size=Vector3(x=g.depth_m, y=g.width_m, z=g.height_m),
                     color=Color(**dict(zip("rgba", _BOX_RGBA))),
                 )
             ],
         )
         entities = [box]
         for i in (0, 1):
-            ends = [self.vehicles[n] for n in sorted(self.vehicles) if ROBOT_OF_VEHICLE[n - 1] == i]
-            if not ends:
+            front, back = (
+                self.vehicles.get(n) for n in sorted(n for n in (1, 2, 3, 4) if ROBOT_OF_VEHICLE[n - 1] == i)
+            )
+            if front is None or back is None:
                 continue
-            points = [ends[0], self.contact_W(i), *ends[1:]]
+            points = [front, *self.edge_W(i), back]
             entities.append(
                 SceneEntity(
                     timestamp=stamp,
