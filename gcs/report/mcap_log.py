@@ -40,7 +40,11 @@ class McapRunLog:
         self.path = folder / MISSION_MCAP
         self.ticks = 0
         self._context = foxglove.Context()
-        self._writer = foxglove.open_mcap(self.path, allow_overwrite=True, context=self._context)
+        # Compression on this thread: zstd's own threads would compete with the control loop for the cores.
+        options = foxglove.mcap.MCAPWriteOptions(compression_threads=0)
+        self._writer = foxglove.open_mcap(
+            self.path, allow_overwrite=True, context=self._context, writer_options=options
+        )
         self._channels = FoxgloveChannels(self._context, BoxGeometry.of(cfg))
         self._seq: collections.Counter = collections.Counter()
         self._phase: str | None = None
@@ -72,6 +76,7 @@ class McapRunLog:
                     self._log("events", schema.event(item), item.t_s)
                 else:
                     self._tick(item)
+                    time.sleep(0)  # hand the GIL to the control loop between ticks, not after a batch
             except Exception as exc:  # a full disk, a bad value: the mission goes on without its MCAP
                 log.error("mission.mcap: %s; stopped writing it (the mission goes on)", exc)
                 self._failed = True

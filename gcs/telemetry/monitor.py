@@ -79,8 +79,13 @@ def cmd_monitor(args) -> int:
     cfg = load_config(args.config) if args.config else None
     tcfg = cfg.telemetry if cfg is not None else TelemetryConfig()
     endpoints = args.connect or reader_endpoints(tcfg)
+    signal.signal(signal.SIGTERM, _interrupt)  # stop as on Ctrl-C: the record file is closed whole
+    # On the mission's own machine the monitor must not take CPU from the GCS or the simulator (a
+    # backlog after a stall is decoded flat out); threads started from here on (Zenoh's, the
+    # Foxglove server's) inherit it.
+    os.nice(NICE)
     live = None
-    if args.foxglove:  # before the niceness: the server's threads serve a viewer, not the mission
+    if args.foxglove:
         geometry = BoxGeometry.of(cfg) if cfg is not None else BoxGeometry()
         try:
             live = FoxgloveLive(DEFAULT_HOST, args.foxglove_port, geometry)
@@ -88,10 +93,6 @@ def cmd_monitor(args) -> int:
             print(f"catenary monitor: --foxglove-port {args.foxglove_port}: cannot serve: {exc}", file=sys.stderr)
             return 2
         print(f"catenary monitor: Foxglove live view on {live.url} (Foxglove: Open connection)", file=sys.stderr)
-    signal.signal(signal.SIGTERM, _interrupt)  # stop as on Ctrl-C: the record file is closed whole
-    # On the mission's own machine the monitor must not take CPU from the GCS or the simulator (a
-    # backlog after a stall is decoded flat out); threads started from here on (Zenoh's) inherit it.
-    os.nice(NICE)
     try:
         return Monitor(tcfg, endpoints, args, live).run()
     except KeyboardInterrupt:
