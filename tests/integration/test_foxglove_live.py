@@ -3,68 +3,22 @@ launch's run folder holds the same channels in mission.mcap."""
 
 from __future__ import annotations
 
-import asyncio
 import csv
 import json
-import struct
 import subprocess
 import sys
-import time
 
 import pytest
-import websockets
 from mcap.reader import make_reader
 
 from tests.conftest import ROOT
+from tests.foxglove_client import FoxgloveClient
 from tests.integration.emulator_fixtures import emulator_config, free_tcp_port
 from tests.integration.test_telemetry_launch import popen, stop
 
 pytestmark = pytest.mark.slow
-SUBPROTOCOL = "foxglove.websocket.v1"
 WANTED = ("/scene", "/box/state", "/tensions", "/estimates", "/vehicle/1/state")
-MESSAGE_DATA = 0x01  # binary opcode: subscription id (u32), log time (u64, ns), payload
 ENOUGH = 20  # messages per wanted topic
-
-
-async def foxglove_client(port: int, timeout_s: float) -> tuple[dict, dict, dict[str, list]]:
-    """Connect (retrying while the server starts), subscribe to WANTED as they are advertised and
-    collect (log time, payload) per topic until ENOUGH of each or ``timeout_s``."""
-    end = time.monotonic() + timeout_s
-    while True:
-        try:
-            ws = await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], max_size=None)
-            break
-        except OSError:
-            if time.monotonic() > end:
-                raise
-            await asyncio.sleep(0.2)
-    info, advertised, topic_of_sub = None, {}, {}
-    got: dict[str, list] = {t: [] for t in WANTED}
-    async with ws:
-        assert ws.subprotocol == SUBPROTOCOL
-        while any(len(v) < ENOUGH for v in got.values()) and time.monotonic() < end:
-            try:
-                frame = await asyncio.wait_for(ws.recv(), max(0.1, end - time.monotonic()))
-            except asyncio.TimeoutError:
-                break
-            if isinstance(frame, bytes):
-                assert frame[0] == MESSAGE_DATA
-                sub, log_time = struct.unpack_from("<IQ", frame, 1)
-                got[topic_of_sub[sub]].append((log_time, frame[13:]))
-                continue
-            doc = json.loads(frame)
-            if doc["op"] == "serverInfo":
-                info = doc
-            elif doc["op"] == "advertise":
-                subs = []
-                for ch in doc["channels"]:
-                    advertised[ch["topic"]] = ch
-                    if ch["topic"] in WANTED:
-                        topic_of_sub[ch["id"]] = ch["topic"]
-                        subs.append({"id": ch["id"], "channelId": ch["id"]})
-                if subs:
-                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
-    return info, advertised, got
 
 
 def test_a_foxglove_client_receives_the_scene_and_the_plottable_channels_live(tmp_path):
@@ -73,38 +27,41 @@ def test_a_foxglove_client_receives_the_scene_and_the_plottable_channels_live(tm
     monitor = popen(
         "monitor", "--connect", ports["zenoh"], "--config", str(cfg), "--foxglove", "--foxglove-port", str(fport)
     )
-    launch = subprocess.Popen(
-        [sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--lockstep", "--out", str(out)]
-        + ["--mission-id", "fox"],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    launch = client = None
     try:
-        info, advertised, got = asyncio.run(foxglove_client(fport, timeout_s=120.0))
+        client = FoxgloveClient(fport, WANTED, connect_timeout_s=30.0)  # before the mission: it waits for one
+        launch = subprocess.Popen(
+            [sys.executable, "-m", "gcs.cli", "launch", "--config", str(cfg), "--lockstep", "--out", str(out)]
+            + ["--mission-id", "fox"],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        client.pump(lambda c: all(len(c.messages[t]) >= ENOUGH for t in WANTED), timeout_s=120.0)
         launch_out, launch_err = launch.communicate(timeout=300)
     finally:
-        if launch.poll() is None:
+        if client is not None:
+            client.close()
+        if launch is not None and launch.poll() is None:
             launch.kill()
             launch.communicate()
         _, monitor_err = stop(monitor)
     assert launch.returncode == 0, launch_out[-2000:] + launch_err[-2000:]
     assert f"Foxglove live view on ws://127.0.0.1:{fport}" in monitor_err
 
-    assert info is not None and info["name"] == "catenary"
-    assert (
-        advertised["/scene"]["schemaName"] == "foxglove.SceneUpdate" and advertised["/scene"]["encoding"] == "protobuf"
-    )
-    for topic in ("/box/state", "/tensions", "/estimates", "/vehicle/1/state"):
-        assert advertised[topic]["encoding"] == "json" and advertised[topic]["schemaEncoding"] == "jsonschema"
-        assert len(got[topic]) >= ENOUGH, (topic, len(got[topic]))
-        for log_time, payload in got[topic]:
+    assert client.info is not None and client.info["name"] == "catenary"
+    scene = client.advertised["/scene"]
+    assert (scene["schemaName"], scene["encoding"]) == ("foxglove.SceneUpdate", "protobuf")
+    assert len(client.messages["/scene"]) >= ENOUGH and all(len(p) > 100 for _, p in client.messages["/scene"])
+    for topic in WANTED[1:]:
+        ch = client.advertised[topic]
+        assert (ch["encoding"], ch["schemaEncoding"]) == ("json", "jsonschema"), topic
+        assert len(client.messages[topic]) >= ENOUGH, (topic, len(client.messages[topic]))
+        for log_time, payload in client.messages[topic]:
             doc = json.loads(payload)
             assert doc["mission_id"] == "fox" and log_time == round(doc["t_s"] * 1e9), topic
-    assert len(got["/scene"]) >= ENOUGH and all(len(p) > 100 for _, p in got["/scene"])
-    tensions = [json.loads(p) for _, p in got["/tensions"]]
-    assert all(len(t["magnitude_N"]) == 2 for t in tensions)
+    assert all(len(t["magnitude_N"]) == 2 for t in client.docs("/tensions"))
 
     # The run folder's mission.mcap: the same topics, the box as in mission.csv, link telemetry in.
     with open(out / "mission.mcap", "rb") as f:
