@@ -89,8 +89,9 @@ def cmd_monitor(args) -> int:
         geometry = BoxGeometry.of(cfg) if cfg is not None else BoxGeometry()
         try:
             live = FoxgloveLive(DEFAULT_HOST, args.foxglove_port, geometry)
-        except Exception as exc:  # the port is taken, or not allowed
-            print(f"catenary monitor: --foxglove-port {args.foxglove_port}: cannot serve: {exc}", file=sys.stderr)
+        except RuntimeError as exc:  # the port is taken, or not allowed (foxglove's FoxgloveError)
+            why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            print(f"catenary monitor: error: --foxglove-port {args.foxglove_port}: {why}", file=sys.stderr)
             return 2
         print(f"catenary monitor: Foxglove live view on {live.url} (Foxglove: Open connection)", file=sys.stderr)
     try:

@@ -136,6 +136,8 @@ ARGS = [
     ("report-missing-folder", ["emulate", "--config", "{cfg}", "--report", "{tmp}/nope/r.json"], "--report"),
     ("record-missing-folder", ["monitor", "--record", "{tmp}/nope/rec.jsonl"], "--record"),
     ("record-is-a-folder", ["monitor", "--record", "{tmp}"], "--record"),
+    ("foxglove-port-word", ["monitor", "--foxglove", "--foxglove-port", "http"], "--foxglove-port"),
+    ("foxglove-port-70000", ["monitor", "--foxglove", "--foxglove-port", "70000"], "--foxglove-port"),
     ("config-missing", ["launch", "--config", "{tmp}/nope.toml"], "no such config file"),
     ("config-directory", ["launch", "--config", "{tmp}"], "is a directory"),
     ("config-binary", ["emulate", "--config", "{tmp}/binary.toml"], "not a text file"),

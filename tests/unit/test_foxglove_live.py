@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import socket
+import subprocess
+import sys
 import time
 
 import pytest
@@ -13,6 +16,7 @@ from gcs.config import TelemetryConfig
 from gcs.telemetry.foxglove_live import FoxgloveLive
 from gcs.telemetry.monitor import Monitor
 from gcs.telemetry.monitor_view import MissionView
+from tests.conftest import ROOT
 from tests.foxglove_client import FoxgloveClient
 from tests.integration.emulator_fixtures import free_tcp_port
 
@@ -91,3 +95,20 @@ def test_a_sample_the_monitors_checks_refuse_never_reaches_the_view(served):
     assert got(client)
     assert {d["phase"] for d in client.docs("/box/state")} == {"track"}
     assert {"seq_repeat", "seq_back", "foreign_mission", "schema"} <= set(view.suspect_counts)
+
+
+def test_a_taken_port_is_one_line_naming_it_before_anything_starts():
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        proc = subprocess.run(
+            [sys.executable, "-m", "gcs.cli", "monitor", "--foxglove", "--foxglove-port", str(port)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            cwd=ROOT,
+        )
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert lines[0].startswith("catenary monitor: error: --foxglove-port ") and "in use" in lines[0], lines[0]
