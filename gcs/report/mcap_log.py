@@ -56,11 +56,13 @@ class McapRunLog:
 
     # -- the control loop's side: memory only ----------------------------------------------------
     def on_tick(self, record: TickRecord) -> None:
-        self._q.append(record)
         self.ticks += 1
+        if not self._failed:  # after a write error nothing more is kept
+            self._q.append(record)
 
     def on_event(self, event: MissionEvent) -> None:
-        self._q.append(event)
+        if not self._failed:
+            self._q.append(event)
 
     # -- the writer thread ------------------------------------------------------------------------
     def _run(self) -> None:
@@ -104,13 +106,17 @@ class McapRunLog:
     def close(self) -> None:
         if self._closed:
             return
-        self._closed = True
+        self._closed = True  # after the mission's last append: the thread's last drain takes them all
         self._wake.set()
-        self._thread.join(30.0)
-        self._drain()
-        self._writer.close()
+        t0 = time.monotonic()
+        self._thread.join()
+        try:
+            self._writer.close()
+        except Exception as exc:  # the run folder is still written
+            log.error("mission.mcap: %s", exc)
         if not self.ticks:
             self.path.unlink(missing_ok=True)
+        log.debug("mission.mcap closed in %.1f ms", (time.monotonic() - t0) * 1e3)
 
 
 def _kinematic(r: TickRecord, i: int) -> dict:

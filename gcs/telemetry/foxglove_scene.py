@@ -237,10 +237,10 @@ class FoxgloveChannels:
         """Log one (checked) document of ``key`` at its box time, and the scene if the box moved."""
         from foxglove import Channel
 
-        if schema.generic(key) not in schema.SCHEMA:
-            return
         ch = self._json.get(key)
         if ch is None:
+            if schema.generic(key) not in schema.SCHEMA:
+                return
             ch = self._json[key] = Channel(topic(key), schema=json_schema(key), context=self.context)
         t = log_time_ns(doc.get("t_s"))
         ch.log(json.dumps(doc).encode(), log_time=t)
