@@ -1,4 +1,4 @@
-"""Foxglove channels of a mission: the 3-D scene and one JSON channel per telemetry key.
+"""Foxglove channels of a mission: the 3-D scene, the box's frame and one JSON channel per telemetry key.
 
 Shared by the live view (`catenary monitor --foxglove`, gcs.telemetry.foxglove_live) and the run's
 MCAP file (gcs.report.mcap_log), so both carry the same topics and schemas. The inputs are the
@@ -20,7 +20,9 @@ from gcs.core.control.vehicles import ROBOT_OF_VEHICLE
 from gcs.telemetry import schema
 
 FRAME = "world"
+BOX_FRAME = "box"
 SCENE_TOPIC = "/scene"
+TF_TOPIC = "/tf"
 VEHICLE_SIZE_M = 0.25  # sphere diameter: a small quadrotor at the scale of a 1 x 1.5 m box
 CABLE_THICKNESS_M = 0.02
 _BOX_RGBA = (0.85, 0.6, 0.25, 0.8)
@@ -134,6 +136,20 @@ class SceneState:
         half = 0.5 * self.geometry.depth_m
         return [(north + half, ey, ez), (north - half, ey, ez)]
 
+    def box_transform(self, t_s):
+        """The box's frame ``box`` (origin at its centre of mass, x north, y, z along {B}) in ``world``:
+        a 3-D panel can follow the box with it."""
+        from foxglove.messages import FrameTransform, Quaternion, Vector3
+
+        (north, y, z), th = self.box
+        return FrameTransform(
+            timestamp=timestamp(t_s),
+            parent_frame_id=FRAME,
+            child_frame_id=BOX_FRAME,
+            translation=Vector3(x=north, y=y, z=z),
+            rotation=Quaternion(x=math.sin(th / 2), y=0.0, z=0.0, w=math.cos(th / 2)),
+        )
+
     def scene(self, t_s):
         from foxglove.messages import (
             Color,
@@ -225,11 +241,12 @@ class FoxgloveChannels:
     JSON channel per telemetry key, created as keys first appear (documented keys only)."""
 
     def __init__(self, context, geometry: BoxGeometry = BoxGeometry()):
-        from foxglove.channels import SceneUpdateChannel
+        from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
 
         self.context = context
         self.state = SceneState(geometry)
         self.scene = SceneUpdateChannel(SCENE_TOPIC, context=context)
+        self.tf = FrameTransformChannel(TF_TOPIC, context=context)
         self._json: dict = {}
         self.logged = 0
 
@@ -248,3 +265,4 @@ class FoxgloveChannels:
         update = self.state.update(key, doc)
         if update is not None:
             self.scene.log(update, log_time=t)
+            self.tf.log(self.state.box_transform(doc.get("t_s")), log_time=t)

@@ -59,8 +59,9 @@ def test_the_mcap_has_the_live_views_channels_with_their_schemas(run):
         "protobuf",
         "protobuf",
     )
+    assert summary.schemas[channels["/tf"].schema_id].name == "foxglove.FrameTransform"
     # Every tick's box, scene and each vehicle; the phases once each; the events.
-    assert counts["/box/state"] == counts["/scene"] == counts["/vehicle/4/state"] == len(rows)
+    assert counts["/box/state"] == counts["/scene"] == counts["/tf"] == counts["/vehicle/4/state"] == len(rows)
     assert counts["/mission/phase"] == len({r[1] for r in rows})
     assert counts["/events"] > 5
 
@@ -93,6 +94,15 @@ def test_the_scene_draws_the_box_at_its_pose_and_the_cables_through_their_edges(
     assert (box.pose.position.y, box.pose.position.z) == pytest.approx((float(row["y_m"]), float(row["z_m"])))
     assert 2 * math.atan2(box.pose.orientation.x, box.pose.orientation.w) == pytest.approx(float(row["theta_rad"]))
     assert (box.size.x, box.size.y, box.size.z) == (g.depth_m, g.width_m, g.height_m)
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        tf = [msg for _, _, m, msg in reader.iter_decoded_messages(topics=["/tf"]) if m.log_time == log_time][0]
+    assert (tf.parent_frame_id, tf.child_frame_id) == ("world", "box")
+    assert (tf.translation.y, tf.translation.z, tf.rotation.x) == (
+        box.pose.position.y,
+        box.pose.position.z,
+        box.pose.orientation.x,
+    )
     # Cable 1: front vehicle 1, its edge's two ends under the box, back vehicle 3.
     pts = [(p.x, p.y, p.z) for p in ents["cable1"].lines[0].points]
     v1, v3 = (ents[f"vehicle{n}"].spheres[0].pose.position for n in (1, 3))
