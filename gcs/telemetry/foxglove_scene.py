@@ -117,7 +117,7 @@ class SceneState:
             return self.scene(doc.get("t_s"))
         if key.startswith("vehicle/") and key.endswith("/state"):
             n, p = doc.get("n"), _point(doc)
-            if isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= len(ROBOT_OF_VEHICLE) and p is not None:
+            if n in range(1, len(ROBOT_OF_VEHICLE) + 1) and key == f"vehicle/{n}/state" and p is not None:
                 self.vehicles[n] = (p[0] + self.geometry.home_north_m(n), p[1], p[2])
         elif key == "estimates":
             for i, k in enumerate(("p1_B_m", "p2_B_m")):

@@ -125,6 +125,8 @@ def test_the_scene_puts_each_contact_where_the_box_turns_it():
     assert state.update("box/state", {"t_s": 2.0, "p_W_m": [None, 3.0], "theta_rad": 0.0}) is None
     state.update("vehicle/9/state", {"n": 9, "p_W_m": [0.0, 0.0]})
     state.update("vehicle/1/state", {"n": True, "p_W_m": [0.0, 0.0]})
+    state.update("vehicle/1/state", {"n": 2, "p_W_m": [0.0, 0.0]})
+    state.update("vehicle/1/state", {"n": 1.0, "p_W_m": [0.0, 0.0]})
     assert state.vehicles == {} and state.box[1] == math.pi / 2
 
 
