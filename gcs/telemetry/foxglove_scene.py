@@ -241,8 +241,10 @@ class FoxgloveChannels:
     JSON channel per telemetry key, created as keys first appear (documented keys only)."""
 
     def __init__(self, context, geometry: BoxGeometry = BoxGeometry()):
+        from foxglove import Channel
         from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
 
+        self._channel = Channel
         self.context = context
         self.state = SceneState(geometry)
         self.scene = SceneUpdateChannel(SCENE_TOPIC, context=context)
@@ -252,15 +254,13 @@ class FoxgloveChannels:
 
     def log(self, key: str, doc: dict) -> None:
         """Log one (checked) document of ``key`` at its box time, and the scene if the box moved."""
-        from foxglove import Channel
-
         ch = self._json.get(key)
         if ch is None:
             if schema.generic(key) not in schema.SCHEMA:
                 return
-            ch = self._json[key] = Channel(topic(key), schema=json_schema(key), context=self.context)
+            ch = self._json[key] = self._channel(topic(key), schema=json_schema(key), context=self.context)
         t = log_time_ns(doc.get("t_s"))
-        ch.log(json.dumps(doc).encode(), log_time=t)
+        ch.log(json.dumps(doc, separators=(",", ":")).encode(), log_time=t)
         self.logged += 1
         update = self.state.update(key, doc)
         if update is not None:
