@@ -15,6 +15,7 @@ import logging
 import math
 import signal
 import subprocess
+import sys
 from pathlib import Path
 
 from gcs.build import mission_core, mission_timing_of, verdict_settings
@@ -79,6 +80,9 @@ async def fly_mission(
     def make_core(ground_pose):
         return mission_core(cfg, ground_pose, send_setpoints=send_setpoints, arm=arm, sysids=sysids)
 
+    # Background threads (mission.mcap, telemetry) hand the GIL back within 1 ms, not Python's 5 ms:
+    # the control loop waits on them at most that long when it wakes.
+    sys.setswitchinterval(0.001)
     live, mcap = LiveRunLog(out), McapRunLog(out, cfg)
     observers = (live, mcap, *observers)
     status = StatusLine(planned_s=planned_flight_s(mission_timing_of(cfg)), dry_run=not send_setpoints)

@@ -2,7 +2,8 @@
 in a file Foxglove and PlotJuggler open.
 
 An Observer like LiveRunLog: on the control loop ``on_tick`` and ``on_event`` only append the
-immutable record to a deque; a thread turns each tick into the telemetry documents of
+immutable record to a deque (ticks at most MCAP_RATE_HZ); when the run ends a thread turns each
+tick into the telemetry documents of
 docs/telemetry.md (gcs.telemetry.schema.bodies, the publisher's own) and logs them through
 foxglove-sdk's MCAP writer at the box clock (log_time in ns). Without link telemetry (in-process
 simulation) each vehicle gets a reduced state document (its position, tilt and rates).
@@ -23,6 +24,9 @@ from gcs.telemetry.foxglove_scene import BoxGeometry, FoxgloveChannels
 log = logging.getLogger("catenary.report")
 
 MISSION_MCAP = "mission.mcap"
+# Ticks at most this often (box clock), which bounds the records held until the run ends and the
+# time to write them then; mission.csv keeps every tick; events are all kept.
+MCAP_RATE_HZ = 50.0
 
 
 class McapRunLog:
@@ -51,13 +55,16 @@ class McapRunLog:
         self._q: collections.deque = collections.deque()  # append and popleft are thread-safe
         self._wake = threading.Event()
         self._closed = self._failed = False
+        self._next_t_s: float | None = None  # the box time of the next tick to keep
         self._thread = threading.Thread(target=self._run, name="mcap-run-log", daemon=True)
         self._thread.start()
 
     # -- the control loop's side: memory only ----------------------------------------------------
     def on_tick(self, record: TickRecord) -> None:
         self.ticks += 1
-        if not self._failed:  # after a write error nothing more is kept
+        due = self._next_t_s is None or record.t_s >= self._next_t_s - 1e-9
+        if due and not self._failed:  # after a write error nothing more is kept
+            self._next_t_s = record.t_s + 1.0 / MCAP_RATE_HZ
             self._q.append(record)
 
     def on_event(self, event: MissionEvent) -> None:
@@ -66,9 +73,12 @@ class McapRunLog:
 
     # -- the writer thread ------------------------------------------------------------------------
     def _run(self) -> None:
+        # The file is written once the run ends (close): the writer's Python work would take the GIL
+        # from the control loop during the flight (measured beside four PX4 in the loop, writing
+        # every tick as it went: the loop's compute p99 3.4 -> 11-15 ms, 15-60 overruns).
         while not self._closed:
             self._wake.wait(self.flush_s)
-            self._drain()
+        self._drain()
 
     def _drain(self) -> None:
         while self._q and not self._failed:

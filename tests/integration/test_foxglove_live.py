@@ -15,6 +15,7 @@ from tests.conftest import ROOT
 from tests.foxglove_client import FoxgloveClient
 from tests.integration.emulator_fixtures import emulator_config, free_tcp_port
 from tests.integration.test_telemetry_launch import popen, stop
+from tests.unit.test_mcap_log import kept
 
 pytestmark = pytest.mark.slow
 WANTED = ("/scene", "/box/state", "/tensions", "/estimates", "/vehicle/1/state")
@@ -72,6 +73,7 @@ def test_a_foxglove_client_receives_the_scene_and_the_plottable_channels_live(tm
     assert set(WANTED) | {"/link/1/health", "/vehicle/1/setpoint", "/events", "/mission/phase"} <= topics
     with open(out / "mission.csv") as f:
         rows = list(csv.DictReader(f))
+    rows = kept(rows)  # the MCAP keeps ticks at MCAP_RATE_HZ
     assert len(box) == len(rows) > 100
     assert [d["p_W_m"] for d in box] == [[float(r["y_m"]), float(r["z_m"])] for r in rows]
     assert vehicle["mode"] and "armed" in vehicle

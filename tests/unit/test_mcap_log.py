@@ -11,7 +11,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from gcs.report.live_log import LiveRunLog
-from gcs.report.mcap_log import McapRunLog
+from gcs.report.mcap_log import MCAP_RATE_HZ, McapRunLog
 from gcs.telemetry.foxglove_scene import BoxGeometry, SceneState
 from tests.unit.test_mission_step import config
 from tests.unit.test_run_folder import fly
@@ -30,6 +30,17 @@ class Both:
             o.on_event(e)
 
 
+def kept(csv_rows):
+    """The rows whose ticks the MCAP keeps: the first, then one at least 1 / MCAP_RATE_HZ later each."""
+    out, next_t = [], None
+    for row in csv_rows:
+        t = float(row["t_s"])
+        if next_t is None or t >= next_t - 1e-9:
+            out.append(row)
+            next_t = t + 1.0 / MCAP_RATE_HZ
+    return out
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     """A whole kinematic mission streamed to mission.csv and mission.mcap."""
@@ -44,7 +55,7 @@ def run(tmp_path_factory):
 
 
 def test_the_mcap_has_the_live_views_channels_with_their_schemas(run):
-    path, rows, _ = run
+    path, rows, csv_rows = run
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()
     channels = {c.topic: c for c in summary.channels.values()}
@@ -60,8 +71,9 @@ def test_the_mcap_has_the_live_views_channels_with_their_schemas(run):
         "protobuf",
     )
     assert summary.schemas[channels["/tf"].schema_id].name == "foxglove.FrameTransform"
-    # Every tick's box, scene and each vehicle; the phases once each; the events.
-    assert counts["/box/state"] == counts["/scene"] == counts["/tf"] == counts["/vehicle/4/state"] == len(rows)
+    # The box, scene and each vehicle at up to MCAP_RATE_HZ; the phases once each; the events.
+    n = len(kept(csv_rows))
+    assert counts["/box/state"] == counts["/scene"] == counts["/tf"] == counts["/vehicle/4/state"] == n
     assert counts["/mission/phase"] == len({r[1] for r in rows})
     assert counts["/events"] > 5
 
@@ -70,8 +82,8 @@ def test_the_box_pose_in_the_mcap_is_mission_csv_at_the_box_clock(run):
     path, _, csv_rows = run
     with open(path, "rb") as f:
         docs = [(m.log_time, json.loads(m.data)) for _, _, m in make_reader(f).iter_messages(topics=["/box/state"])]
-    assert len(docs) == len(csv_rows) > 100
-    for (log_time, d), row in zip(docs, csv_rows):
+    assert len(docs) == len(kept(csv_rows)) > 100
+    for (log_time, d), row in zip(docs, kept(csv_rows)):
         assert log_time == round(float(row["t_s"]) * 1e9) and d["phase"] == row["phase"]
         assert d["p_W_m"] == pytest.approx([float(row["y_m"]), float(row["z_m"])], abs=1e-12)
         assert d["theta_rad"] == pytest.approx(float(row["theta_rad"]), abs=1e-12)
@@ -83,10 +95,10 @@ def test_the_scene_draws_the_box_at_its_pose_and_the_cables_through_their_edges(
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         scenes = [(m.log_time, msg) for _, _, m, msg in reader.iter_decoded_messages(topics=["/scene"])]
-    assert len(scenes) == len(csv_rows)
+    assert len(scenes) == len(kept(csv_rows))
     mid = len(scenes) // 2  # in flight: the box lifted and turning
     log_time, msg = scenes[mid]
-    row = csv_rows[mid]
+    row = kept(csv_rows)[mid]
     ents = {e.id: e for e in msg.entities}
     assert set(ents) == {"box", "cable1", "cable2", "vehicle1", "vehicle2", "vehicle3", "vehicle4"}
     box = ents["box"].cubes[0]
