@@ -1,11 +1,12 @@
-"""What mission.mcap costs: the writer's time per kept control tick and the file's size.
+"""What mission.mcap costs: the writer thread's time per control tick and the file's size.
 
     python bench/bench_mcap.py      # -> bench/results/mcap.json
 
 The default mission of configs/emulator.toml (short phases, 50 Hz, tests/unit/test_mission_step.py)
-flown in-process on the kinematic world; its tick records and events are handed to McapRunLog,
-whose ``close`` converts and writes them all, as at the end of every run: the time per tick is that
-work (documents of every key, the scene, foxglove-sdk's MCAP writer with zstd).
+flown in-process on the kinematic world; its tick records and events are handed to McapRunLog with
+its thread held asleep, then ``close`` converts and writes them all: the time per tick is the
+thread's work (documents of every key, the scene, foxglove-sdk's MCAP writer with zstd) that a live
+run spreads over the mission on a thread beside the control loop.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ REPEATS = 3
 def one_run() -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        log = McapRunLog(folder, config())  # writes on close
+        log = McapRunLog(folder, config(), flush_s=1e6)  # asleep until close
         rows = fly(log)
         t0 = time.perf_counter()
         log.close()
@@ -54,7 +55,7 @@ def main() -> int:
     path.parent.mkdir(exist_ok=True)
     path.write_text(json.dumps(out, indent=2) + "\n")
     print(
-        f"mission.mcap: {best['per_tick_us']:.0f} us of writing per kept tick (best of {REPEATS}), "
+        f"mission.mcap: {best['per_tick_us']:.0f} us of the writer thread per tick (best of {REPEATS}), "
         f"{best['bytes_per_tick']:.0f} B per tick ({best['ticks']} ticks) -> {path}"
     )
     return 0

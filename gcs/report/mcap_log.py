@@ -2,7 +2,7 @@
 in a file Foxglove and PlotJuggler open.
 
 An Observer like LiveRunLog: on the control loop ``on_tick`` and ``on_event`` only append the
-immutable record to a deque (ticks at most MCAP_RATE_HZ); when the run ends ``close`` turns each
+immutable record to a deque (ticks at most MCAP_RATE_HZ); when the run ends a thread turns each
 tick into the telemetry documents of
 docs/telemetry.md (gcs.telemetry.schema.bodies, the publisher's own) and logs them through
 foxglove-sdk's MCAP writer at the box clock (log_time in ns). Without link telemetry (in-process
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import collections
 import logging
+import threading
 import time
 from pathlib import Path
 
@@ -32,18 +33,18 @@ class McapRunLog:
     """Streams a mission to ``folder/mission.mcap``; ``close`` finishes the file (a run without a
     tick leaves none, as mission.csv)."""
 
-    def __init__(self, folder: Path, cfg, mission_id: str | None = None):
+    def __init__(self, folder: Path, cfg, mission_id: str | None = None, flush_s: float = 0.25):
         import foxglove
 
         from gcs.telemetry.publisher import mission_info
 
         info = mission_info(cfg, "", mission_id or "-")
         self.law, self.bounds, self.hb_s = info.law, info.bounds, info.heartbeat_timeout_s
-        self.mission_id = mission_id
+        self.mission_id, self.flush_s = mission_id, flush_s
         self.path = folder / MISSION_MCAP
         self.ticks = 0
         self._context = foxglove.Context()
-        # No compression threads of zstd's own: they would compete with the control loop for the cores.
+        # Compression on this thread: zstd's own threads would compete with the control loop for the cores.
         options = foxglove.mcap.MCAPWriteOptions(compression_threads=0)
         self._writer = foxglove.open_mcap(
             self.path, allow_overwrite=True, context=self._context, writer_options=options
@@ -51,9 +52,12 @@ class McapRunLog:
         self._channels = FoxgloveChannels(self._context, BoxGeometry.of(cfg))
         self._seq: collections.Counter = collections.Counter()
         self._phase: str | None = None
-        self._q: collections.deque = collections.deque()
+        self._q: collections.deque = collections.deque()  # append and popleft are thread-safe
+        self._wake = threading.Event()
         self._closed = self._failed = False
         self._next_t_s: float | None = None  # the box time of the next tick to keep
+        self._thread = threading.Thread(target=self._run, name="mcap-run-log", daemon=True)
+        self._thread.start()
 
     # -- the control loop's side: memory only ----------------------------------------------------
     def on_tick(self, record: TickRecord) -> None:
@@ -67,10 +71,15 @@ class McapRunLog:
         if not self._failed:
             self._q.append(event)
 
-    # -- when the run ends ------------------------------------------------------------------------
-    # The file is written only then (close): written during the flight, the writer's Python work
-    # took the GIL from the control loop (measured beside four PX4 in the loop, writing every tick as
-    # it went: the loop's compute p99 3.4 -> 11-15 ms, 15-60 overruns).
+    # -- the writer thread ------------------------------------------------------------------------
+    def _run(self) -> None:
+        # The file is written once the run ends (close): the writer's Python work would take the GIL
+        # from the control loop during the flight (measured beside four PX4 in the loop, writing
+        # every tick as it went: the loop's compute p99 3.4 -> 11-15 ms, 15-60 overruns).
+        while not self._closed:
+            self._wake.wait(self.flush_s)
+        self._drain()
+
     def _drain(self) -> None:
         while self._q and not self._failed:
             item = self._q.popleft()
@@ -79,6 +88,7 @@ class McapRunLog:
                     self._log("events", schema.event(item), item.t_s)
                 else:
                     self._tick(item)
+                    time.sleep(0)  # hand the GIL to the control loop between ticks, not after a batch
             except Exception as exc:  # a full disk, a bad value: the mission goes on without its MCAP
                 log.error("mission.mcap: %s; stopped writing it (the mission goes on)", exc)
                 self._failed = True
@@ -106,9 +116,10 @@ class McapRunLog:
     def close(self) -> None:
         if self._closed:
             return
-        self._closed = True
+        self._closed = True  # after the mission's last append: the thread's last drain takes them all
+        self._wake.set()
         t0 = time.monotonic()
-        self._drain()
+        self._thread.join()
         try:
             self._writer.close()
         except Exception as exc:  # the run folder is still written
